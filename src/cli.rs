@@ -1,0 +1,581 @@
+//! The command line (clap derive): one function per subcommand, turning flags and the config
+//! into library calls. No physics lives here.
+
+use crate::config::Config;
+use crate::error::Error;
+use crate::eval::{self, BackendChoice, Batch, Evaluator, Scenario, SeriesRow};
+use crate::metrics::{Metrics, METRIC_NAMES, METRIC_UNITS};
+use crate::model::{param_index, Params, PARAM_NAMES, PARAM_UNITS};
+use crate::road::{RoadProfile, RoadSpec};
+use crate::table::{self, DesignTable};
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "ridepop",
+    version,
+    about = "Evaluate and optimise quarter-car suspension-seat-driver designs by the thousand, on GPU or CPU"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Evaluate every design of a CSV on every speed × road seed; one metrics row each.
+    Evaluate(EvaluateArgs),
+    /// Simulate one design and print its metrics (optionally its time series).
+    Simulate(SimulateArgs),
+    /// Export a road profile as CSV (x,z).
+    Road(RoadArgs),
+    /// Measure evaluator throughput (designs/s) on random designs inside the SPEC §6 bounds.
+    Bench(BenchArgs),
+    /// List the GPU adapters wgpu finds.
+    Devices,
+}
+
+/// Flags that describe the driving scenarios and the integration; they override the config.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ScenarioArgs {
+    /// TOML config (defaults: configs/paper.toml, compiled in).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Road kind.
+    #[arg(long, value_parser = ["iso8608", "paper", "step", "bump", "file"])]
+    pub road: Option<String>,
+    /// Road profile CSV with header x,z (m); implies --road file.
+    #[arg(long, value_name = "FILE.csv")]
+    pub road_file: Option<PathBuf>,
+    /// ISO 8608 class letter A–H.
+    #[arg(long)]
+    pub class: Option<String>,
+    /// Road seeds: `3`, `1,2,5` or an inclusive range `0..9`.
+    #[arg(long, value_name = "LIST")]
+    pub road_seed: Option<String>,
+    /// Speeds (km/h): `80`, `50,80,120` or `start:stop:step` (inclusive), e.g. `50:120:10`.
+    #[arg(long, value_name = "LIST")]
+    pub speed: Option<String>,
+    /// Simulated duration per run (s).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// RK4 step (s).
+    #[arg(long, value_name = "S")]
+    pub dt: Option<f64>,
+    /// Linear model: k_tnl = k_snl = 0.
+    #[arg(long)]
+    pub linear: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// Designs CSV: a header of parameter names (any subset); other columns are carried through.
+    #[arg(long, value_name = "FILE.csv")]
+    pub designs: PathBuf,
+    /// Output CSV (stdout when absent).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Backend: cpu, gpu, or auto (a real GPU if present, else the CPU).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendChoice,
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Override a parameter, e.g. `--set k_s=11750` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Write the time series (t, road, displacements, accelerations, a_wh) to this CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub series: Option<PathBuf>,
+    /// Backend for the metrics: cpu, gpu or auto (the series always comes from the CPU reference).
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendChoice,
+}
+
+#[derive(Args, Debug)]
+pub struct RoadArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Profile length (m).
+    #[arg(long, default_value_t = 250.0, value_name = "M")]
+    pub length: f64,
+    /// Grid step (m); default from the config (5 mm).
+    #[arg(long, value_name = "M")]
+    pub dx: Option<f64>,
+    /// Output CSV (x,z).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Backends to measure, comma-separated: cpu, gpu.
+    #[arg(long, default_value = "cpu", value_delimiter = ',')]
+    pub backend: Vec<BackendChoice>,
+    /// Batch sizes, comma-separated.
+    #[arg(long, default_value = "2000", value_delimiter = ',')]
+    pub designs: Vec<usize>,
+    /// Simulated seconds per design.
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// RK4 step (s).
+    #[arg(long, default_value_t = 0.5e-3)]
+    pub dt: f64,
+    /// Timed repetitions per point (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Also write the table as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+}
+
+/// Parses a speed list: `80`, `50,80,120` or `start:stop:step` (inclusive).
+pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
+    let bad = |why: &str| {
+        Error::Invalid(format!(
+            "--speed `{text}`: {why}; expected `80`, `50,80,120` or `50:120:10` (km/h)"
+        ))
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    let num = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(&format!("`{s}` is not a number")))
+    };
+    let speeds = match parts.len() {
+        1 => text.split(',').map(num).collect::<Result<Vec<_>, _>>()?,
+        3 => {
+            let (a, b, step) = (num(parts[0])?, num(parts[1])?, num(parts[2])?);
+            if !(step > 0.0) || b < a {
+                return Err(bad("a range needs start <= stop and step > 0"));
+            }
+            let n = ((b - a) / step + 1e-9).floor() as usize;
+            (0..=n).map(|i| a + i as f64 * step).collect()
+        }
+        _ => return Err(bad("a range has three parts")),
+    };
+    if let Some(v) = speeds.iter().find(|v| !(**v > 0.0 && **v <= 1000.0)) {
+        return Err(bad(&format!("{v} km/h is out of range (0, 1000]")));
+    }
+    Ok(speeds)
+}
+
+/// Parses a seed list: `3`, `1,2,5` or an inclusive range `0..9`.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, Error> {
+    let bad = |why: &str| {
+        Error::Invalid(format!(
+            "--road-seed `{text}`: {why}; expected `3`, `1,2,5` or `0..9`"
+        ))
+    };
+    let num = |s: &str| {
+        s.trim()
+            .parse::<u64>()
+            .map_err(|_| bad(&format!("`{s}` is not a non-negative integer")))
+    };
+    if let Some((a, b)) = text.split_once("..") {
+        let (a, b) = (num(a)?, num(b.trim_start_matches('='))?);
+        if b < a {
+            return Err(bad("range end is below its start"));
+        }
+        if b - a > 1_000_000 {
+            return Err(bad("more than a million seeds"));
+        }
+        return Ok((a..=b).collect());
+    }
+    text.split(',').map(num).collect()
+}
+
+/// The config after the command-line overrides.
+pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
+    let mut cfg = match &args.config {
+        Some(path) => Config::load(path)?,
+        None => Config::default(),
+    };
+    if let Some(road) = &args.road {
+        cfg.road.kind = road.clone();
+    }
+    if let Some(file) = &args.road_file {
+        cfg.road.kind = "file".into();
+        cfg.road.file = Some(file.clone());
+    }
+    if let Some(class) = &args.class {
+        cfg.road.class = class.clone();
+        cfg.road.gd_n0 = None;
+    }
+    if let Some(s) = &args.road_seed {
+        cfg.scenarios.road_seeds = parse_seeds(s)?;
+    }
+    if let Some(s) = &args.speed {
+        cfg.scenarios.speeds_kmh = parse_speeds(s)?;
+    }
+    if let Some(d) = args.duration {
+        cfg.simulation.duration = d;
+    }
+    if let Some(dt) = args.dt {
+        cfg.simulation.dt = dt;
+    }
+    if args.linear {
+        cfg.simulation.linear = true;
+    }
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!(e.to_string().replace("config key", "setting")))?;
+    Ok(cfg)
+}
+
+/// Every speed × road seed of the config, speed-major.
+pub fn scenarios(cfg: &Config) -> Vec<Scenario> {
+    let mut out = Vec::new();
+    for &speed_kmh in &cfg.scenarios.speeds_kmh {
+        for &road_seed in &cfg.scenarios.road_seeds {
+            out.push(Scenario {
+                speed_kmh,
+                road_seed,
+            });
+        }
+    }
+    out
+}
+
+/// Applies `NAME=VALUE` overrides to a design.
+pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Error> {
+    let mut touched = Vec::new();
+    for s in sets {
+        let (name, value) = s.split_once('=').ok_or_else(|| {
+            Error::Invalid(format!(
+                "--set `{s}`: expected NAME=VALUE, e.g. --set k_s=11750"
+            ))
+        })?;
+        let name = name.trim();
+        let i = param_index(name).ok_or_else(|| Error::UnknownParam {
+            name: name.into(),
+            valid: PARAM_NAMES.join(", "),
+        })?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| Error::Param {
+                name: name.into(),
+                value: f64::NAN,
+                valid: format!("a number in {}, got `{}`", PARAM_UNITS[i], value.trim()),
+            })?;
+        design.set(i, v);
+        touched.push(i);
+    }
+    design.validate()?;
+    Ok(touched)
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Evaluate(a) => evaluate(a),
+        Command::Simulate(a) => simulate(a),
+        Command::Road(a) => road(a),
+        Command::Bench(a) => bench(a),
+        Command::Devices => devices(),
+    }
+}
+
+fn evaluate(args: EvaluateArgs) -> Result<()> {
+    let cfg = resolve_config(&args.scenario)?;
+    let mut table = DesignTable::read(&args.designs, &cfg.base_design())?;
+    if cfg.simulation.linear {
+        table.designs = table.designs.into_iter().map(Params::linearised).collect();
+    }
+    let scen = scenarios(&cfg);
+    let batch = Batch::new(
+        table.designs.clone(),
+        scen.clone(),
+        &cfg.road_spec()?,
+        cfg.road.dx,
+        cfg.run_settings(),
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", args.designs.display()))?;
+    let evaluator = eval::make_evaluator(args.backend)?;
+    let rows = evaluator.evaluate(&batch)?;
+    match &args.out {
+        Some(path) => {
+            let f = std::fs::File::create(path)
+                .with_context(|| format!("cannot create {}", path.display()))?;
+            table::write_metrics(std::io::BufWriter::new(f), &table, &scen, &rows)?;
+            let feasible = rows.iter().filter(|m| m.feasible).count();
+            eprintln!(
+                "wrote {} rows ({} feasible) to {}",
+                rows.len(),
+                feasible,
+                path.display()
+            );
+        }
+        None => table::write_metrics(std::io::stdout().lock(), &table, &scen, &rows)?,
+    }
+    Ok(())
+}
+
+/// A readable metrics table with units and the constraint check.
+pub fn format_metrics(m: &Metrics, cfg: &Config) -> String {
+    let mut s = String::new();
+    let limits = cfg.constraints;
+    for (i, name) in METRIC_NAMES.iter().enumerate() {
+        let limit = match *name {
+            "max_a_seat" => Some(limits.max_a_seat),
+            "max_susp" => Some(limits.max_susp),
+            "max_tyre" => Some(limits.max_tyre),
+            _ => None,
+        };
+        let check = match limit {
+            Some(l) if m.values[i] <= l => format!("  <= {l} ok"),
+            Some(l) => format!("  >  {l} VIOLATED"),
+            None => String::new(),
+        };
+        s.push_str(&format!(
+            "  {name:<11} {:>12.6} {:<9}{check}\n",
+            m.values[i], METRIC_UNITS[i]
+        ));
+    }
+    s.push_str(&format!(
+        "  {:<11} {:>12.6}\n  {:<11} {:>12}\n",
+        "violation", m.violation, "feasible", m.feasible
+    ));
+    s
+}
+
+fn simulate(args: SimulateArgs) -> Result<()> {
+    let cfg = resolve_config(&args.scenario)?;
+    let mut design = cfg.base_design();
+    apply_sets(&mut design, &args.set)?;
+    if cfg.simulation.linear {
+        design = design.linearised();
+    }
+    let scen = scenarios(&cfg);
+    let batch = Batch::new(
+        vec![design],
+        scen.clone(),
+        &cfg.road_spec()?,
+        cfg.road.dx,
+        cfg.run_settings(),
+    )?;
+    let rows = if args.backend == BackendChoice::Cpu {
+        eval::cpu::CpuEvaluator::new().evaluate(&batch)?
+    } else {
+        eval::make_evaluator(args.backend)?.evaluate(&batch)?
+    };
+    let model = if cfg.simulation.linear {
+        "linear"
+    } else {
+        "nonlinear"
+    };
+    for (s, sc) in scen.iter().enumerate() {
+        println!(
+            "{model} model, {} road, {} km/h, road seed {}, {} s at dt = {} s:",
+            cfg.road.kind, sc.speed_kmh, sc.road_seed, cfg.simulation.duration, cfg.simulation.dt
+        );
+        print!("{}", format_metrics(&rows[s], &cfg));
+    }
+    if let Some(path) = &args.series {
+        if scen.len() > 1 {
+            eprintln!(
+                "note: --series writes the first scenario ({} km/h, seed {})",
+                scen[0].speed_kmh, scen[0].road_seed
+            );
+        }
+        write_series(&batch, path)?;
+        eprintln!("wrote {} samples to {}", batch.steps, path.display());
+    }
+    Ok(())
+}
+
+fn write_series(batch: &Batch, path: &std::path::Path) -> Result<()> {
+    let f =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
+    let mut header = vec!["t".to_string(), "road".to_string()];
+    let bodies = ["us", "s", "f", "c", "tp", "lt", "ut", "h"];
+    header.extend(bodies.iter().map(|b| format!("x_{b}")));
+    header.extend(bodies.iter().map(|b| format!("a_{b}")));
+    header.push("a_wh".into());
+    w.write_record(&header)?;
+    let mut err = None;
+    let mut cb = |row: &SeriesRow| {
+        let mut rec = vec![format!("{}", row.t), format!("{}", row.road)];
+        rec.extend(row.x.iter().map(|v| format!("{v}")));
+        rec.extend(row.a.iter().map(|v| format!("{v}")));
+        rec.push(format!("{}", row.a_wh));
+        if let Err(e) = w.write_record(&rec) {
+            err.get_or_insert(e);
+        }
+    };
+    eval::simulate_reference(batch, 0, 0, Some(&mut cb));
+    if let Some(e) = err {
+        bail!("cannot write {}: {e}", path.display());
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn road(args: RoadArgs) -> Result<()> {
+    let mut cfg = resolve_config(&args.scenario)?;
+    if let Some(dx) = args.dx {
+        cfg.road.dx = dx;
+    }
+    if !(args.length > 0.0 && args.length.is_finite()) {
+        bail!("--length {} is not valid: expected > 0 m", args.length);
+    }
+    let spec = cfg.road_spec()?;
+    let seed = cfg.scenarios.road_seeds[0];
+    if cfg.scenarios.road_seeds.len() > 1 {
+        eprintln!("note: `road` exports one profile; using road seed {seed}");
+    }
+    let profile = RoadProfile::generate(&spec, seed, args.length, cfg.road.dx)?;
+    profile.write_csv(&args.out)?;
+    let rms = (profile.z.iter().map(|z| z * z).sum::<f64>() / profile.z.len() as f64).sqrt();
+    eprintln!(
+        "wrote {} points ({} m, rms {:.4e} m) to {}",
+        profile.z.len(),
+        profile.length(),
+        rms,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// `n` designs drawn uniformly inside SPEC §6's bounds of k_s, c_s, k_c, c_c (seeded).
+pub fn random_designs(n: usize, seed: u64) -> Vec<Params> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let bounds = crate::config::OptimizeConfig::default();
+    (0..n)
+        .map(|_| {
+            let mut d = Params::default();
+            for (k, name) in bounds.variables.iter().enumerate() {
+                let i = param_index(name).expect("default variables are parameters");
+                d.set(i, rng.random_range(bounds.lower[k]..=bounds.upper[k]));
+            }
+            d
+        })
+        .collect()
+}
+
+/// One line of the bench table.
+#[derive(Clone, Debug)]
+pub struct BenchRow {
+    pub backend: String,
+    pub adapter: String,
+    pub designs: usize,
+    pub wall_s: f64,
+    pub kernel_s: Option<f64>,
+    pub designs_per_s: f64,
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    let road = RoadSpec::Iso8608 {
+        gd_n0: 256e-6,
+        n0: 0.1,
+        n00: 0.011,
+    };
+    let settings = eval::RunSettings {
+        dt: args.dt,
+        duration: args.duration,
+        ..Default::default()
+    };
+    let scen = vec![Scenario {
+        speed_kmh: 80.0,
+        road_seed: 0,
+    }];
+    let mut rows: Vec<BenchRow> = Vec::new();
+    for &choice in &args.backend {
+        if choice == BackendChoice::Auto {
+            bail!("--backend for bench takes cpu and/or gpu, e.g. --backend gpu,cpu");
+        }
+        let evaluator: Box<dyn Evaluator> = eval::make_evaluator(choice)?;
+        let label = evaluator.describe();
+        for &n in &args.designs {
+            let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
+            evaluator.evaluate(&batch)?; // warm-up: pipelines, caches, thread pool
+            let mut times = Vec::new();
+            for _ in 0..args.repeat.max(1) {
+                let t = Instant::now();
+                let out = evaluator.evaluate(&batch)?;
+                times.push(t.elapsed().as_secs_f64());
+                std::hint::black_box(out);
+            }
+            times.sort_by(f64::total_cmp);
+            let wall = times[times.len() / 2];
+            let row = BenchRow {
+                backend: format!("{choice:?}").to_lowercase(),
+                adapter: label.clone(),
+                designs: n,
+                wall_s: wall,
+                kernel_s: eval::gpu::last_kernel_seconds(evaluator.as_ref()),
+                designs_per_s: n as f64 / wall,
+            };
+            eprintln!(
+                "{:<4} {:>8} designs  {:>9.4} s  {:>12.0} designs/s",
+                row.backend, n, wall, row.designs_per_s
+            );
+            rows.push(row);
+        }
+    }
+    print_bench(&rows, &args)?;
+    Ok(())
+}
+
+fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
+    let cpu_rate = |n: usize| {
+        rows.iter()
+            .find(|r| r.backend == "cpu" && r.designs == n)
+            .map(|r| r.designs_per_s)
+    };
+    let header = "backend,adapter,designs,duration_s,wall_s,kernel_s,designs_per_s,speedup_vs_cpu";
+    let mut lines = vec![header.to_string()];
+    for r in rows {
+        let speedup = match (r.backend.as_str(), cpu_rate(r.designs)) {
+            ("gpu", Some(c)) => format!("{:.2}", r.designs_per_s / c),
+            _ => String::new(),
+        };
+        lines.push(format!(
+            "{},\"{}\",{},{},{:.6},{},{:.1},{}",
+            r.backend,
+            r.adapter,
+            r.designs,
+            args.duration,
+            r.wall_s,
+            r.kernel_s.map(|k| format!("{k:.6}")).unwrap_or_default(),
+            r.designs_per_s,
+            speedup
+        ));
+    }
+    let text = lines.join("\n") + "\n";
+    print!("{text}");
+    if let Some(path) = &args.out {
+        std::fs::File::create(path)
+            .and_then(|mut f| f.write_all(text.as_bytes()))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn devices() -> Result<()> {
+    let list = eval::gpu::list_adapters();
+    if list.is_empty() {
+        println!(
+            "no GPU adapters found (WGPU_BACKEND={})",
+            std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into())
+        );
+    }
+    for line in list {
+        println!("{line}");
+    }
+    Ok(())
+}

@@ -1,0 +1,66 @@
+//! The library's error type. Every message says what was wrong, where (file, row, column,
+//! key) and what would be valid, so the CLI can print it as it is.
+
+use std::path::PathBuf;
+
+/// Everything the library can refuse or fail at.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("parameter `{name}` = {value} is not valid: expected {valid}")]
+    Param {
+        name: String,
+        value: f64,
+        valid: String,
+    },
+
+    #[error("unknown parameter `{name}`: valid names are {valid}")]
+    UnknownParam { name: String, valid: String },
+
+    #[error("dt = {dt} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", suggest = max_stable * 0.9)]
+    UnstableDt { dt: f64, max_stable: f64 },
+
+    #[error("design {row}: {source}")]
+    Design { row: usize, source: Box<Error> },
+
+    #[error("config key `{key}` = {value} is not valid: expected {valid}")]
+    Config {
+        key: String,
+        value: String,
+        valid: String,
+    },
+
+    #[error("{path}: {message}")]
+    File { path: PathBuf, message: String },
+
+    #[error("{path}, row {row}, column `{column}`: {message}")]
+    Csv {
+        path: PathBuf,
+        row: usize,
+        column: String,
+        message: String,
+    },
+
+    #[error("road: {0}")]
+    Road(String),
+
+    #[error("{0}")]
+    Invalid(String),
+
+    #[error("GPU: {0}")]
+    Gpu(String),
+
+    #[error("no usable GPU adapter: {0} (use --backend cpu)")]
+    NoGpu(String),
+}
+
+impl Error {
+    /// Attaches the design row (0-based in the batch, reported 1-based as in a CSV body).
+    pub fn in_design(self, index: usize) -> Self {
+        Error::Design {
+            row: index + 1,
+            source: Box::new(self),
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

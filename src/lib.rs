@@ -1,0 +1,26 @@
+//! ridepop evaluates thousands of quarter-car suspension + seat + driver designs at once, on
+//! the GPU (WGSL through wgpu) or a multithreaded f64 CPU backend that gives the same
+//! numbers, and optimises them with NSGA-II and MOPSO-CD.
+//!
+//! ```
+//! use ridepop::eval::{cpu::CpuEvaluator, Batch, Evaluator, RunSettings, Scenario};
+//! use ridepop::model::Params;
+//! use ridepop::road::RoadSpec;
+//!
+//! // The paper's design on a class-C road at 80 km/h, 2 s simulated.
+//! let road = RoadSpec::Iso8608 { gd_n0: 256e-6, n0: 0.1, n00: 0.011 };
+//! let settings = RunSettings { duration: 2.0, ..Default::default() };
+//! let batch = Batch::new(vec![Params::default()], vec![Scenario { speed_kmh: 80.0, road_seed: 0 }], &road, 0.005, settings)?;
+//! let rows = CpuEvaluator::new().evaluate(&batch)?;
+//! assert!(rows[0].get("a_wh").unwrap() > 0.0);
+//! # Ok::<(), ridepop::error::Error>(())
+//! ```
+pub mod cli;
+pub mod config;
+pub mod error;
+pub mod eval;
+pub mod metrics;
+pub mod model;
+pub mod road;
+pub mod table;
+pub mod weighting;

@@ -1,0 +1,428 @@
+//! The 8-DoF quarter-car + seat + driver model (SPEC §1): its 25 named parameters, the
+//! reference equations of motion, one RK4 step, and the checks that refuse non-physical
+//! parameters or a time step RK4 cannot integrate stably.
+//!
+//! # State in relative coordinates
+//! Every backend integrates the same 16 states: `pos[0] = x_us` (absolute unsprung
+//! displacement, m), `pos[i] = x_i − x_{i−1}` for `i = 1..7` (the deflection of the element
+//! below body `i`, m) and `vel[i] = v_i` (absolute velocities, m/s). This is a linear change of
+//! variables of SPEC §1's absolute displacements, and RK4 commutes with linear changes of
+//! variables, so in exact arithmetic the results are identical. It matters in f32: element
+//! deflections of ~1e-5 m would otherwise be the difference of two ~5e-2 m road heights.
+//! The WGSL twin of [`derivatives`] and [`rk4_step`] lives in `shaders/simulate.wgsl`.
+
+use crate::error::Error;
+use nalgebra::SMatrix;
+
+/// Number of bodies (degrees of freedom).
+pub const DOF: usize = 8;
+/// Number of named parameters.
+pub const PARAM_COUNT: usize = 25;
+
+/// The public names of the 25 parameters, in storage order. These names are the config
+/// keys, CSV columns and `--set` names everywhere.
+pub const PARAM_NAMES: [&str; PARAM_COUNT] = [
+    "m_us", "m_s", "m_f", "m_c", "m_tp", "m_lt", "m_ut", "m_h", "k_t", "k_tnl", "k_s", "k_snl",
+    "c_s", "k_f", "c_f", "k_c", "c_c", "k_tp", "c_tp", "k_lt", "c_lt", "k_ut", "c_ut", "k_h",
+    "c_h",
+];
+
+/// Units of each parameter, in [`PARAM_NAMES`] order.
+pub const PARAM_UNITS: [&str; PARAM_COUNT] = [
+    "kg", "kg", "kg", "kg", "kg", "kg", "kg", "kg", "N/m", "N/m²", "N/m", "N/m³", "N·s/m", "N/m",
+    "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m",
+];
+
+/// The seed paper's values (SPEC §1), in [`PARAM_NAMES`] order.
+pub const PAPER_VALUES: [f64; PARAM_COUNT] = [
+    40.0,      // m_us: unsprung mass (kg)
+    290.0,     // m_s: sprung mass, a quarter of the body (kg)
+    15.0,      // m_f: seat frame (kg)
+    1.0,       // m_c: seat cushion, "the seat" of every metric (kg)
+    12.78,     // m_tp: thigh and pelvis (kg)
+    8.62,      // m_lt: lower torso (kg)
+    28.49,     // m_ut: upper torso and chest (kg)
+    5.31,      // m_h: head and neck (kg)
+    190_000.0, // k_t: tyre stiffness (N/m)
+    285_000.0, // k_tnl: quadratic tyre stiffness, 1.5·k_t (N/m²)
+    23_500.0,  // k_s: suspension stiffness (N/m)
+    2.35e6,    // k_snl: cubic suspension stiffness, 100·k_s (N/m³)
+    700.0,     // c_s: suspension damping (N·s/m)
+    31_000.0,  // k_f: seat frame stiffness (N/m)
+    830.0,     // c_f: seat frame damping (N·s/m)
+    18_000.0,  // k_c: cushion stiffness (N/m)
+    200.0,     // c_c: cushion damping (N·s/m)
+    90_000.0,  // k_tp: thigh/pelvis stiffness (N/m)
+    2_064.0,   // c_tp: thigh/pelvis damping (N·s/m)
+    162_800.0, // k_lt: lumbar spine stiffness (N/m)
+    4_585.0,   // c_lt: lumbar spine damping (N·s/m)
+    183_000.0, // k_ut: thoracic spine stiffness (N/m)
+    4_750.0,   // c_ut: thoracic spine damping (N·s/m)
+    310_000.0, // k_h: cervical spine stiffness (N/m)
+    400.0,     // c_h: cervical spine damping (N·s/m)
+];
+
+/// Index of a parameter in [`Params::values`]. Named after the public names.
+pub mod p {
+    pub const M_US: usize = 0;
+    pub const M_S: usize = 1;
+    pub const M_F: usize = 2;
+    pub const M_C: usize = 3;
+    pub const M_TP: usize = 4;
+    pub const M_LT: usize = 5;
+    pub const M_UT: usize = 6;
+    pub const M_H: usize = 7;
+    pub const K_T: usize = 8;
+    pub const K_TNL: usize = 9;
+    pub const K_S: usize = 10;
+    pub const K_SNL: usize = 11;
+    pub const C_S: usize = 12;
+    pub const K_F: usize = 13;
+    pub const C_F: usize = 14;
+    pub const K_C: usize = 15;
+    pub const C_C: usize = 16;
+    pub const K_TP: usize = 17;
+    pub const C_TP: usize = 18;
+    pub const K_LT: usize = 19;
+    pub const C_LT: usize = 20;
+    pub const K_UT: usize = 21;
+    pub const C_UT: usize = 22;
+    pub const K_H: usize = 23;
+    pub const C_H: usize = 24;
+}
+
+/// Index of the masses in storage order (bodies `us, s, f, c, tp, lt, ut, h`).
+pub const MASS_INDEX: [usize; DOF] = [
+    p::M_US,
+    p::M_S,
+    p::M_F,
+    p::M_C,
+    p::M_TP,
+    p::M_LT,
+    p::M_UT,
+    p::M_H,
+];
+/// Linear stiffness of the element below body `i` (`i = 0` is the tyre).
+pub const STIFFNESS_INDEX: [usize; DOF] = [
+    p::K_T,
+    p::K_S,
+    p::K_F,
+    p::K_C,
+    p::K_TP,
+    p::K_LT,
+    p::K_UT,
+    p::K_H,
+];
+/// Damping of the element below body `i`; the tyre (`i = 0`) has none.
+pub const DAMPING_INDEX: [Option<usize>; DOF] = [
+    None,
+    Some(p::C_S),
+    Some(p::C_F),
+    Some(p::C_C),
+    Some(p::C_TP),
+    Some(p::C_LT),
+    Some(p::C_UT),
+    Some(p::C_H),
+];
+
+/// Index of a parameter by its public name.
+pub fn param_index(name: &str) -> Option<usize> {
+    PARAM_NAMES.iter().position(|n| *n == name)
+}
+
+/// One design: the 25 parameters in [`PARAM_NAMES`] order, SI units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    pub values: [f64; PARAM_COUNT],
+}
+
+impl Default for Params {
+    /// The paper's design (SPEC §1), the "classical" design of Table 4.
+    fn default() -> Self {
+        Self {
+            values: PAPER_VALUES,
+        }
+    }
+}
+
+impl Params {
+    pub fn get(&self, index: usize) -> f64 {
+        self.values[index]
+    }
+
+    pub fn set(&mut self, index: usize, value: f64) {
+        self.values[index] = value;
+    }
+
+    /// The same design with the tyre and suspension nonlinearities switched off.
+    pub fn linearised(mut self) -> Self {
+        self.values[p::K_TNL] = 0.0;
+        self.values[p::K_SNL] = 0.0;
+        self
+    }
+
+    /// Refuses non-physical values: masses must be positive and finite, stiffness and
+    /// damping finite and non-negative. `k_tnl` may have either sign (it is a softening or
+    /// hardening coefficient) but must be finite.
+    pub fn validate(&self) -> Result<(), Error> {
+        for (i, &v) in self.values.iter().enumerate() {
+            let name = PARAM_NAMES[i];
+            if !v.is_finite() {
+                return Err(Error::Param {
+                    name: name.into(),
+                    value: v,
+                    valid: "a finite number".into(),
+                });
+            }
+            let is_mass = MASS_INDEX.contains(&i);
+            if is_mass && v <= 0.0 {
+                return Err(Error::Param {
+                    name: name.into(),
+                    value: v,
+                    valid: "> 0 kg".into(),
+                });
+            }
+            if !is_mass && i != p::K_TNL && v < 0.0 {
+                return Err(Error::Param {
+                    name: name.into(),
+                    value: v,
+                    valid: format!(">= 0 {}", PARAM_UNITS[i]),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The integrator state (see the module doc for the coordinates).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct State {
+    /// `[x_us, x_s − x_us, x_f − x_s, x_c − x_f, x_tp − x_c, x_lt − x_tp, x_ut − x_lt, x_h − x_ut]` (m).
+    pub pos: [f64; DOF],
+    /// Absolute vertical velocities `v_us … v_h` (m/s).
+    pub vel: [f64; DOF],
+}
+
+impl State {
+    /// At rest on the road: every displacement equals the road height `z0` (SPEC §3).
+    pub fn at_rest(z0: f64) -> Self {
+        let mut s = Self::default();
+        s.pos[0] = z0;
+        s
+    }
+
+    /// Absolute displacements `x_us … x_h` (m).
+    pub fn displacements(&self) -> [f64; DOF] {
+        let mut x = [0.0; DOF];
+        let mut acc = 0.0;
+        for i in 0..DOF {
+            acc += self.pos[i];
+            x[i] = acc;
+        }
+        x
+    }
+}
+
+/// Accelerations `a_us … a_h` (m/s²) for the state and the road height `road` (m): SPEC §1's
+/// equations. Twin: `derivatives` in `shaders/simulate.wgsl`.
+pub fn derivatives(params: &Params, state: &State, road: f64) -> [f64; DOF] {
+    let v = &params.values;
+    let (pos, vel) = (&state.pos, &state.vel);
+    let d_t = pos[0] - road;
+    let d_s = pos[1];
+    let f_tyre = -v[p::K_T] * d_t + v[p::K_TNL] * d_t * d_t;
+    let f_susp = v[p::K_S] * d_s + v[p::C_S] * (vel[1] - vel[0]) + v[p::K_SNL] * d_s * d_s * d_s;
+    // Element forces F_i (upward on the lower body) for the elements above the sprung mass.
+    let mut f = [0.0; DOF];
+    for i in 2..DOF {
+        let c = v[DAMPING_INDEX[i].expect("body elements are damped")];
+        f[i] = v[STIFFNESS_INDEX[i]] * pos[i] + c * (vel[i] - vel[i - 1]);
+    }
+    let mut a = [0.0; DOF];
+    a[0] = (f_tyre + f_susp) / v[p::M_US];
+    a[1] = (-f_susp + f[2]) / v[p::M_S];
+    for i in 2..DOF - 1 {
+        a[i] = (-f[i] + f[i + 1]) / v[MASS_INDEX[i]];
+    }
+    a[DOF - 1] = -f[DOF - 1] / v[p::M_H];
+    a
+}
+
+/// Time derivative of the state: `(d pos/dt, d vel/dt)`.
+fn state_rate(params: &Params, state: &State, road: f64) -> State {
+    let a = derivatives(params, state, road);
+    let mut rate = State {
+        pos: [0.0; DOF],
+        vel: a,
+    };
+    rate.pos[0] = state.vel[0];
+    for i in 1..DOF {
+        rate.pos[i] = state.vel[i] - state.vel[i - 1];
+    }
+    rate
+}
+
+fn axpy(y: &State, h: f64, k: &State) -> State {
+    let mut out = *y;
+    for i in 0..DOF {
+        out.pos[i] += h * k.pos[i];
+        out.vel[i] += h * k.vel[i];
+    }
+    out
+}
+
+/// One classical RK4 step of length `dt` (s). `road` holds the road height (m) at `t_n`,
+/// `t_n + dt/2` and `t_n + dt`. Returns the new state and the k1 accelerations, which are
+/// sample n's accelerations (SPEC §3). Twin: `rk4_step` in `shaders/simulate.wgsl`.
+pub fn rk4_step(params: &Params, state: &State, road: [f64; 3], dt: f64) -> (State, [f64; DOF]) {
+    let k1 = state_rate(params, state, road[0]);
+    let k2 = state_rate(params, &axpy(state, 0.5 * dt, &k1), road[1]);
+    let k3 = state_rate(params, &axpy(state, 0.5 * dt, &k2), road[1]);
+    let k4 = state_rate(params, &axpy(state, dt, &k3), road[2]);
+    let mut next = *state;
+    for i in 0..DOF {
+        next.pos[i] += dt / 6.0 * (k1.pos[i] + 2.0 * k2.pos[i] + 2.0 * k3.pos[i] + k4.pos[i]);
+        next.vel[i] += dt / 6.0 * (k1.vel[i] + 2.0 * k2.vel[i] + 2.0 * k3.vel[i] + k4.vel[i]);
+    }
+    (next, k1.vel)
+}
+
+/// Mass, damping and stiffness matrices `(M, C, K)` of the model linearised about a
+/// deflection of `d_t` (tyre, m) and `d_s` (suspension, m), in absolute coordinates. The tyre's
+/// road coupling is `K[0][0] = k_t,eff` times the road height on the right-hand side.
+pub fn linear_matrices(
+    params: &Params,
+    d_t: f64,
+    d_s: f64,
+) -> (
+    SMatrix<f64, DOF, DOF>,
+    SMatrix<f64, DOF, DOF>,
+    SMatrix<f64, DOF, DOF>,
+) {
+    let v = &params.values;
+    let mut m = SMatrix::<f64, DOF, DOF>::zeros();
+    let mut c = SMatrix::<f64, DOF, DOF>::zeros();
+    let mut k = SMatrix::<f64, DOF, DOF>::zeros();
+    for i in 0..DOF {
+        m[(i, i)] = v[MASS_INDEX[i]];
+    }
+    // Tyre: restoring force −(k_t − 2·k_tnl·d_t)·d_t to first order.
+    k[(0, 0)] += v[p::K_T] - 2.0 * v[p::K_TNL] * d_t;
+    for i in 1..DOF {
+        let ki = if i == 1 {
+            v[p::K_S] + 3.0 * v[p::K_SNL] * d_s * d_s
+        } else {
+            v[STIFFNESS_INDEX[i]]
+        };
+        let ci = v[DAMPING_INDEX[i].expect("body elements are damped")];
+        for (mat, val) in [(&mut k, ki), (&mut c, ci)] {
+            mat[(i, i)] += val;
+            mat[(i - 1, i - 1)] += val;
+            mat[(i, i - 1)] -= val;
+            mat[(i - 1, i)] -= val;
+        }
+    }
+    (m, c, k)
+}
+
+/// Largest `|R(λ·dt)|` over the eigenvalues λ of the linearised system, where
+/// `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24` is RK4's amplification factor. RK4 is stable when it is
+/// at most 1. The nonlinear springs are linearised at the constraint limits (`max_tyre`,
+/// `max_susp`, m) as well as at rest, so a design that stays inside its limits stays stable.
+pub fn rk4_amplification(params: &Params, dt: f64, max_tyre: f64, max_susp: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (d_t, d_s) in [(0.0, 0.0), (-max_tyre, max_susp), (max_tyre, max_susp)] {
+        let (m, c, k) = linear_matrices(params, d_t, d_s);
+        let m_inv = m.try_inverse().expect("masses were validated positive");
+        let mut a = SMatrix::<f64, 16, 16>::zeros();
+        for i in 0..DOF {
+            a[(i, DOF + i)] = 1.0;
+        }
+        let mk = -m_inv * k;
+        let mc = -m_inv * c;
+        for i in 0..DOF {
+            for j in 0..DOF {
+                a[(DOF + i, j)] = mk[(i, j)];
+                a[(DOF + i, DOF + j)] = mc[(i, j)];
+            }
+        }
+        for lambda in a.complex_eigenvalues().iter() {
+            let z = lambda * dt;
+            let r = nalgebra::Complex::new(1.0, 0.0)
+                + z
+                + z * z / 2.0
+                + z * z * z / 6.0
+                + z * z * z * z / 24.0;
+            worst = worst.max(r.norm());
+        }
+    }
+    worst
+}
+
+/// Refuses a time step RK4 cannot integrate stably for this design: one whose amplification
+/// factor exceeds 1 for some mode (see [`rk4_amplification`]). The error names the largest
+/// stable dt found by bisection.
+pub fn check_stable_dt(
+    params: &Params,
+    dt: f64,
+    max_tyre: f64,
+    max_susp: f64,
+) -> Result<(), Error> {
+    // A hair above 1 tolerates the eigen solver's rounding on modes right at the boundary.
+    const TOLERANCE: f64 = 1.0 + 1e-9;
+    if rk4_amplification(params, dt, max_tyre, max_susp) <= TOLERANCE {
+        return Ok(());
+    }
+    let (mut lo, mut hi) = (0.0, dt);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if rk4_amplification(params, mid, max_tyre, max_susp) <= TOLERANCE {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Err(Error::UnstableDt { dt, max_stable: lo })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_indices_agree() {
+        assert_eq!(param_index("m_us"), Some(p::M_US));
+        assert_eq!(param_index("c_c"), Some(p::C_C));
+        assert_eq!(param_index("c_h"), Some(p::C_H));
+        assert_eq!(param_index("k_x"), None);
+    }
+
+    #[test]
+    fn paper_design_is_stable_at_default_dt_and_not_at_2ms() {
+        let d = Params::default();
+        check_stable_dt(&d, 0.5e-3, 0.058, 0.125).unwrap();
+        let err = check_stable_dt(&d, 2e-3, 0.058, 0.125).unwrap_err();
+        match err {
+            // SPEC §1: the fastest mode decays at about 2 400 1/s, so dt ≲ 1.1 ms.
+            Error::UnstableDt { max_stable, .. } => {
+                assert!((0.9e-3..1.3e-3).contains(&max_stable), "{max_stable}")
+            }
+            other => panic!("{other}"),
+        }
+    }
+
+    #[test]
+    fn negative_mass_is_refused_by_name() {
+        let mut d = Params::default();
+        d.set(p::M_C, -1.0);
+        let msg = d.validate().unwrap_err().to_string();
+        assert!(msg.contains("m_c") && msg.contains("> 0"), "{msg}");
+    }
+
+    #[test]
+    fn static_equilibrium_has_no_acceleration() {
+        let s = State::at_rest(0.03);
+        let a = derivatives(&Params::default(), &s, 0.03);
+        assert!(a.iter().all(|x| *x == 0.0));
+    }
+}

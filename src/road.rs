@@ -1,0 +1,364 @@
+//! Road profiles (SPEC §2): every road is a spatial profile z(x) on a uniform grid
+//! `x_k = k·dx`, sampled by a vehicle at `x = v·t` with linear interpolation, so one profile
+//! serves every speed of a sweep.
+
+use crate::error::{Error, Result};
+use rand::SeedableRng;
+use rand_chacha::ChaCha12Rng;
+use rand_distr::{Distribution, StandardNormal};
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+/// ISO 8608 reference spatial frequency n0 (cycle/m).
+pub const ISO_N0: f64 = 0.1;
+/// ISO 8608 low cut-off n00 (cycle/m) that keeps the displacement variance finite.
+pub const ISO_N00: f64 = 0.011;
+
+/// Geometric-mean `G_d(n0)` (m³) of ISO 8608 class `letter` (A–H).
+pub fn iso8608_class_gd(letter: &str) -> Result<f64> {
+    const CLASSES: &str = "ABCDEFGH";
+    let upper = letter.trim().to_ascii_uppercase();
+    match (upper.len(), CLASSES.find(&upper)) {
+        (1, Some(i)) => Ok(16e-6 * 4f64.powi(i as i32)),
+        _ => Err(Error::Road(format!(
+            "unknown ISO 8608 class `{letter}`: expected one letter A–H"
+        ))),
+    }
+}
+
+/// What kind of road to build; lengths in m, heights in m.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RoadSpec {
+    /// ISO 8608 random road, `G_d(n) = gd_n0·n0²/(n² + n00²)`, as an exact AR(1) sequence.
+    Iso8608 { gd_n0: f64, n0: f64, n00: f64 },
+    /// The seed paper's literal equation `dz/dx + 2π·n0·z = √S_q·w(x)`.
+    Paper { sq: f64, n0: f64 },
+    /// A step of height `height` at distance `x0`.
+    Step { height: f64, x0: f64 },
+    /// One (1 − cos) bump of height `height` and length `length` starting at `x0`.
+    Bump { height: f64, length: f64, x0: f64 },
+    /// A measured profile from a CSV with header `x,z`.
+    File { path: PathBuf },
+}
+
+impl RoadSpec {
+    /// The short name used on the CLI and in configs.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            RoadSpec::Iso8608 { .. } => "iso8608",
+            RoadSpec::Paper { .. } => "paper",
+            RoadSpec::Step { .. } => "step",
+            RoadSpec::Bump { .. } => "bump",
+            RoadSpec::File { .. } => "file",
+        }
+    }
+
+    /// Whether the road seed changes the profile.
+    pub fn is_random(&self) -> bool {
+        matches!(self, RoadSpec::Iso8608 { .. } | RoadSpec::Paper { .. })
+    }
+
+    /// The AR(1) coefficients `(φ, σ)` of a random road at grid step `dx`, if it is random.
+    pub fn ar1(&self, dx: f64) -> Option<(f64, f64)> {
+        match *self {
+            RoadSpec::Iso8608 { gd_n0, n0, n00 } => {
+                let var = PI * gd_n0 * n0 * n0 / (2.0 * n00);
+                Some(((-2.0 * PI * n00 * dx).exp(), var.sqrt()))
+            }
+            RoadSpec::Paper { sq, n0 } => {
+                let var = sq / (4.0 * PI * n0);
+                Some(((-2.0 * PI * n0 * dx).exp(), var.sqrt()))
+            }
+            _ => None,
+        }
+    }
+
+    /// One-sided displacement PSD `G_d(n)` (m³) of a random road at spatial frequency `n`
+    /// (cycle/m), for the continuous process the AR(1) sequence samples.
+    pub fn psd(&self, n: f64) -> Option<f64> {
+        match *self {
+            RoadSpec::Iso8608 { gd_n0, n0, n00 } => Some(gd_n0 * n0 * n0 / (n * n + n00 * n00)),
+            // dz/dx + a z = √S_q w ⇒ two-sided S(κ) = S_q / (a² + κ²), κ = 2πn; one-sided in n:
+            // G(n) = 2·2π·S(2πn) = S_q / (π·(n0² + n²)).
+            RoadSpec::Paper { sq, n0 } => Some(sq / (PI * (n0 * n0 + n * n))),
+            _ => None,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let bad = |what: &str, v: f64, valid: &str| {
+            Err(Error::Road(format!(
+                "{what} = {v} is not valid: expected {valid}"
+            )))
+        };
+        match *self {
+            RoadSpec::Iso8608 { gd_n0, n0, n00 } => {
+                if !(gd_n0 > 0.0 && gd_n0.is_finite()) {
+                    return bad("gd_n0", gd_n0, "> 0 m³");
+                }
+                if !(n0 > 0.0) {
+                    return bad("n0", n0, "> 0 cycle/m");
+                }
+                if !(n00 > 0.0) {
+                    return bad("n00", n00, "> 0 cycle/m");
+                }
+            }
+            RoadSpec::Paper { sq, n0 } => {
+                if !(sq > 0.0) {
+                    return bad("sq", sq, "> 0 m³");
+                }
+                if !(n0 > 0.0) {
+                    return bad("n0", n0, "> 0 cycle/m");
+                }
+            }
+            RoadSpec::Step { height, x0 } => {
+                if !height.is_finite() {
+                    return bad("height", height, "a finite height in m");
+                }
+                if !(x0 >= 0.0) {
+                    return bad("x0", x0, ">= 0 m");
+                }
+            }
+            RoadSpec::Bump { height, length, x0 } => {
+                if !height.is_finite() {
+                    return bad("height", height, "a finite height in m");
+                }
+                if !(length > 0.0) {
+                    return bad("length", length, "> 0 m");
+                }
+                if !(x0 >= 0.0) {
+                    return bad("x0", x0, ">= 0 m");
+                }
+            }
+            RoadSpec::File { .. } => {}
+        }
+        Ok(())
+    }
+}
+
+/// A road profile: heights `z` (m) at `x_k = k·dx`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoadProfile {
+    /// Grid step (m).
+    pub dx: f64,
+    /// Heights (m).
+    pub z: Vec<f64>,
+}
+
+impl RoadProfile {
+    /// Builds the profile of `spec` over at least `length` m at grid step `dx` (m). For random
+    /// roads `seed` selects the realisation, reproducibly on every machine (ChaCha12).
+    pub fn generate(spec: &RoadSpec, seed: u64, length: f64, dx: f64) -> Result<Self> {
+        spec.validate()?;
+        if let RoadSpec::File { path } = spec {
+            return Self::from_csv(path);
+        }
+        if !(dx > 0.0 && dx.is_finite()) {
+            return Err(Error::Road(format!(
+                "dx = {dx} is not valid: expected > 0 m (default 0.005)"
+            )));
+        }
+        if !(length >= 0.0 && length.is_finite()) {
+            return Err(Error::Road(format!(
+                "length = {length} is not valid: expected >= 0 m"
+            )));
+        }
+        // Two points past the end so that interpolation at exactly x = length is in range.
+        let n = (length / dx).ceil() as usize + 2;
+        let z = match spec {
+            RoadSpec::Iso8608 { .. } | RoadSpec::Paper { .. } => {
+                let (phi, sigma) = spec.ar1(dx).expect("random road");
+                let innovation = sigma * (1.0 - phi * phi).sqrt();
+                let mut rng = ChaCha12Rng::seed_from_u64(seed);
+                let mut z = Vec::with_capacity(n);
+                let mut zk = sigma
+                    * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng);
+                for _ in 0..n {
+                    z.push(zk);
+                    let xi: f64 = StandardNormal.sample(&mut rng);
+                    zk = phi * zk + innovation * xi;
+                }
+                z
+            }
+            RoadSpec::Step { height, x0 } => (0..n)
+                .map(|k| if k as f64 * dx >= *x0 { *height } else { 0.0 })
+                .collect(),
+            RoadSpec::Bump {
+                height,
+                length: l,
+                x0,
+            } => (0..n)
+                .map(|k| {
+                    let s = k as f64 * dx - x0;
+                    if (0.0..=*l).contains(&s) {
+                        0.5 * height * (1.0 - (2.0 * PI * s / l).cos())
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            RoadSpec::File { .. } => unreachable!("handled above"),
+        };
+        Ok(Self { dx, z })
+    }
+
+    /// Reads a CSV with header `x,z` (m). Refuses non-numeric cells, fewer than two rows and
+    /// non-uniform spacing, naming the row. The first row is where the vehicle starts.
+    pub fn from_csv(path: &Path) -> Result<Self> {
+        let file_err = |message: String| Error::File {
+            path: path.to_path_buf(),
+            message,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| file_err(format!("cannot read road file: {e}")))?;
+        let headers = reader
+            .headers()
+            .map_err(|e| file_err(format!("cannot read header: {e}")))?
+            .clone();
+        let cols: Vec<&str> = headers.iter().collect();
+        if cols != ["x", "z"] {
+            return Err(file_err(format!(
+                "header is `{}`: a road file needs exactly the header `x,z` (m)",
+                cols.join(",")
+            )));
+        }
+        let mut xs = Vec::new();
+        let mut zs = Vec::new();
+        for (i, record) in reader.records().enumerate() {
+            let row = i + 2; // 1-based, after the header line
+            let record = record.map_err(|e| file_err(format!("row {row}: {e}")))?;
+            for (col, out) in [(0, &mut xs), (1, &mut zs)] {
+                let cell = record.get(col).unwrap_or("");
+                let v: f64 = cell
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite())
+                    .ok_or_else(|| Error::Csv {
+                        path: path.to_path_buf(),
+                        row,
+                        column: cols[col].into(),
+                        message: format!("`{cell}` is not a finite number (m)"),
+                    })?;
+                out.push(v);
+            }
+        }
+        if xs.len() < 2 {
+            return Err(file_err(format!(
+                "{} data rows: a road file needs at least 2",
+                xs.len()
+            )));
+        }
+        let dx = (xs[xs.len() - 1] - xs[0]) / (xs.len() - 1) as f64;
+        if !(dx > 0.0) {
+            return Err(file_err("x must increase down the file".into()));
+        }
+        for (i, w) in xs.windows(2).enumerate() {
+            if ((w[1] - w[0]) - dx).abs() > 1e-6 * dx.max(1e-9) + 1e-9 {
+                return Err(Error::Csv {
+                    path: path.to_path_buf(),
+                    row: i + 3,
+                    column: "x".into(),
+                    message: format!("spacing {} m differs from the mean spacing {dx} m: the x grid must be uniform", w[1] - w[0]),
+                });
+            }
+        }
+        Ok(Self { dx, z: zs })
+    }
+
+    /// Length covered by the grid (m).
+    pub fn length(&self) -> f64 {
+        (self.z.len().saturating_sub(1)) as f64 * self.dx
+    }
+
+    /// Height (m) at grid position `p = x/dx` by linear interpolation, clamped to the grid.
+    pub fn at_grid(&self, p: f64) -> f64 {
+        let last = self.z.len() - 1;
+        let p = p.clamp(0.0, last as f64);
+        let i = (p as usize).min(last.saturating_sub(1));
+        let frac = p - i as f64;
+        self.z[i] + frac * (self.z[i + 1] - self.z[i])
+    }
+
+    /// Height (m) at distance `x` (m).
+    pub fn at(&self, x: f64) -> f64 {
+        self.at_grid(x / self.dx)
+    }
+
+    /// Writes the profile as CSV `x,z` (m).
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        let mut w = csv::Writer::from_path(path).map_err(|e| Error::File {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        let io = |e: csv::Error| Error::File {
+            path: path.into(),
+            message: e.to_string(),
+        };
+        w.write_record(["x", "z"]).map_err(io)?;
+        for (k, z) in self.z.iter().enumerate() {
+            w.write_record([format!("{}", k as f64 * self.dx), format!("{z}")])
+                .map_err(io)?;
+        }
+        w.flush().map_err(|e| Error::File {
+            path: path.into(),
+            message: e.to_string(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn class_letters() {
+        assert_eq!(iso8608_class_gd("C").unwrap(), 256e-6);
+        assert!((iso8608_class_gd("h").unwrap() - 262144e-6).abs() < 1e-12);
+        assert!(iso8608_class_gd("Z")
+            .unwrap_err()
+            .to_string()
+            .contains("A–H"));
+    }
+
+    #[test]
+    fn interpolation_is_linear_between_points() {
+        let r = RoadProfile {
+            dx: 0.5,
+            z: vec![0.0, 1.0, 3.0],
+        };
+        assert_eq!(r.at(0.25), 0.5);
+        assert_eq!(r.at(0.75), 2.0);
+        assert_eq!(r.at(1.0), 3.0);
+    }
+
+    #[test]
+    fn step_and_bump_shapes() {
+        let step = RoadProfile::generate(
+            &RoadSpec::Step {
+                height: 0.1,
+                x0: 1.0,
+            },
+            0,
+            2.0,
+            0.01,
+        )
+        .unwrap();
+        assert_eq!(step.at(0.98), 0.0);
+        assert_eq!(step.at(1.5), 0.1);
+        let bump = RoadProfile::generate(
+            &RoadSpec::Bump {
+                height: 0.1,
+                length: 2.0,
+                x0: 1.0,
+            },
+            0,
+            4.0,
+            0.01,
+        )
+        .unwrap();
+        assert!((bump.at(2.0) - 0.1).abs() < 1e-12);
+        assert_eq!(bump.at(3.5), 0.0);
+    }
+}

@@ -1,0 +1,185 @@
+//! CSV files of designs and metric rows (SPEC §9): reading a designs CSV (parameter columns
+//! set the design, other columns are carried through) and writing metric rows with floats
+//! that round-trip.
+
+use crate::error::{Error, Result};
+use crate::eval::Scenario;
+use crate::metrics::{Metrics, METRIC_NAMES};
+use crate::model::{param_index, Params, PARAM_NAMES};
+use std::io::Write;
+use std::path::Path;
+
+/// Designs read from a CSV: the original header and cells (carried to the output), and the
+/// parameter sets they describe.
+#[derive(Clone, Debug, Default)]
+pub struct DesignTable {
+    pub header: Vec<String>,
+    pub cells: Vec<Vec<String>>,
+    pub designs: Vec<Params>,
+}
+
+/// A column name that looks like a parameter (`m_…`, `k_…`, `c_…`) but is none: almost
+/// certainly a typo, so it is refused rather than carried through.
+fn looks_like_parameter(name: &str) -> bool {
+    let mut parts = name.splitn(2, '_');
+    matches!(parts.next(), Some("m" | "k" | "c"))
+        && parts
+            .next()
+            .is_some_and(|rest| !rest.is_empty() && rest.chars().all(|c| c.is_ascii_lowercase()))
+}
+
+impl DesignTable {
+    /// One design per row from `base` with the row's parameter columns applied.
+    pub fn read(path: &Path, base: &Params) -> Result<Self> {
+        let file_err = |message: String| Error::File {
+            path: path.to_path_buf(),
+            message,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| file_err(format!("cannot read designs: {e}")))?;
+        let header: Vec<String> = reader
+            .headers()
+            .map_err(|e| file_err(format!("cannot read header: {e}")))?
+            .iter()
+            .map(String::from)
+            .collect();
+        let mut param_cols = Vec::new();
+        for (col, name) in header.iter().enumerate() {
+            match param_index(name) {
+                Some(i) => {
+                    if param_cols.iter().any(|(_, j)| *j == i) {
+                        return Err(file_err(format!("column `{name}` appears twice")));
+                    }
+                    param_cols.push((col, i));
+                }
+                None if looks_like_parameter(name) => {
+                    return Err(Error::Csv {
+                        path: path.to_path_buf(),
+                        row: 1,
+                        column: name.clone(),
+                        message: format!(
+                            "unknown parameter; valid names are {} (columns not shaped like a parameter name are carried through unchanged)",
+                            PARAM_NAMES.join(", ")
+                        ),
+                    })
+                }
+                None => {}
+            }
+        }
+        let mut table = Self {
+            header: header.clone(),
+            ..Default::default()
+        };
+        for (i, record) in reader.records().enumerate() {
+            let row = i + 2;
+            let record = record.map_err(|e| file_err(format!("row {row}: {e}")))?;
+            let mut design = *base;
+            for &(col, pi) in &param_cols {
+                let cell = record.get(col).unwrap_or("");
+                let value: f64 = cell
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite())
+                    .ok_or_else(|| Error::Csv {
+                        path: path.to_path_buf(),
+                        row,
+                        column: header[col].clone(),
+                        message: format!(
+                            "`{cell}` is not a finite number ({})",
+                            crate::model::PARAM_UNITS[pi]
+                        ),
+                    })?;
+                design.set(pi, value);
+            }
+            design.validate().map_err(|e| Error::Csv {
+                path: path.to_path_buf(),
+                row,
+                column: "(design)".into(),
+                message: e.to_string(),
+            })?;
+            table.cells.push(record.iter().map(String::from).collect());
+            table.designs.push(design);
+        }
+        if table.designs.is_empty() {
+            return Err(file_err("no design rows below the header".into()));
+        }
+        Ok(table)
+    }
+
+    /// A table of plain designs whose columns are the named parameters.
+    pub fn from_designs(columns: &[usize], designs: Vec<Params>) -> Self {
+        let header = columns
+            .iter()
+            .map(|&i| PARAM_NAMES[i].to_string())
+            .collect();
+        let cells = designs
+            .iter()
+            .map(|d| columns.iter().map(|&i| format!("{}", d.get(i))).collect())
+            .collect();
+        Self {
+            header,
+            cells,
+            designs,
+        }
+    }
+}
+
+/// The metrics CSV header after the design's columns.
+pub fn metrics_header() -> Vec<String> {
+    let mut h = vec!["speed_kmh".to_string(), "road_seed".to_string()];
+    h.extend(METRIC_NAMES.iter().map(|s| s.to_string()));
+    h.push("violation".into());
+    h.push("feasible".into());
+    h
+}
+
+/// The metric cells of one row (scenario, metrics, violation, feasible).
+pub fn metrics_cells(scenario: &Scenario, m: &Metrics) -> Vec<String> {
+    let mut cells = vec![
+        format!("{}", scenario.speed_kmh),
+        scenario.road_seed.to_string(),
+    ];
+    cells.extend(m.values.iter().map(|v| format!("{v}")));
+    cells.push(format!("{}", m.violation));
+    cells.push(m.feasible.to_string());
+    cells
+}
+
+/// Writes one row per design × scenario (design-major, as the evaluator returns them).
+pub fn write_metrics(
+    out: impl Write,
+    table: &DesignTable,
+    scenarios: &[Scenario],
+    rows: &[Metrics],
+) -> Result<()> {
+    let io = |e: csv::Error| Error::Invalid(format!("cannot write metrics: {e}"));
+    let mut w = csv::Writer::from_writer(out);
+    let mut header = table.header.clone();
+    header.extend(metrics_header());
+    w.write_record(&header).map_err(io)?;
+    for (d, cells) in table.cells.iter().enumerate() {
+        for (s, scenario) in scenarios.iter().enumerate() {
+            let mut record = cells.clone();
+            record.extend(metrics_cells(scenario, &rows[d * scenarios.len() + s]));
+            w.write_record(&record).map_err(io)?;
+        }
+    }
+    w.flush()
+        .map_err(|e| Error::Invalid(format!("cannot write metrics: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn typo_columns_are_refused_and_others_carried() {
+        assert!(looks_like_parameter("k_ss"));
+        assert!(looks_like_parameter("c_x"));
+        assert!(!looks_like_parameter("label"));
+        assert!(!looks_like_parameter("k1"));
+        assert!(!looks_like_parameter("case_2"));
+    }
+}
