@@ -302,7 +302,11 @@ fn evaluate(args: EvaluateArgs) -> Result<()> {
         cfg.road.dx,
         cfg.run_settings(),
     )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", args.designs.display()))?;
+    .map_err(|e| match e {
+        // Design d (1-based) is on CSV row d + 1, below the header.
+        Error::Design { row, source } => anyhow::anyhow!("{}: row {}: {source}", args.designs.display(), row + 1),
+        other => anyhow::anyhow!(other),
+    })?;
     let evaluator = eval::make_evaluator(args.backend)?;
     let rows = evaluator.evaluate(&batch)?;
     match &args.out {

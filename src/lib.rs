@@ -21,6 +21,7 @@ pub mod error;
 pub mod eval;
 pub mod metrics;
 pub mod model;
+pub mod response;
 pub mod road;
 pub mod table;
 pub mod weighting;

@@ -327,7 +327,7 @@ pub fn linear_matrices(
 
 /// Largest `|R(λ·dt)|` over the eigenvalues λ of the linearised system, where
 /// `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24` is RK4's amplification factor. RK4 is stable when it is
-/// at most 1. The nonlinear springs are linearised at the constraint limits (`max_tyre`,
+/// at most 1 for every mode that does not grow physically (Re λ ≤ 0). The nonlinear springs are linearised at the constraint limits (`max_tyre`,
 /// `max_susp`, m) as well as at rest, so a design that stays inside its limits stays stable.
 pub fn rk4_amplification(params: &Params, dt: f64, max_tyre: f64, max_susp: f64) -> f64 {
     let mut worst: f64 = 0.0;
@@ -346,7 +346,10 @@ pub fn rk4_amplification(params: &Params, dt: f64, max_tyre: f64, max_susp: f64)
                 a[(DOF + i, DOF + j)] = mc[(i, j)];
             }
         }
-        for lambda in a.complex_eigenvalues().iter() {
+        // A mode with Re λ > 0 grows physically (a softening spring past its limit); no dt
+        // can fix that, and a run that diverges is reported as NaN, so only decaying and
+        // oscillating modes bound dt.
+        for lambda in a.complex_eigenvalues().iter().filter(|l| l.re <= 0.0) {
             let z = lambda * dt;
             let r = nalgebra::Complex::new(1.0, 0.0)
                 + z

@@ -1,0 +1,103 @@
+//! Frequency response of the linear model: the complex transfer functions from road
+//! displacement to every body, solved from `(−ω²M + iωC + K)·X = F` with nalgebra, and the
+//! spectral integrals that give the RMS of a response to a random road (the frequency-domain
+//! oracle the time-domain backends are tested against).
+
+use crate::model::{linear_matrices, Params, DOF};
+use crate::road::RoadSpec;
+use crate::weighting::wk_response;
+use nalgebra::{Complex, SMatrix, SVector};
+use std::f64::consts::PI;
+
+/// Transfer functions at one frequency, per metre of road displacement.
+#[derive(Clone, Copy, Debug)]
+pub struct Transfer {
+    /// Frequency (Hz).
+    pub f: f64,
+    /// Absolute displacements X_us … X_h (m/m).
+    pub x: [Complex<f64>; DOF],
+}
+
+impl Transfer {
+    /// Acceleration of body `i` ((m/s²)/m): −ω²·X_i.
+    pub fn accel(&self, i: usize) -> Complex<f64> {
+        let w = 2.0 * PI * self.f;
+        -w * w * self.x[i]
+    }
+    /// Suspension deflection X_s − X_us (m/m).
+    pub fn susp(&self) -> Complex<f64> {
+        self.x[1] - self.x[0]
+    }
+    /// Tyre deflection X_us − 1 (m/m).
+    pub fn tyre(&self) -> Complex<f64> {
+        self.x[0] - 1.0
+    }
+}
+
+/// Solves the linear model (k_tnl and k_snl are ignored) at frequency `f` (Hz).
+pub fn transfer(params: &Params, f: f64) -> Transfer {
+    let (m, c, k) = linear_matrices(&params.linearised(), 0.0, 0.0);
+    let w = 2.0 * PI * f;
+    let mut a = SMatrix::<Complex<f64>, DOF, DOF>::zeros();
+    for i in 0..DOF {
+        for j in 0..DOF {
+            a[(i, j)] = Complex::new(-w * w * m[(i, j)] + k[(i, j)], w * c[(i, j)]);
+        }
+    }
+    // The road acts through the (undamped) tyre spring only: F_us = k_t·x_r.
+    let mut rhs = SVector::<Complex<f64>, DOF>::zeros();
+    rhs[0] = Complex::new(params.values[crate::model::p::K_T], 0.0);
+    let x = a.lu().solve(&rhs).expect("the damped linear system is regular for f > 0");
+    Transfer { f, x: std::array::from_fn(|i| x[i]) }
+}
+
+/// Mean squares of a linear model's responses to a random road at speed `v` (m/s).
+#[derive(Clone, Copy, Debug)]
+pub struct SpectralMoments {
+    /// E[a_wh²] (m²/s⁴), head acceleration weighted by the analog W_k.
+    pub a_wh2: f64,
+    /// E[(x_s − x_us)²] (m²).
+    pub susp2: f64,
+    /// E[(x_us − x_r)²] (m²).
+    pub tyre2: f64,
+}
+
+/// `∫ |H(f)|² G_t(f) df` with the temporal road PSD `G_t(f) = G_d(f/v)/v`, integrated on a
+/// logarithmic grid from `1e-3` to `1e4` Hz (the road's energy above that is < 1e-9 m²).
+pub fn spectral_moments(params: &Params, road: &RoadSpec, v: f64) -> Option<SpectralMoments> {
+    road.psd(1.0)?;
+    let (f_lo, f_hi, n) = (1e-3_f64, 1e4_f64, 40_000);
+    let step = (f_hi / f_lo).ln() / n as f64;
+    let mut out = SpectralMoments { a_wh2: 0.0, susp2: 0.0, tyre2: 0.0 };
+    for i in 0..=n {
+        let f = f_lo * (step * i as f64).exp();
+        let weight = if i == 0 || i == n { 0.5 } else { 1.0 } * step * f; // df = f·d(ln f)
+        let g = road.psd(f / v).expect("random road") / v;
+        let h = transfer(params, f);
+        out.a_wh2 += (h.accel(DOF - 1) * wk_response(f)).norm_sqr() * g * weight;
+        out.susp2 += h.susp().norm_sqr() * g * weight;
+        out.tyre2 += h.tyre().norm_sqr() * g * weight;
+    }
+    Some(out)
+}
+
+/// Frequencies (Hz) of the local maxima of `gain` sampled at `freqs` (ascending).
+pub fn peaks(freqs: &[f64], gain: &[f64]) -> Vec<f64> {
+    (1..gain.len().saturating_sub(1)).filter(|&i| gain[i] > gain[i - 1] && gain[i] >= gain[i + 1]).map(|i| freqs[i]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn static_gain_is_one_and_high_frequency_isolated() {
+        let d = Params::default();
+        let low = transfer(&d, 1e-4);
+        for x in low.x {
+            assert!((x - 1.0).norm() < 1e-6);
+        }
+        let high = transfer(&d, 500.0);
+        assert!(high.x[7].norm() < 1e-6);
+    }
+}
