@@ -304,7 +304,9 @@ fn evaluate(args: EvaluateArgs) -> Result<()> {
     )
     .map_err(|e| match e {
         // Design d (1-based) is on CSV row d + 1, below the header.
-        Error::Design { row, source } => anyhow::anyhow!("{}: row {}: {source}", args.designs.display(), row + 1),
+        Error::Design { row, source } => {
+            anyhow::anyhow!("{}: row {}: {source}", args.designs.display(), row + 1)
+        }
         other => anyhow::anyhow!(other),
     })?;
     let evaluator = eval::make_evaluator(args.backend)?;
@@ -521,7 +523,7 @@ fn bench(args: BenchArgs) -> Result<()> {
                 adapter: label.clone(),
                 designs: n,
                 wall_s: wall,
-                kernel_s: eval::gpu::last_kernel_seconds(evaluator.as_ref()),
+                kernel_s: evaluator.last_kernel_seconds(),
                 designs_per_s: n as f64 / wall,
             };
             eprintln!(

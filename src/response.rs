@@ -47,8 +47,14 @@ pub fn transfer(params: &Params, f: f64) -> Transfer {
     // The road acts through the (undamped) tyre spring only: F_us = k_t·x_r.
     let mut rhs = SVector::<Complex<f64>, DOF>::zeros();
     rhs[0] = Complex::new(params.values[crate::model::p::K_T], 0.0);
-    let x = a.lu().solve(&rhs).expect("the damped linear system is regular for f > 0");
-    Transfer { f, x: std::array::from_fn(|i| x[i]) }
+    let x = a
+        .lu()
+        .solve(&rhs)
+        .expect("the damped linear system is regular for f > 0");
+    Transfer {
+        f,
+        x: std::array::from_fn(|i| x[i]),
+    }
 }
 
 /// Mean squares of a linear model's responses to a random road at speed `v` (m/s).
@@ -68,7 +74,11 @@ pub fn spectral_moments(params: &Params, road: &RoadSpec, v: f64) -> Option<Spec
     road.psd(1.0)?;
     let (f_lo, f_hi, n) = (1e-3_f64, 1e4_f64, 40_000);
     let step = (f_hi / f_lo).ln() / n as f64;
-    let mut out = SpectralMoments { a_wh2: 0.0, susp2: 0.0, tyre2: 0.0 };
+    let mut out = SpectralMoments {
+        a_wh2: 0.0,
+        susp2: 0.0,
+        tyre2: 0.0,
+    };
     for i in 0..=n {
         let f = f_lo * (step * i as f64).exp();
         let weight = if i == 0 || i == n { 0.5 } else { 1.0 } * step * f; // df = f·d(ln f)
@@ -83,7 +93,10 @@ pub fn spectral_moments(params: &Params, road: &RoadSpec, v: f64) -> Option<Spec
 
 /// Frequencies (Hz) of the local maxima of `gain` sampled at `freqs` (ascending).
 pub fn peaks(freqs: &[f64], gain: &[f64]) -> Vec<f64> {
-    (1..gain.len().saturating_sub(1)).filter(|&i| gain[i] > gain[i - 1] && gain[i] >= gain[i + 1]).map(|i| freqs[i]).collect()
+    (1..gain.len().saturating_sub(1))
+        .filter(|&i| gain[i] > gain[i - 1] && gain[i] >= gain[i + 1])
+        .map(|i| freqs[i])
+        .collect()
 }
 
 #[cfg(test)]

@@ -102,6 +102,60 @@ impl Biquad {
     }
 }
 
+/// A biquad realised in delta-operator form, `δ = (z − 1)/T`: the form the f32 GPU kernel
+/// runs. The direct forms are hopeless in f32 at fs = 2 kHz: W_k's 0.4 Hz high-pass has poles
+/// so close to z = 1 that `1 + a1 + a2 ≈ 1.6e-6`, and rounding a1, a2 to f32 moves its corner by
+/// several percent. In delta form the coefficients are `α1 ≈ √2·ω`, `α0 ≈ ω²`: no cancellation.
+///
+/// With `H = d + (g1·δ + g0)/(δ² + α1·δ + α0)` and states ξ1, ξ2:
+/// `y = d·u + g0·ξ1 + g1·ξ2`, `ξ1 += T·ξ2`, `ξ2 += T·(u − α0·ξ1 − α1·ξ2)` (old ξ on the right).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeltaBiquad {
+    pub d: f64,
+    pub g0: f64,
+    pub g1: f64,
+    pub alpha0: f64,
+    pub alpha1: f64,
+    /// Sample period T (s).
+    pub t: f64,
+}
+
+impl DeltaBiquad {
+    /// The same transfer function as `b` at sample period `t` (s), converted in f64.
+    pub fn from_biquad(b: &Biquad, t: f64) -> Self {
+        // z = 1 + Tδ in numerator b0 z² + b1 z + b2 and denominator z² + a1 z + a2, over T².
+        let alpha1 = (2.0 + b.a1) / t;
+        let alpha0 = (1.0 + b.a1 + b.a2) / (t * t);
+        let n1 = (2.0 * b.b0 + b.b1) / t;
+        let n0 = (b.b0 + b.b1 + b.b2) / (t * t);
+        Self {
+            d: b.b0,
+            g0: n0 - b.b0 * alpha0,
+            g1: n1 - b.b0 * alpha1,
+            alpha0,
+            alpha1,
+            t,
+        }
+    }
+
+    /// Filters one sample in f32, exactly as the GPU kernel does (`xi` holds ξ1, ξ2).
+    pub fn push_f32(&self, xi: &mut [f32; 2], u: f32) -> f32 {
+        let (d, g0, g1, a0, a1, t) = (
+            self.d as f32,
+            self.g0 as f32,
+            self.g1 as f32,
+            self.alpha0 as f32,
+            self.alpha1 as f32,
+            self.t as f32,
+        );
+        let y = d * u + g0 * xi[0] + g1 * xi[1];
+        let x1 = xi[0] + t * xi[1];
+        let x2 = xi[1] + t * (u - a0 * xi[0] - a1 * xi[1]);
+        *xi = [x1, x2];
+        y
+    }
+}
+
 /// W_k as cascaded biquads at sampling rate `fs = 1/dt` (Hz).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WkFilter {
@@ -190,6 +244,36 @@ mod tests {
             );
             f *= 1.05;
         }
+    }
+
+    #[test]
+    fn delta_form_in_f32_matches_the_f64_biquads() {
+        let fs = 2000.0;
+        let filter = WkFilter::new(fs);
+        let delta = filter
+            .sections
+            .map(|b| DeltaBiquad::from_biquad(&b, 1.0 / fs));
+        let mut reference = WkState::default();
+        let mut xi = [[0f32; 2]; SECTIONS];
+        let (mut err2, mut ref2) = (0.0, 0.0);
+        for i in 0..40_000 {
+            let t = i as f64 / fs;
+            let u = (2.0 * PI * 0.7 * t).sin()
+                + 0.5 * (2.0 * PI * 4.1 * t).sin()
+                + 0.2 * (2.0 * PI * 13.0 * t).cos();
+            let y = reference.push(&filter, u);
+            let mut v = u as f32;
+            for (sec, x) in delta.iter().zip(xi.iter_mut()) {
+                v = sec.push_f32(x, v);
+            }
+            err2 += (v as f64 - y).powi(2);
+            ref2 += y * y;
+        }
+        assert!(
+            (err2 / ref2).sqrt() < 1e-5,
+            "relative rms error {}",
+            (err2 / ref2).sqrt()
+        );
     }
 
     #[test]

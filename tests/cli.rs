@@ -18,12 +18,26 @@ fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> std::path::PathBuf 
 #[test]
 fn evaluate_writes_one_row_per_design_speed_and_seed() {
     let dir = tempfile::tempdir().unwrap();
-    let designs = write(&dir, "d.csv", "label,k_s,c_c\nclassical,23500,200\nsoft,11750,1500\n");
+    let designs = write(
+        &dir,
+        "d.csv",
+        "label,k_s,c_c\nclassical,23500,200\nsoft,11750,1500\n",
+    );
     let out = dir.path().join("m.csv");
     ridepop()
         .args(["evaluate", "--designs"])
         .arg(&designs)
-        .args(["--speed", "50,80", "--road-seed", "0..1", "--duration", "1", "--backend", "cpu", "--out"])
+        .args([
+            "--speed",
+            "50,80",
+            "--road-seed",
+            "0..1",
+            "--duration",
+            "1",
+            "--backend",
+            "cpu",
+            "--out",
+        ])
         .arg(&out)
         .assert()
         .success();
@@ -46,7 +60,16 @@ fn evaluate_prints_to_stdout_without_out() {
     let dir = tempfile::tempdir().unwrap();
     let designs = write(&dir, "d.csv", "k_s\n20000\n");
     ridepop()
-        .args(["evaluate", "--backend", "cpu", "--duration", "0.5", "--road", "bump", "--designs"])
+        .args([
+            "evaluate",
+            "--backend",
+            "cpu",
+            "--duration",
+            "0.5",
+            "--road",
+            "bump",
+            "--designs",
+        ])
         .arg(&designs)
         .assert()
         .success()
@@ -57,7 +80,14 @@ fn evaluate_fails(csv: &str, extra: &[&str], needles: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let designs = write(&dir, "d.csv", csv);
     let mut assert = ridepop()
-        .args(["evaluate", "--backend", "cpu", "--duration", "0.5", "--designs"])
+        .args([
+            "evaluate",
+            "--backend",
+            "cpu",
+            "--duration",
+            "0.5",
+            "--designs",
+        ])
         .arg(&designs)
         .args(extra)
         .assert()
@@ -71,7 +101,11 @@ fn evaluate_fails(csv: &str, extra: &[&str], needles: &[&str]) {
 
 #[test]
 fn non_numeric_cell_names_row_and_column() {
-    evaluate_fails("k_s,c_s\n23500,700\n23500,abc\n", &[], &["row 3", "c_s", "abc"]);
+    evaluate_fails(
+        "k_s,c_s\n23500,700\n23500,abc\n",
+        &[],
+        &["row 3", "c_s", "abc"],
+    );
 }
 
 #[test]
@@ -92,13 +126,23 @@ fn out_of_range_value_names_bound() {
 
 #[test]
 fn unstable_dt_is_refused_with_the_stable_bound() {
-    evaluate_fails("k_s\n23500\n", &["--dt", "0.002"], &["row 2", "unstable", "largest stable step", "--dt"]);
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--dt", "0.002"],
+        &["row 2", "unstable", "largest stable step", "--dt"],
+    );
 }
 
 #[test]
 fn missing_file_is_named() {
     ridepop()
-        .args(["evaluate", "--designs", "/nonexistent/designs.csv", "--backend", "cpu"])
+        .args([
+            "evaluate",
+            "--designs",
+            "/nonexistent/designs.csv",
+            "--backend",
+            "cpu",
+        ])
         .assert()
         .failure()
         .stderr(predicate::str::contains("/nonexistent/designs.csv"));
@@ -106,44 +150,88 @@ fn missing_file_is_named() {
 
 #[test]
 fn bad_lists_and_config_keys_are_explained() {
-    evaluate_fails("k_s\n23500\n", &["--speed", "50:x:10"], &["--speed", "50:120:10"]);
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--speed", "50:x:10"],
+        &["--speed", "50:120:10"],
+    );
     evaluate_fails("k_s\n23500\n", &["--road-seed", "5..2"], &["--road-seed"]);
     let dir = tempfile::tempdir().unwrap();
     let cfg = write(&dir, "c.toml", "[simulation]\ndtt = 0.001\n");
-    evaluate_fails("k_s\n23500\n", &["--config", cfg.to_str().unwrap()], &["c.toml", "dtt"]);
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--config", cfg.to_str().unwrap()],
+        &["c.toml", "dtt"],
+    );
 }
 
 #[test]
 fn road_file_that_is_too_short_or_uneven_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let short = write(&dir, "short.csv", "x,z\n0,0\n0.005,0.001\n0.01,0\n");
-    evaluate_fails("k_s\n23500\n", &["--road-file", short.to_str().unwrap()], &["long", "--duration"]);
-    let uneven = write(&dir, "uneven.csv", "x,z\n0,0\n0.005,0.001\n0.02,0\n0.025,0\n");
-    evaluate_fails("k_s\n23500\n", &["--road-file", uneven.to_str().unwrap()], &["uneven.csv", "uniform"]);
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--road-file", short.to_str().unwrap()],
+        &["long", "--duration"],
+    );
+    let uneven = write(
+        &dir,
+        "uneven.csv",
+        "x,z\n0,0\n0.005,0.001\n0.02,0\n0.025,0\n",
+    );
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--road-file", uneven.to_str().unwrap()],
+        &["uneven.csv", "uniform"],
+    );
 }
 
 #[test]
 fn road_export_round_trips_through_road_file() {
     let dir = tempfile::tempdir().unwrap();
     let road = dir.path().join("road.csv");
-    ridepop().args(["road", "--road-seed", "3", "--length", "30", "--out"]).arg(&road).assert().success();
+    ridepop()
+        .args(["road", "--road-seed", "3", "--length", "30", "--out"])
+        .arg(&road)
+        .assert()
+        .success();
     let text = fs::read_to_string(&road).unwrap();
     assert!(text.starts_with("x,z\n0,"));
     let designs = write(&dir, "d.csv", "k_s\n23500\n");
     let run = |extra: &[&str]| {
         let out = ridepop()
-            .args(["evaluate", "--backend", "cpu", "--duration", "1", "--designs"])
+            .args([
+                "evaluate",
+                "--backend",
+                "cpu",
+                "--duration",
+                "1",
+                "--designs",
+            ])
             .arg(&designs)
             .args(extra)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         String::from_utf8(out.stdout).unwrap()
     };
     let from_file = run(&["--road-file", road.to_str().unwrap()]);
     let generated = run(&["--road-seed", "3"]);
     // Same profile, so the same metrics (the file's x values round-trip exactly).
-    let metrics = |s: &str| s.lines().nth(1).unwrap().split(',').skip(3).take(12).map(|c| c.parse::<f64>().unwrap()).collect::<Vec<_>>();
+    let metrics = |s: &str| {
+        s.lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .skip(3)
+            .take(12)
+            .map(|c| c.parse::<f64>().unwrap())
+            .collect::<Vec<_>>()
+    };
     for (a, b) in metrics(&from_file).iter().zip(metrics(&generated)) {
         assert!((a - b).abs() <= 1e-9 * b.abs(), "{a} vs {b}");
     }
@@ -154,11 +242,22 @@ fn simulate_prints_units_and_constraint_check_and_writes_series() {
     let dir = tempfile::tempdir().unwrap();
     let series = dir.path().join("s.csv");
     ridepop()
-        .args(["simulate", "--set", "k_s=11750", "--duration", "1", "--series"])
+        .args([
+            "simulate",
+            "--set",
+            "k_s=11750",
+            "--duration",
+            "1",
+            "--series",
+        ])
         .arg(&series)
         .assert()
         .success()
-        .stdout(predicate::str::contains("a_wh").and(predicate::str::contains("m/s²")).and(predicate::str::contains("<= 4.5")));
+        .stdout(
+            predicate::str::contains("a_wh")
+                .and(predicate::str::contains("m/s²"))
+                .and(predicate::str::contains("<= 4.5")),
+        );
     let text = fs::read_to_string(&series).unwrap();
     assert!(text.starts_with("t,road,x_us,x_s,x_f,x_c,x_tp,x_lt,x_ut,x_h,a_us,"));
     assert_eq!(text.lines().count(), 1 + 2000);
@@ -166,5 +265,9 @@ fn simulate_prints_units_and_constraint_check_and_writes_series() {
 
 #[test]
 fn simulate_refuses_unknown_set() {
-    ridepop().args(["simulate", "--set", "k_q=5"]).assert().failure().stderr(predicate::str::contains("k_q").and(predicate::str::contains("k_s")));
+    ridepop()
+        .args(["simulate", "--set", "k_q=5"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("k_q").and(predicate::str::contains("k_s")));
 }

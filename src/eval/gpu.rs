@@ -1,29 +1,726 @@
-//! The wgpu backend (placeholder while the core lands).
+//! The wgpu backend: `shaders/simulate.wgsl` integrates one (design, scenario) run per
+//! invocation in f32, with every state and accumulator in registers, the road profiles in one
+//! shared read-only buffer and the W_k coefficients (computed in f64 here) in a uniform.
+//!
+//! Following wgpu's `repeated_compute` example, the device, pipeline and buffers are created
+//! once and reused; a call uploads designs and roads, records dispatches of at most
+//! [`STEPS_PER_DISPATCH`] steps each (the state stays on the device between them), copies the
+//! 12 reductions per run to a staging buffer, maps and reads it. Batches larger than the
+//! device's buffer limits are processed in chunks; grids wider than 65 535 workgroups are laid
+//! out in 2-D. Every wait on the device has a timeout, and validation errors are caught with
+//! error scopes.
+
 use super::{Batch, Evaluator};
 use crate::error::{Error, Result};
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, REDUCTION_COUNT};
+use crate::model::PARAM_COUNT;
+use crate::weighting::DeltaBiquad;
+use bytemuck::{Pod, Zeroable};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
-pub struct GpuEvaluator;
+/// Invocations per workgroup.
+pub const WORKGROUP_SIZE: u32 = 64;
+/// f32 words of per-run state kept between dispatches: 16 states, 2 × 8 W_k delays,
+/// 8 sums, 8 compensations, 4 maxima.
+pub const STATE_WORDS: u32 = 52;
+/// RK4 steps per dispatch: 1 s of simulated time at dt = 0.5 ms. Short enough that no single
+/// dispatch trips a display driver's watchdog even for 100 000 runs on a small GPU.
+pub const STEPS_PER_DISPATCH: u32 = 2000;
+/// Dispatches recorded per submission.
+const DISPATCHES_PER_SUBMIT: usize = 8;
+/// Workgroups per grid dimension allowed by WebGPU.
+const MAX_WORKGROUPS_PER_DIM: u32 = 65_535;
+
+/// The shader source with the Rust-side constants prepended: the one string that feeds both
+/// the pipeline and the naga validation test.
+pub fn shader_source() -> String {
+    format!(
+        "const WORKGROUP_SIZE: u32 = {WORKGROUP_SIZE}u;\nconst PARAM_COUNT: u32 = {PARAM_COUNT}u;\nconst REDUCTION_COUNT: u32 = {REDUCTION_COUNT}u;\nconst STATE_WORDS: u32 = {STATE_WORDS}u;\n{}",
+        include_str!("../../shaders/simulate.wgsl")
+    )
+}
+
+/// One W_k section in delta form ([`crate::weighting::DeltaBiquad`]) as the shader reads it,
+/// padded to 32 bytes for the uniform array stride.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuBiquad {
+    pub d: f32,
+    pub g0: f32,
+    pub g1: f32,
+    pub alpha0: f32,
+    pub alpha1: f32,
+    /// Sample period T (s).
+    pub t: f32,
+    pub pad0: f32,
+    pub pad1: f32,
+}
+
+/// The uniform block `RunConstants` of the shader.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct RunConstants {
+    pub wk: [GpuBiquad; 4],
+    /// N, samples per run.
+    pub steps: u32,
+    pub steps_per_dispatch: u32,
+    /// Runs in this chunk.
+    pub jobs: u32,
+    pub n_scenarios: u32,
+    /// Invocations per grid row (2-D layout of large grids).
+    pub row_stride: u32,
+    /// Global index of this chunk's first run.
+    pub job_offset: u32,
+    /// RK4 step (s).
+    pub dt: f32,
+    pub pad0: f32,
+}
+
+/// Per-scenario road access as the shader reads it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct ScenarioGpu {
+    /// High part of the road advance per half step (grid units), with few enough mantissa
+    /// bits that `m · adv_hi` is exact in f32 for m < 2¹⁸.
+    pub adv_hi: f32,
+    /// The rest of the advance.
+    pub adv_lo: f32,
+    /// First word of this scenario's profile in the road buffer.
+    pub road_offset: u32,
+    /// Index of the profile's last point.
+    pub road_last: u32,
+}
+
+/// Splits an advance so that its high part has 6 significant bits.
+pub fn split_advance(adv: f64) -> (f32, f32) {
+    if adv == 0.0 {
+        return (0.0, 0.0);
+    }
+    let e = adv.abs().log2().floor();
+    let quantum = 2f64.powf(e - 5.0);
+    let hi = (adv / quantum).round() * quantum;
+    (hi as f32, (adv - hi) as f32)
+}
+
+/// What the adapter search found, for `ridepop devices`.
+pub fn list_adapters() -> Vec<String> {
+    let (_, adapters) = enumerate();
+    adapters
+        .iter()
+        .map(|a| {
+            let info = a.get_info();
+            let l = a.limits();
+            format!(
+                "{} | backend {:?} | type {:?} | driver {} {} | max storage binding {} MiB | max workgroups/dim {} | timestamps {}",
+                info.name,
+                info.backend,
+                info.device_type,
+                info.driver,
+                info.driver_info,
+                l.max_storage_buffer_binding_size / (1 << 20),
+                l.max_compute_workgroups_per_dimension,
+                a.features().contains(wgpu::Features::TIMESTAMP_QUERY)
+            )
+        })
+        .collect()
+}
+
+/// All adapters of the backends named by `WGPU_BACKEND` (all when unset), filtered by
+/// `WGPU_ADAPTER_NAME` (a case-insensitive substring) when set.
+fn enumerate() -> (wgpu::Instance, Vec<wgpu::Adapter>) {
+    // GL is left out unless asked for: its compute support is patchy and it prints noise
+    // without a display.
+    let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends,
+        ..wgpu::InstanceDescriptor::new_without_display_handle_from_env()
+    });
+    let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    if let Ok(name) = std::env::var("WGPU_ADAPTER_NAME") {
+        let name = name.to_lowercase();
+        adapters.retain(|a| a.get_info().name.to_lowercase().contains(&name));
+    }
+    (instance, adapters)
+}
+
+fn rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// Device buffers, reused across calls while large enough.
+struct Buffers {
+    jobs: u64,
+    designs: u64,
+    scenarios: u64,
+    road: u64,
+    uniform: wgpu::Buffer,
+    params: wgpu::Buffer,
+    scenario: wgpu::Buffer,
+    road_buf: wgpu::Buffer,
+    /// Kept alive with the bind group that uses it.
+    _state: wgpu::Buffer,
+    progress: wgpu::Buffer,
+    reductions: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The GPU backend.
+pub struct GpuEvaluator {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    info: wgpu::AdapterInfo,
+    limits: wgpu::Limits,
+    timestamps: Option<wgpu::QuerySet>,
+    buffers: Mutex<Option<Buffers>>,
+    last_kernel: Mutex<Option<f64>>,
+    lost: Arc<Mutex<Option<String>>>,
+}
 
 impl GpuEvaluator {
-    pub fn new(_allow_cpu_adapter: bool) -> Result<Self> {
-        Err(Error::NoGpu("the GPU backend is not built yet".into()))
+    /// Opens the best adapter: a discrete GPU first. A CPU-type adapter (lavapipe, llvmpipe,
+    /// WARP) is used only if `allow_cpu_adapter` (an explicit `--backend gpu`), since the CPU
+    /// backend beats it.
+    pub fn new(allow_cpu_adapter: bool) -> Result<Self> {
+        let (_instance, mut adapters) = enumerate();
+        if adapters.is_empty() {
+            let hint = match std::env::var("WGPU_ADAPTER_NAME") {
+                Ok(n) => format!("no adapter matches WGPU_ADAPTER_NAME={n}"),
+                Err(_) => "wgpu found no adapter (on Linux without a GPU, install mesa-vulkan-drivers for lavapipe)".into(),
+            };
+            return Err(Error::NoGpu(hint));
+        }
+        adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let adapter = adapters.remove(0);
+        let info = adapter.get_info();
+        if info.device_type == wgpu::DeviceType::Cpu && !allow_cpu_adapter {
+            return Err(Error::NoGpu(format!(
+                "only a CPU-emulated adapter ({}) was found; the CPU backend is faster",
+                info.name
+            )));
+        }
+        let supported = adapter.limits();
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: supported.max_storage_buffer_binding_size,
+            max_buffer_size: supported.max_buffer_size,
+            // The kernel binds six storage buffers (downlevel defaults allow four).
+            max_storage_buffers_per_shader_stage: 6,
+            max_compute_workgroups_per_dimension: supported.max_compute_workgroups_per_dimension,
+            ..wgpu::Limits::downlevel_defaults()
+        };
+        if supported.max_storage_buffers_per_shader_stage < 6 {
+            return Err(Error::NoGpu(format!(
+                "{} allows {} storage buffers per shader stage; the kernel needs 6",
+                info.name, supported.max_storage_buffers_per_shader_stage
+            )));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("ridepop"),
+            required_features: features,
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::NoGpu(format!("{} refused a device: {e}", info.name)))?;
+        let lost = Arc::new(Mutex::new(None));
+        let lost_cb = lost.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            *lost_cb.lock().unwrap_or_else(|p| p.into_inner()) =
+                Some(format!("device lost ({reason:?}): {msg}"));
+        });
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("simulate.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shader_source().into()),
+        });
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let ro = wgpu::BufferBindingType::Storage { read_only: true };
+        let rw = wgpu::BufferBindingType::Storage { read_only: false };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ridepop"),
+            entries: &[
+                entry(0, wgpu::BufferBindingType::Uniform),
+                entry(1, ro),
+                entry(2, ro),
+                entry(3, ro),
+                entry(4, rw),
+                entry(5, rw),
+                entry(6, rw),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("ridepop"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("simulate"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("simulate"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!(
+                "shader or pipeline rejected by {}: {e}",
+                info.name
+            )));
+        }
+        let timestamps = (!features.is_empty()).then(|| {
+            device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("kernel time"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2,
+            })
+        });
+        Ok(Self {
+            device,
+            queue,
+            pipeline,
+            layout,
+            info,
+            limits,
+            timestamps,
+            buffers: Mutex::new(None),
+            last_kernel: Mutex::new(None),
+            lost,
+        })
+    }
+
+    /// The adapter's name and type.
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.info
+    }
+
+    /// Largest number of runs one chunk may hold under the device's buffer limits.
+    fn max_chunk_jobs(&self) -> u64 {
+        let binding =
+            (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size);
+        let per_job = STATE_WORDS as u64 * 4;
+        (binding / per_job)
+            .max(1)
+            .min(MAX_WORKGROUPS_PER_DIM as u64 * MAX_WORKGROUPS_PER_DIM as u64)
+    }
+
+    fn ensure_buffers(
+        &self,
+        slot: &mut Option<Buffers>,
+        jobs: u64,
+        designs: u64,
+        scenarios: u64,
+        road: u64,
+    ) {
+        if let Some(b) = slot.as_ref() {
+            if b.jobs >= jobs && b.designs >= designs && b.scenarios >= scenarios && b.road >= road
+            {
+                return;
+            }
+        }
+        let grow = |have: Option<u64>, need: u64| have.map_or(need, |h| h.max(need));
+        let old = slot.as_ref();
+        let jobs = grow(old.map(|b| b.jobs), jobs);
+        let designs = grow(old.map(|b| b.designs), designs);
+        let scenarios = grow(old.map(|b| b.scenarios), scenarios);
+        let road = grow(old.map(|b| b.road), road);
+        let d = &self.device;
+        let buf = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        use wgpu::BufferUsages as U;
+        let uniform = buf(
+            "constants",
+            std::mem::size_of::<RunConstants>() as u64,
+            U::UNIFORM | U::COPY_DST,
+        );
+        let params = buf(
+            "params",
+            designs * PARAM_COUNT as u64 * 4,
+            U::STORAGE | U::COPY_DST,
+        );
+        let scenario = buf(
+            "scenarios",
+            scenarios * std::mem::size_of::<ScenarioGpu>() as u64,
+            U::STORAGE | U::COPY_DST,
+        );
+        let road_buf = buf("road", road * 4, U::STORAGE | U::COPY_DST);
+        let state = buf("state", jobs * STATE_WORDS as u64 * 4, U::STORAGE);
+        let progress = buf("progress", jobs * 4, U::STORAGE | U::COPY_DST);
+        let reductions = buf(
+            "reductions",
+            jobs * REDUCTION_COUNT as u64 * 4 + 16,
+            U::STORAGE | U::COPY_SRC,
+        );
+        let staging = buf(
+            "staging",
+            jobs * REDUCTION_COUNT as u64 * 4 + 16,
+            U::MAP_READ | U::COPY_DST,
+        );
+        let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ridepop"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: scenario.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: road_buf.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: state.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: progress.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: reductions.as_entire_binding(),
+                },
+            ],
+        });
+        *slot = Some(Buffers {
+            jobs,
+            designs,
+            scenarios,
+            road,
+            uniform,
+            params,
+            scenario,
+            road_buf,
+            _state: state,
+            progress,
+            reductions,
+            staging,
+            bind_group,
+        });
+    }
+
+    fn check_lost(&self) -> Result<()> {
+        match self.lost.lock().unwrap_or_else(|p| p.into_inner()).clone() {
+            Some(msg) => Err(Error::Gpu(format!("{}: {msg}", self.info.name))),
+            None => Ok(()),
+        }
+    }
+
+    /// Waits for the queue with a timeout scaled to the work submitted.
+    fn wait(&self, index: wgpu::SubmissionIndex, timeout: Duration) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: Some(timeout),
+            })
+            .map_err(|e| {
+                Error::Gpu(format!(
+                    "waiting for {} failed after at most {:.0} s: {e}",
+                    self.info.name,
+                    timeout.as_secs_f64()
+                ))
+            })?;
+        self.check_lost()
+    }
+
+    /// Runs one chunk of `jobs` runs starting at global run `offset`; returns their reductions.
+    fn run_chunk(
+        &self,
+        bufs: &Buffers,
+        batch: &Batch,
+        offset: u64,
+        jobs: u64,
+        wk: [GpuBiquad; 4],
+        timeout: Duration,
+    ) -> Result<(Vec<f32>, Option<f64>)> {
+        let groups = (jobs as u32).div_ceil(WORKGROUP_SIZE);
+        let (gx, gy) = if groups <= MAX_WORKGROUPS_PER_DIM {
+            (groups, 1)
+        } else {
+            (
+                MAX_WORKGROUPS_PER_DIM,
+                groups.div_ceil(MAX_WORKGROUPS_PER_DIM),
+            )
+        };
+        let constants = RunConstants {
+            wk,
+            steps: batch.steps as u32,
+            steps_per_dispatch: STEPS_PER_DISPATCH,
+            jobs: jobs as u32,
+            n_scenarios: batch.scenarios.len() as u32,
+            row_stride: gx * WORKGROUP_SIZE,
+            job_offset: offset as u32,
+            dt: batch.settings.dt as f32,
+            pad0: 0.0,
+        };
+        self.queue
+            .write_buffer(&bufs.uniform, 0, bytemuck::bytes_of(&constants));
+        self.queue.write_buffer(
+            &bufs.progress,
+            0,
+            bytemuck::cast_slice(&vec![0u32; jobs as usize]),
+        );
+        let dispatches = batch.steps.div_ceil(STEPS_PER_DISPATCH as usize);
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut last = None;
+        let mut done = 0;
+        while done < dispatches {
+            let mut encoder = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("simulate"),
+                });
+            let count = DISPATCHES_PER_SUBMIT.min(dispatches - done);
+            for i in 0..count {
+                let global = done + i;
+                let timestamp_writes = self.timestamps.as_ref().and_then(|qs| {
+                    let begin = (global == 0).then_some(0);
+                    let end = (global + 1 == dispatches).then_some(1);
+                    (begin.is_some() || end.is_some()).then_some(wgpu::ComputePassTimestampWrites {
+                        query_set: qs,
+                        beginning_of_pass_write_index: begin,
+                        end_of_pass_write_index: end,
+                    })
+                });
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("rk4"),
+                    timestamp_writes,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bufs.bind_group, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            done += count;
+            if done == dispatches {
+                let bytes = jobs * REDUCTION_COUNT as u64 * 4;
+                encoder.copy_buffer_to_buffer(&bufs.reductions, 0, &bufs.staging, 0, bytes);
+            }
+            last = Some(self.queue.submit([encoder.finish()]));
+        }
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!(
+                "{} rejected the dispatch: {e}",
+                self.info.name
+            )));
+        }
+        self.wait(last.expect("at least one dispatch"), timeout)?;
+        let kernel = self.read_kernel_time()?;
+        let bytes = jobs * REDUCTION_COUNT as u64 * 4;
+        let slice = bufs.staging.slice(0..bytes);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        let index = self.queue.submit([]);
+        self.wait(index, timeout)?;
+        rx.recv_timeout(timeout)
+            .map_err(|_| Error::Gpu("the readback buffer never mapped".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping the readback buffer failed: {e}")))?;
+        let data: Vec<f32> = {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Gpu(format!("reading the readback buffer failed: {e}")))?;
+            bytemuck::cast_slice(&view).to_vec()
+        };
+        bufs.staging.unmap();
+        Ok((data, kernel))
+    }
+
+    fn read_kernel_time(&self) -> Result<Option<f64>> {
+        let Some(qs) = &self.timestamps else {
+            return Ok(None);
+        };
+        let resolve = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let read = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps read"),
+            size: 16,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        encoder.resolve_query_set(qs, 0..2, &resolve, 0);
+        encoder.copy_buffer_to_buffer(&resolve, 0, &read, 0, 16);
+        self.queue.submit([encoder.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        read.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        let index = self.queue.submit([]);
+        self.wait(index, Duration::from_secs(10))?;
+        let ok = matches!(rx.recv_timeout(Duration::from_secs(10)), Ok(Ok(())));
+        if !ok {
+            return Ok(None);
+        }
+        let ticks: Vec<u64> = match read.slice(..).get_mapped_range() {
+            Ok(view) => bytemuck::cast_slice(&view).to_vec(),
+            Err(_) => return Ok(None),
+        };
+        read.unmap();
+        let period_ns = self.queue.get_timestamp_period() as f64;
+        Ok((ticks[1] > ticks[0]).then(|| (ticks[1] - ticks[0]) as f64 * period_ns * 1e-9))
     }
 }
 
 impl Evaluator for GpuEvaluator {
     fn describe(&self) -> String {
-        "gpu".into()
+        let kind = if self.info.device_type == wgpu::DeviceType::Cpu {
+            "CPU emulation, not GPU performance"
+        } else {
+            "GPU"
+        };
+        format!(
+            "{} ({:?}, {:?}; {kind})",
+            self.info.name, self.info.backend, self.info.device_type
+        )
     }
-    fn evaluate(&self, _batch: &Batch) -> Result<Vec<Metrics>> {
-        Err(Error::NoGpu("the GPU backend is not built yet".into()))
+
+    fn last_kernel_seconds(&self) -> Option<f64> {
+        *self.last_kernel.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
+        self.check_lost()?;
+        if batch.is_empty() {
+            return Ok(Vec::new());
+        }
+        let total = batch.len() as u64;
+        if total > u32::MAX as u64 || batch.steps > (1 << 23) {
+            return Err(Error::Invalid(format!("{total} runs × {} steps exceeds the GPU backend's 32-bit indexing; split the batch", batch.steps)));
+        }
+        let wk = batch.filter.sections.map(|b| {
+            let s = DeltaBiquad::from_biquad(&b, batch.settings.dt);
+            GpuBiquad {
+                d: s.d as f32,
+                g0: s.g0 as f32,
+                g1: s.g1 as f32,
+                alpha0: s.alpha0 as f32,
+                alpha1: s.alpha1 as f32,
+                t: s.t as f32,
+                ..Default::default()
+            }
+        });
+        // Designs, scenarios and one concatenated road buffer.
+        let params: Vec<f32> = batch
+            .designs
+            .iter()
+            .flat_map(|d| d.values.map(|v| v as f32))
+            .collect();
+        let mut road: Vec<f32> = Vec::new();
+        let mut offsets = Vec::new();
+        for r in &batch.roads {
+            offsets.push(road.len() as u32);
+            road.extend(r.z.iter().map(|&z| z as f32));
+        }
+        let scenarios: Vec<ScenarioGpu> = (0..batch.scenarios.len())
+            .map(|s| {
+                let (adv_hi, adv_lo) = split_advance(batch.half_step_advance(s));
+                let r = batch.scenario_road[s];
+                ScenarioGpu {
+                    adv_hi,
+                    adv_lo,
+                    road_offset: offsets[r],
+                    road_last: (batch.roads[r].z.len() - 1) as u32,
+                }
+            })
+            .collect();
+        let max_binding = self.limits.max_storage_buffer_binding_size as u64;
+        for (what, bytes) in [
+            ("road profiles", road.len() as u64 * 4),
+            ("design parameters", params.len() as u64 * 4),
+        ] {
+            if bytes > max_binding {
+                return Err(Error::Gpu(format!("{what} need {bytes} bytes, more than the device's {max_binding}-byte binding limit")));
+            }
+        }
+        let chunk = self.max_chunk_jobs().min(total);
+        let mut slot = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
+        self.ensure_buffers(
+            &mut slot,
+            chunk,
+            batch.designs.len() as u64,
+            scenarios.len() as u64,
+            road.len() as u64,
+        );
+        let bufs = slot.as_ref().expect("buffers were just made");
+        self.queue
+            .write_buffer(&bufs.params, 0, bytemuck::cast_slice(&params));
+        self.queue
+            .write_buffer(&bufs.scenario, 0, bytemuck::cast_slice(&scenarios));
+        self.queue
+            .write_buffer(&bufs.road_buf, 0, bytemuck::cast_slice(&road));
+        // Generous: 60 s plus 1 µs per 100 run-steps (lavapipe manages ~1e7 run-steps/s).
+        let timeout = Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps as f64 * 1e-6);
+        let mut out = Vec::with_capacity(total as usize);
+        let mut kernel_total = Some(0.0);
+        let mut offset = 0;
+        while offset < total {
+            let jobs = chunk.min(total - offset);
+            let (red, kernel) = self.run_chunk(bufs, batch, offset, jobs, wk, timeout)?;
+            kernel_total = kernel_total.zip(kernel).map(|(a, b)| a + b);
+            for row in red.chunks_exact(REDUCTION_COUNT).take(jobs as usize) {
+                let r: [f64; REDUCTION_COUNT] = std::array::from_fn(|k| row[k] as f64);
+                out.push(Metrics::from_reductions(
+                    &r,
+                    batch.steps,
+                    batch.settings.dt,
+                    &batch.settings.limits,
+                ));
+            }
+            offset += jobs;
+        }
+        *self.last_kernel.lock().unwrap_or_else(|p| p.into_inner()) = kernel_total;
+        Ok(out)
     }
 }
 
-pub fn last_kernel_seconds(_e: &dyn Evaluator) -> Option<f64> {
-    None
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-pub fn list_adapters() -> Vec<String> {
-    Vec::new()
+    #[test]
+    fn advance_split_is_exact_in_f32_products() {
+        for adv in [2.2222222222, 0.6944444, 3.3333333333, 1e-3] {
+            let (hi, lo) = split_advance(adv);
+            assert!(((hi as f64 + lo as f64) - adv).abs() < adv * 1e-9);
+            let m = (1u32 << 18) - 1;
+            let exact = m as f64 * hi as f64;
+            assert_eq!((m as f32 * hi) as f64, exact, "adv {adv}");
+        }
+    }
 }

@@ -189,6 +189,10 @@ pub trait Evaluator: Send + Sync {
     fn describe(&self) -> String;
     /// Metric rows for every design × scenario, design-major.
     fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>>;
+    /// Device time of the last `evaluate` (s), where the backend can measure it.
+    fn last_kernel_seconds(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// One sample of a time series (for `simulate --series`).
