@@ -271,3 +271,39 @@ fn simulate_refuses_unknown_set() {
         .failure()
         .stderr(predicate::str::contains("k_q").and(predicate::str::contains("k_s")));
 }
+
+#[test]
+fn gpu_backend_without_a_usable_adapter_exits_2_and_suggests_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n23500\n");
+    ridepop()
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .args([
+            "evaluate",
+            "--backend",
+            "gpu",
+            "--duration",
+            "0.5",
+            "--designs",
+        ])
+        .arg(&designs)
+        .assert()
+        .code(2)
+        .stderr(
+            predicate::str::contains("no-such-adapter-anywhere")
+                .and(predicate::str::contains("--backend cpu")),
+        );
+}
+
+#[test]
+fn auto_backend_falls_back_to_cpu_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n23500\n");
+    ridepop()
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .args(["evaluate", "--duration", "0.5", "--designs"])
+        .arg(&designs)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("backend: CPU"));
+}

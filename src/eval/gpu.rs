@@ -184,6 +184,17 @@ pub struct GpuEvaluator {
     buffers: Mutex<Option<Buffers>>,
     last_kernel: Mutex<Option<f64>>,
     lost: Arc<Mutex<Option<String>>>,
+    tuning: Mutex<Tuning>,
+}
+
+/// Overrides of the device-derived layout, so tests can exercise chunking and the 2-D grid
+/// with small batches.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tuning {
+    /// Most runs per chunk (default: what the device's buffer limits allow).
+    pub max_chunk_jobs: Option<u64>,
+    /// Most workgroups along x before the grid wraps into y (default 65 535).
+    pub max_groups_x: Option<u32>,
 }
 
 impl GpuEvaluator {
@@ -191,6 +202,12 @@ impl GpuEvaluator {
     /// WARP) is used only if `allow_cpu_adapter` (an explicit `--backend gpu`), since the CPU
     /// backend beats it.
     pub fn new(allow_cpu_adapter: bool) -> Result<Self> {
+        Self::with_shader(allow_cpu_adapter, &shader_source())
+    }
+
+    /// As [`GpuEvaluator::new`] with another kernel source (tests use it to check that a
+    /// broken shader is reported, not panicked on).
+    pub fn with_shader(allow_cpu_adapter: bool, source: &str) -> Result<Self> {
         let (_instance, mut adapters) = enumerate();
         if adapters.is_empty() {
             let hint = match std::env::var("WGPU_ADAPTER_NAME") {
@@ -240,7 +257,7 @@ impl GpuEvaluator {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("simulate.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(shader_source().into()),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
         });
         let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
@@ -303,7 +320,17 @@ impl GpuEvaluator {
             buffers: Mutex::new(None),
             last_kernel: Mutex::new(None),
             lost,
+            tuning: Mutex::new(Tuning::default()),
         })
+    }
+
+    /// Sets layout overrides (see [`Tuning`]).
+    pub fn set_tuning(&self, tuning: Tuning) {
+        *self.tuning.lock().unwrap_or_else(|p| p.into_inner()) = tuning;
+    }
+
+    fn tuning(&self) -> Tuning {
+        *self.tuning.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// The adapter's name and type.

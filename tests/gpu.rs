@@ -1,0 +1,369 @@
+//! The GPU backend against the f64 CPU backend (parity), its shader layout (no GPU needed),
+//! and its error paths. On a machine without a GPU these run on Mesa's lavapipe; with
+//! `CI=true` a missing adapter fails the tests instead of skipping them.
+
+use rand::{Rng, SeedableRng};
+use ridepop::eval::{cpu::CpuEvaluator, gpu, Batch, Evaluator, RunSettings, Scenario};
+use ridepop::metrics::{Metrics, METRIC_NAMES};
+use ridepop::model::{p, Params, MASS_INDEX, PARAM_COUNT};
+use ridepop::road::RoadSpec;
+use std::sync::OnceLock;
+
+/// The shared GPU evaluator (CPU-type adapters allowed: lavapipe is the CI GPU), or `None`
+/// outside CI when there is no adapter.
+fn gpu() -> Option<&'static gpu::GpuEvaluator> {
+    static GPU: OnceLock<Option<gpu::GpuEvaluator>> = OnceLock::new();
+    GPU.get_or_init(|| match gpu::GpuEvaluator::new(true) {
+        Ok(g) => {
+            eprintln!("GPU tests on {}", g.describe());
+            Some(g)
+        }
+        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+            panic!("CI=true but no GPU adapter: {e}")
+        }
+        Err(e) => {
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+    })
+    .as_ref()
+}
+
+/// Relative tolerances (issue #3): RMS/VDV-type metrics 1e-3, max-type metrics 1e-2.
+fn tolerance(name: &str) -> f64 {
+    if name.starts_with("max_") || name == "cf" {
+        1e-2
+    } else {
+        1e-3
+    }
+}
+
+fn assert_parity(batch: &Batch, gpu_rows: &[Metrics], cpu_rows: &[Metrics], what: &str) {
+    let mut worst = vec![0.0f64; METRIC_NAMES.len()];
+    for (row, (g, c)) in gpu_rows.iter().zip(cpu_rows).enumerate() {
+        // Feasibility may only differ for a run that sits on a constraint limit.
+        assert!(
+            g.feasible == c.feasible || g.violation.max(c.violation) < 1e-2,
+            "{what} row {row}: feasible {} (violation {}) vs {} ({})",
+            g.feasible,
+            g.violation,
+            c.feasible,
+            c.violation
+        );
+        for (k, name) in METRIC_NAMES.iter().enumerate() {
+            let (a, b) = (g.values[k], c.values[k]);
+            let rel = (a - b).abs() / b.abs().max(1e-12);
+            worst[k] = worst[k].max(rel);
+            assert!(
+                rel <= tolerance(name),
+                "{what} row {row} ({:?}): {name} gpu {a} vs cpu {b} (rel {rel:e})",
+                batch.scenarios[row % batch.scenarios.len()]
+            );
+        }
+    }
+    let summary: Vec<String> = METRIC_NAMES
+        .iter()
+        .zip(&worst)
+        .map(|(n, w)| format!("{n} {w:.1e}"))
+        .collect();
+    eprintln!("{what}: worst relative differences: {}", summary.join(", "));
+}
+
+/// Random designs: every parameter ±50 % around the paper's, masses ±30 %, and the four
+/// optimisation variables across (and beyond) their SPEC §6 bounds. Draws that RK4 cannot
+/// integrate at the default dt (a few light, stiff, heavily damped cushions) are redrawn.
+fn random_designs(n: usize, seed: u64) -> Vec<Params> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    std::iter::repeat_with(|| {
+        let mut d = Params::default();
+        for i in 0..PARAM_COUNT {
+            let spread = if MASS_INDEX.contains(&i) { 0.3 } else { 0.5 };
+            d.values[i] *= 1.0 + rng.random_range(-spread..spread);
+        }
+        d.set(p::K_S, rng.random_range(8_000.0..40_000.0));
+        d.set(p::C_S, rng.random_range(300.0..1_200.0));
+        d.set(p::K_C, rng.random_range(2_000.0..22_000.0));
+        d.set(p::C_C, rng.random_range(120.0..1_700.0));
+        d
+    })
+    .filter(|d| ridepop::model::check_stable_dt(d, 0.5e-3, 0.058, 0.125).is_ok())
+    .take(n)
+    .collect()
+}
+
+fn compare(
+    designs: Vec<Params>,
+    scenarios: Vec<Scenario>,
+    road: RoadSpec,
+    duration: f64,
+    what: &str,
+) {
+    let Some(gpu) = gpu() else { return };
+    let settings = RunSettings {
+        duration,
+        ..Default::default()
+    };
+    let batch = Batch::new(designs, scenarios, &road, 0.005, settings).unwrap();
+    let g = gpu.evaluate(&batch).unwrap();
+    let c = CpuEvaluator::new().evaluate(&batch).unwrap();
+    assert_parity(&batch, &g, &c, what);
+}
+
+const CLASS_C: RoadSpec = RoadSpec::Iso8608 {
+    gd_n0: 256e-6,
+    n0: 0.1,
+    n00: 0.011,
+};
+
+#[test]
+fn parity_on_iso8608_nonlinear_across_speeds_and_seeds() {
+    let scenarios = [50.0, 80.0, 120.0]
+        .iter()
+        .flat_map(|&v| {
+            (0..2).map(move |s| Scenario {
+                speed_kmh: v,
+                road_seed: s,
+            })
+        })
+        .collect();
+    compare(
+        random_designs(60, 1),
+        scenarios,
+        CLASS_C,
+        3.0,
+        "iso8608 nonlinear",
+    );
+}
+
+#[test]
+fn parity_on_iso8608_linear() {
+    let designs = random_designs(40, 2)
+        .into_iter()
+        .map(Params::linearised)
+        .collect();
+    compare(
+        designs,
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 5,
+        }],
+        CLASS_C,
+        3.0,
+        "iso8608 linear",
+    );
+}
+
+#[test]
+fn parity_on_paper_road() {
+    compare(
+        random_designs(40, 3),
+        vec![Scenario {
+            speed_kmh: 100.0,
+            road_seed: 9,
+        }],
+        RoadSpec::Paper {
+            sq: 512e-6,
+            n0: 0.1,
+        },
+        3.0,
+        "paper road",
+    );
+}
+
+#[test]
+fn parity_on_step_and_bump() {
+    let scenarios = vec![Scenario {
+        speed_kmh: 80.0,
+        road_seed: 0,
+    }];
+    compare(
+        random_designs(30, 4),
+        scenarios.clone(),
+        RoadSpec::Step {
+            height: 0.1,
+            x0: 20.0,
+        },
+        3.0,
+        "step",
+    );
+    compare(
+        random_designs(30, 5),
+        scenarios,
+        RoadSpec::Bump {
+            height: 0.1,
+            length: 2.0,
+            x0: 20.0,
+        },
+        3.0,
+        "bump",
+    );
+}
+
+#[test]
+fn parity_over_many_dispatches_of_a_long_run() {
+    // 12 s = 24 000 steps: twelve dispatches with the state kept on the device between them.
+    compare(
+        random_designs(8, 6),
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 1,
+        }],
+        CLASS_C,
+        12.0,
+        "long run",
+    );
+}
+
+#[test]
+fn chunked_batches_and_2d_grids_give_the_same_rows() {
+    let Some(gpu) = gpu() else { return };
+    let settings = RunSettings {
+        duration: 1.0,
+        ..Default::default()
+    };
+    let scenarios = vec![
+        Scenario {
+            speed_kmh: 60.0,
+            road_seed: 0,
+        },
+        Scenario {
+            speed_kmh: 110.0,
+            road_seed: 1,
+        },
+    ];
+    let batch = Batch::new(random_designs(150, 8), scenarios, &CLASS_C, 0.005, settings).unwrap();
+    let whole = gpu.evaluate(&batch).unwrap();
+    // 300 runs in chunks of 70 (the last one short), each laid out 1 workgroup wide in x.
+    gpu.set_tuning(gpu::Tuning {
+        max_chunk_jobs: Some(70),
+        max_groups_x: Some(1),
+    });
+    let pieces = gpu.evaluate(&batch);
+    gpu.set_tuning(gpu::Tuning::default());
+    let pieces = pieces.unwrap();
+    assert_eq!(whole.len(), 300);
+    for (a, b) in whole.iter().zip(&pieces) {
+        assert_eq!(a.values.map(f64::to_bits), b.values.map(f64::to_bits));
+    }
+}
+
+#[test]
+fn blown_up_design_is_nan_and_infeasible_on_both_backends() {
+    let Some(gpu) = gpu() else { return };
+    let mut bad = Params::default();
+    bad.set(p::K_TNL, -5e6);
+    let designs = vec![Params::default(), bad, Params::default()];
+    let settings = RunSettings {
+        duration: 3.0,
+        ..Default::default()
+    };
+    let batch = Batch::new(
+        designs,
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 0,
+        }],
+        &RoadSpec::Step {
+            height: 0.1,
+            x0: 20.0,
+        },
+        0.005,
+        settings,
+    )
+    .unwrap();
+    let g = gpu.evaluate(&batch).unwrap();
+    let c = CpuEvaluator::new().evaluate(&batch).unwrap();
+    for rows in [&g, &c] {
+        assert!(rows[1].values.iter().all(|v| v.is_nan()) && !rows[1].feasible);
+        assert!(rows[0].values.iter().all(|v| v.is_finite()) && rows[0] == rows[2]);
+    }
+}
+
+#[test]
+fn broken_shader_is_an_error_not_a_panic() {
+    if gpu().is_none() {
+        return;
+    }
+    let broken = gpu::shader_source().replace("fn simulate(", "fn simulate_typo(");
+    let err = gpu::GpuEvaluator::with_shader(true, &broken)
+        .err()
+        .expect("a shader without its entry point must be refused");
+    assert!(err.to_string().contains("GPU"), "{err}");
+    let garbage = gpu::GpuEvaluator::with_shader(true, "fn main( {")
+        .err()
+        .expect("garbage must be refused");
+    assert!(garbage.to_string().contains("GPU"), "{garbage}");
+}
+
+/// Shared structs: every member's offset in the WGSL equals the Rust `#[repr(C)]` offset, and
+/// the shader validates, without a GPU (naga, as wgpu's own shader tests do).
+#[test]
+fn shader_validates_and_struct_layouts_match() {
+    use std::mem::offset_of;
+    let source = gpu::shader_source();
+    let module = naga::front::wgsl::parse_str(&source).expect("WGSL parses");
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    )
+    .validate(&module)
+    .expect("WGSL validates");
+    let offsets = |name: &str| -> Vec<(String, u32)> {
+        let ty = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("struct {name} in the shader"))
+            .1;
+        match &ty.inner {
+            naga::TypeInner::Struct { members, .. } => members
+                .iter()
+                .map(|m| (m.name.clone().unwrap(), m.offset))
+                .collect(),
+            _ => panic!("{name} is not a struct"),
+        }
+    };
+    let size = |name: &str| {
+        module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap()
+            .1
+            .inner
+            .size(module.to_ctx())
+    };
+    macro_rules! check {
+        ($ty:ty, $name:literal, [$($field:ident),*]) => {{
+            let wgsl = offsets($name);
+            let rust: Vec<(String, u32)> = vec![$((stringify!($field).to_string(), offset_of!($ty, $field) as u32)),*];
+            assert_eq!(wgsl, rust, "{} layout", $name);
+            assert_eq!(size($name) as usize, std::mem::size_of::<$ty>(), "{} size", $name);
+        }};
+    }
+    check!(
+        gpu::GpuBiquad,
+        "Biquad",
+        [d, g0, g1, alpha0, alpha1, t, pad0, pad1]
+    );
+    check!(
+        gpu::RunConstants,
+        "RunConstants",
+        [
+            wk,
+            steps,
+            steps_per_dispatch,
+            jobs,
+            n_scenarios,
+            row_stride,
+            job_offset,
+            dt,
+            pad0
+        ]
+    );
+    check!(
+        gpu::ScenarioGpu,
+        "ScenarioGpu",
+        [adv_hi, adv_lo, road_offset, road_last]
+    );
+}
