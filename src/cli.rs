@@ -37,6 +37,68 @@ pub enum Command {
     Bench(BenchArgs),
     /// List the GPU adapters wgpu finds.
     Devices,
+    /// Run NSGA-II or MOPSO-CD on a test problem (constr, tnk, bnh, srn, zdt1–3).
+    Problem(ProblemArgs),
+    /// Optimise the suspension (SPEC §6); with no arguments, the paper's setting.
+    Optimize(OptimizeArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Algorithm {
+    Nsga2,
+    #[value(name = "mopso-cd")]
+    MopsoCd,
+}
+
+/// Optimiser flags shared by `problem` and `optimize`.
+#[derive(Args, Debug, Clone)]
+pub struct OptimiserArgs {
+    /// Algorithm (default: the config's, nsga2).
+    #[arg(long, value_enum)]
+    pub algorithm: Option<Algorithm>,
+    /// Population / swarm size.
+    #[arg(long)]
+    pub pop: Option<usize>,
+    /// Generations / iterations.
+    #[arg(long)]
+    pub generations: Option<usize>,
+    /// Seed of the optimiser's ChaCha stream.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// NSGA-II encoding: real (SBX + polynomial mutation) or binary (the paper's 51 bits).
+    #[arg(long, value_enum)]
+    pub encoding: Option<crate::optim::nsga2::Encoding>,
+    /// MOPSO-CD constraint handling: feasibility first, or the paper's penalty function.
+    #[arg(long, value_enum, default_value = "feasibility")]
+    pub constraints: crate::optim::ConstraintHandling,
+    /// Write per-generation statistics (evaluations, feasible, non-dominated, violation).
+    #[arg(long, value_name = "FILE.csv")]
+    pub history: Option<PathBuf>,
+    /// Output CSV of the final front.
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ProblemArgs {
+    /// constr, tnk, bnh, srn, zdt1, zdt2 or zdt3.
+    pub name: String,
+    #[command(flatten)]
+    pub opt: OptimiserArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct OptimizeArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub opt: OptimiserArgs,
+    /// Backend: cpu, gpu, or auto.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendChoice,
 }
 
 /// Flags that describe the driving scenarios and the integration; they override the config.
@@ -285,6 +347,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Road(a) => road(a),
         Command::Bench(a) => bench(a),
         Command::Devices => devices(),
+        Command::Problem(a) => crate::optimize::problem(a),
+        Command::Optimize(a) => crate::optimize::optimize(a),
     }
 }
 

@@ -307,3 +307,67 @@ fn auto_backend_falls_back_to_cpu_and_says_why() {
         .success()
         .stderr(predicate::str::contains("backend: CPU"));
 }
+
+#[test]
+fn problem_writes_front_and_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.csv");
+    ridepop()
+        .args([
+            "problem",
+            "srn",
+            "--algorithm",
+            "mopso-cd",
+            "--pop",
+            "20",
+            "--generations",
+            "10",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("hypervolume").and(predicate::str::contains("IGD")));
+    assert!(fs::read_to_string(&out)
+        .unwrap()
+        .starts_with("x1,x2,f1,f2\n"));
+}
+
+#[test]
+fn optimize_writes_front_tables_and_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("front.csv");
+    let history = dir.path().join("h.csv");
+    ridepop()
+        .args([
+            "optimize",
+            "--backend",
+            "cpu",
+            "--pop",
+            "8",
+            "--generations",
+            "2",
+            "--duration",
+            "0.5",
+            "--out",
+        ])
+        .arg(&out)
+        .arg("--history")
+        .arg(&history)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("Table 4").and(predicate::str::contains("Table 5")));
+    assert!(fs::read_to_string(&out)
+        .unwrap()
+        .starts_with("k_s,c_s,k_c,c_c,vdv_h,a_wh,"));
+    assert_eq!(fs::read_to_string(&history).unwrap().lines().count(), 1 + 3);
+}
+
+#[test]
+fn unknown_problem_is_refused_with_the_list() {
+    ridepop()
+        .args(["problem", "zdt9"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("zdt9").and(predicate::str::contains("bnh")));
+}

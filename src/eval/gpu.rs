@@ -343,9 +343,12 @@ impl GpuEvaluator {
         let binding =
             (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size);
         let per_job = STATE_WORDS as u64 * 4;
-        (binding / per_job)
+        let device_max = (binding / per_job)
             .max(1)
-            .min(MAX_WORKGROUPS_PER_DIM as u64 * MAX_WORKGROUPS_PER_DIM as u64)
+            .min(MAX_WORKGROUPS_PER_DIM as u64 * MAX_WORKGROUPS_PER_DIM as u64);
+        self.tuning()
+            .max_chunk_jobs
+            .map_or(device_max, |cap| cap.clamp(1, device_max))
     }
 
     fn ensure_buffers(
@@ -492,13 +495,15 @@ impl GpuEvaluator {
         timeout: Duration,
     ) -> Result<(Vec<f32>, Option<f64>)> {
         let groups = (jobs as u32).div_ceil(WORKGROUP_SIZE);
-        let (gx, gy) = if groups <= MAX_WORKGROUPS_PER_DIM {
+        let max_x = self
+            .tuning()
+            .max_groups_x
+            .unwrap_or(MAX_WORKGROUPS_PER_DIM)
+            .clamp(1, MAX_WORKGROUPS_PER_DIM);
+        let (gx, gy) = if groups <= max_x {
             (groups, 1)
         } else {
-            (
-                MAX_WORKGROUPS_PER_DIM,
-                groups.div_ceil(MAX_WORKGROUPS_PER_DIM),
-            )
+            (max_x, groups.div_ceil(max_x))
         };
         let constants = RunConstants {
             wk,

@@ -1,0 +1,257 @@
+//! MOPSO-CD (Raquel & Naval 2005): particle swarm with a bounded external archive of
+//! feasible non-dominated solutions, pruned and searched by crowding distance. Defaults follow
+//! the authors' algorithm: velocity 0 at start; `v = w·v + c1·r1·(pbest − x) + c2·r2·(gbest − x)`
+//! with w = 0.4, c1 = c2 = 1 and r drawn per dimension; gbest drawn uniformly from the top
+//! 10 % of the archive by crowding distance; a particle leaving the box is put on the bound
+//! and its velocity reversed; Coello's mutation only during the first `pm = 0.5` share of the
+//! run; pbest replaced when dominated, kept when dominating, else a coin flip.
+//!
+//! Differences from the original, stated: crowding distance is normalised per objective (the
+//! suspension objectives span five orders of magnitude, which would otherwise let one
+//! objective decide the crowding), and constraints are handled by feasibility first unless
+//! the paper's penalty function is asked for.
+
+use super::pareto::{constrained_dominates, crowding_distance, dominates};
+use super::{ConstraintHandling, Evaluation, Front, GenerationStats, Problem};
+use crate::error::{Error, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+#[derive(Clone, Debug)]
+pub struct MopsoSettings {
+    pub pop: usize,
+    pub generations: usize,
+    pub seed: u64,
+    /// Archive capacity. Paper: 100.
+    pub archive: usize,
+    /// Inertia weight w. Raquel & Naval: 0.4.
+    pub inertia: f64,
+    /// Cognitive and social coefficients c1, c2. Raquel & Naval: 1.0.
+    pub c1: f64,
+    pub c2: f64,
+    /// Share of the run with mutation. Raquel & Naval: 0.5.
+    pub mutation_share: f64,
+    pub constraints: ConstraintHandling,
+    /// Penalty coefficient C of f_p = f + C·violation (penalty mode).
+    pub penalty: f64,
+}
+
+impl Default for MopsoSettings {
+    fn default() -> Self {
+        Self {
+            pop: 100,
+            generations: 100,
+            seed: 1,
+            archive: 100,
+            inertia: 0.4,
+            c1: 1.0,
+            c2: 1.0,
+            mutation_share: 0.5,
+            constraints: ConstraintHandling::Feasibility,
+            penalty: 1e6,
+        }
+    }
+}
+
+/// The evaluation the swarm compares by: raw (feasibility first) or penalised.
+fn effective(e: &Evaluation, s: &MopsoSettings) -> Evaluation {
+    match s.constraints {
+        ConstraintHandling::Feasibility => e.clone(),
+        ConstraintHandling::Penalty if e.violation.is_finite() => Evaluation {
+            objectives: e
+                .objectives
+                .iter()
+                .map(|f| f + s.penalty * e.violation)
+                .collect(),
+            violation: 0.0,
+        },
+        ConstraintHandling::Penalty => e.clone(),
+    }
+}
+
+struct Archive {
+    x: Vec<Vec<f64>>,
+    /// Evaluations as compared (penalised in penalty mode).
+    cmp: Vec<Evaluation>,
+    raw: Vec<Evaluation>,
+}
+
+impl Archive {
+    /// Offers a solution; keeps the archive feasible, non-dominated and within capacity.
+    fn offer(
+        &mut self,
+        x: &[f64],
+        cmp: &Evaluation,
+        raw: &Evaluation,
+        capacity: usize,
+        rng: &mut ChaCha8Rng,
+    ) {
+        if !cmp.is_feasible() {
+            return;
+        }
+        if self
+            .cmp
+            .iter()
+            .any(|a| dominates(&a.objectives, &cmp.objectives) || a.objectives == cmp.objectives)
+        {
+            return;
+        }
+        let keep: Vec<bool> = self
+            .cmp
+            .iter()
+            .map(|a| !dominates(&cmp.objectives, &a.objectives))
+            .collect();
+        let mut i = 0;
+        self.x.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        let mut i = 0;
+        self.cmp.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        let mut i = 0;
+        self.raw.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        if self.x.len() >= capacity {
+            // Replace a random member of the most crowded 10 %.
+            let order = self.by_crowding();
+            let bottom = (order.len() / 10).max(1);
+            let victim = order[order.len() - 1 - rng.random_range(0..bottom)];
+            self.x[victim] = x.to_vec();
+            self.cmp[victim] = cmp.clone();
+            self.raw[victim] = raw.clone();
+        } else {
+            self.x.push(x.to_vec());
+            self.cmp.push(cmp.clone());
+            self.raw.push(raw.clone());
+        }
+    }
+
+    /// Archive indices, least crowded (largest distance) first.
+    fn by_crowding(&self) -> Vec<usize> {
+        let all: Vec<usize> = (0..self.cmp.len()).collect();
+        let d = crowding_distance(&self.cmp, &all);
+        let mut order = all;
+        order.sort_by(|&a, &b| d[b].total_cmp(&d[a]));
+        order
+    }
+}
+
+/// Runs MOPSO-CD; `on_generation` sees each iteration's statistics.
+pub fn run(
+    problem: &mut dyn Problem,
+    s: &MopsoSettings,
+    mut on_generation: impl FnMut(&GenerationStats),
+) -> Result<Front> {
+    if s.pop == 0 || s.archive == 0 {
+        return Err(Error::Invalid(
+            "--pop and the archive size must be at least 1".into(),
+        ));
+    }
+    let (lo, hi) = problem.bounds();
+    let n = lo.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+    let mut x: Vec<Vec<f64>> = (0..s.pop)
+        .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
+        .collect();
+    let mut v = vec![vec![0.0; n]; s.pop];
+    let raw = problem.evaluate(&x)?;
+    let mut used = s.pop;
+    let mut cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
+    let mut pbest_x = x.clone();
+    let mut pbest = cur.clone();
+    let mut archive = Archive {
+        x: Vec::new(),
+        cmp: Vec::new(),
+        raw: Vec::new(),
+    };
+    for i in 0..s.pop {
+        archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
+    }
+    let mut best = Vec::new();
+    on_generation(&GenerationStats::of(
+        0,
+        used,
+        &raw,
+        archive.x.len(),
+        &mut best,
+    ));
+    let t_mut = s.generations as f64 * s.mutation_share;
+    for t in 1..=s.generations {
+        let order = archive.by_crowding();
+        let top = (order.len() / 10).max(1);
+        // Without a feasible solution yet, every particle follows the least-violating pbest.
+        let fallback = (0..s.pop)
+            .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
+            .unwrap_or(0);
+        for i in 0..s.pop {
+            let guide = if order.is_empty() {
+                pbest_x[fallback].clone()
+            } else {
+                archive.x[order[rng.random_range(0..top)]].clone()
+            };
+            for k in 0..n {
+                let (r1, r2): (f64, f64) = (rng.random(), rng.random());
+                v[i][k] = s.inertia * v[i][k]
+                    + s.c1 * r1 * (pbest_x[i][k] - x[i][k])
+                    + s.c2 * r2 * (guide[k] - x[i][k]);
+                x[i][k] += v[i][k];
+                if x[i][k] < lo[k] {
+                    x[i][k] = lo[k];
+                    v[i][k] = -v[i][k];
+                } else if x[i][k] > hi[k] {
+                    x[i][k] = hi[k];
+                    v[i][k] = -v[i][k];
+                }
+            }
+            // Coello's mutation on a shrinking share of the swarm and range.
+            let tt = t as f64;
+            if tt < t_mut {
+                let strength = (1.0 - tt / t_mut).powf(1.5);
+                if rng.random_bool(strength.clamp(0.0, 1.0)) {
+                    let k = rng.random_range(0..n);
+                    let range = (hi[k] - lo[k]) * strength;
+                    let (a, b) = ((x[i][k] - range).max(lo[k]), (x[i][k] + range).min(hi[k]));
+                    x[i][k] = if b > a { rng.random_range(a..=b) } else { a };
+                }
+            }
+        }
+        let raw = problem.evaluate(&x)?;
+        used += s.pop;
+        cur = raw.iter().map(|e| effective(e, s)).collect();
+        for i in 0..s.pop {
+            archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
+            let replace = if constrained_dominates(&cur[i], &pbest[i]) {
+                true
+            } else if constrained_dominates(&pbest[i], &cur[i]) {
+                false
+            } else {
+                rng.random_bool(0.5)
+            };
+            if replace {
+                pbest[i] = cur[i].clone();
+                pbest_x[i] = x[i].clone();
+            }
+        }
+        on_generation(&GenerationStats::of(
+            t,
+            used,
+            &raw,
+            archive.x.len(),
+            &mut best,
+        ));
+    }
+    // Only truly feasible members are returned (penalty mode can archive infeasible ones).
+    let keep: Vec<usize> = (0..archive.x.len())
+        .filter(|&i| archive.raw[i].is_feasible())
+        .collect();
+    Ok(Front {
+        x: keep.iter().map(|&i| archive.x[i].clone()).collect(),
+        evaluations: keep.iter().map(|&i| archive.raw[i].clone()).collect(),
+        evaluations_used: used,
+    })
+}

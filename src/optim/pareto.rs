@@ -1,0 +1,345 @@
+//! Pareto tools shared by both optimisers: (constrained) dominance, fast non-dominated
+//! sorting, crowding distance, hypervolume and IGD. All objectives are minimised.
+
+use super::Evaluation;
+use rand::Rng;
+
+/// `a` dominates `b`: no worse in every objective and better in one.
+pub fn dominates(a: &[f64], b: &[f64]) -> bool {
+    let mut better = false;
+    for (x, y) in a.iter().zip(b) {
+        if x > y {
+            return false;
+        }
+        if x < y {
+            better = true;
+        }
+    }
+    better
+}
+
+/// Deb's constraint-domination: a feasible solution beats an infeasible one, the smaller
+/// violation wins between infeasible ones, and plain dominance decides between feasible ones.
+pub fn constrained_dominates(a: &Evaluation, b: &Evaluation) -> bool {
+    match (a.is_feasible(), b.is_feasible()) {
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => a.violation < b.violation,
+        (true, true) => dominates(&a.objectives, &b.objectives),
+    }
+}
+
+/// Fast non-dominated sort (Deb et al. 2002) under constraint-domination: the fronts, best
+/// first, as indices into `pop`.
+pub fn non_dominated_sort(pop: &[Evaluation]) -> Vec<Vec<usize>> {
+    let n = pop.len();
+    let mut dominated_by_me: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut count = vec![0usize; n];
+    for i in 0..n {
+        for j in i + 1..n {
+            if constrained_dominates(&pop[i], &pop[j]) {
+                dominated_by_me[i].push(j);
+                count[j] += 1;
+            } else if constrained_dominates(&pop[j], &pop[i]) {
+                dominated_by_me[j].push(i);
+                count[i] += 1;
+            }
+        }
+    }
+    let mut fronts = Vec::new();
+    let mut current: Vec<usize> = (0..n).filter(|&i| count[i] == 0).collect();
+    while !current.is_empty() {
+        let mut next = Vec::new();
+        for &i in &current {
+            for &j in &dominated_by_me[i] {
+                count[j] -= 1;
+                if count[j] == 0 {
+                    next.push(j);
+                }
+            }
+        }
+        fronts.push(current);
+        current = next;
+    }
+    fronts
+}
+
+/// Crowding distance of each member of `front` (indices into `pop`), each objective
+/// normalised by its range over the front, boundary members infinite.
+pub fn crowding_distance(pop: &[Evaluation], front: &[usize]) -> Vec<f64> {
+    let n = front.len();
+    let mut dist = vec![0.0; n];
+    if n <= 2 {
+        return vec![f64::INFINITY; n];
+    }
+    let m = pop[front[0]].objectives.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    for k in 0..m {
+        let obj = |i: usize| pop[front[i]].objectives[k];
+        order.sort_by(|&a, &b| obj(a).total_cmp(&obj(b)));
+        let (lo, hi) = (obj(order[0]), obj(order[n - 1]));
+        dist[order[0]] = f64::INFINITY;
+        dist[order[n - 1]] = f64::INFINITY;
+        let range = hi - lo;
+        if !(range > 0.0) {
+            continue;
+        }
+        for w in 1..n - 1 {
+            dist[order[w]] += (obj(order[w + 1]) - obj(order[w - 1])) / range;
+        }
+    }
+    dist
+}
+
+/// Indices of the feasible, finite, non-dominated members of `pop`.
+pub fn feasible_front(pop: &[Evaluation]) -> Vec<usize> {
+    let ok: Vec<usize> = (0..pop.len()).filter(|&i| pop[i].is_feasible()).collect();
+    ok.iter()
+        .copied()
+        .filter(|&i| {
+            !ok.iter()
+                .any(|&j| j != i && dominates(&pop[j].objectives, &pop[i].objectives))
+        })
+        .collect()
+}
+
+/// Hypervolume of `points` (minimisation) dominated up to `reference`. Exact for 1–3
+/// objectives; returns `None` for more (see [`hypervolume_monte_carlo`]). Points that do not
+/// strictly dominate the reference point contribute nothing.
+pub fn hypervolume(points: &[Vec<f64>], reference: &[f64]) -> Option<f64> {
+    let pts: Vec<&Vec<f64>> = points
+        .iter()
+        .filter(|p| p.iter().zip(reference).all(|(x, r)| x < r))
+        .collect();
+    match reference.len() {
+        1 => Some(pts.iter().map(|p| reference[0] - p[0]).fold(0.0, f64::max)),
+        2 => Some(hv2(
+            pts.iter().map(|p| [p[0], p[1]]).collect(),
+            [reference[0], reference[1]],
+        )),
+        3 => {
+            // Slice along the third objective: between consecutive z levels the dominated area
+            // is the 2-D hypervolume of the points at or below that level.
+            let mut sorted: Vec<&Vec<f64>> = pts.clone();
+            sorted.sort_by(|a, b| a[2].total_cmp(&b[2]));
+            let mut vol = 0.0;
+            for i in 0..sorted.len() {
+                let z_next = if i + 1 < sorted.len() {
+                    sorted[i + 1][2]
+                } else {
+                    reference[2]
+                };
+                let depth = z_next - sorted[i][2];
+                if depth > 0.0 {
+                    let slice: Vec<[f64; 2]> = sorted[..=i].iter().map(|p| [p[0], p[1]]).collect();
+                    vol += depth * hv2(slice, [reference[0], reference[1]]);
+                }
+            }
+            Some(vol)
+        }
+        _ => None,
+    }
+}
+
+fn hv2(mut pts: Vec<[f64; 2]>, r: [f64; 2]) -> f64 {
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    let mut area = 0.0;
+    let mut best_y = r[1];
+    for p in pts {
+        if p[1] < best_y {
+            area += (r[0] - p[0]) * (best_y - p[1]);
+            best_y = p[1];
+        }
+    }
+    area
+}
+
+/// Monte Carlo hypervolume for any number of objectives: `(estimate, standard error)` from
+/// `samples` uniform points in the box between the ideal point and `reference`.
+pub fn hypervolume_monte_carlo(
+    points: &[Vec<f64>],
+    reference: &[f64],
+    samples: usize,
+    rng: &mut impl Rng,
+) -> (f64, f64) {
+    let m = reference.len();
+    let ideal: Vec<f64> = (0..m)
+        .map(|k| points.iter().map(|p| p[k]).fold(reference[k], f64::min))
+        .collect();
+    let box_vol: f64 = (0..m).map(|k| reference[k] - ideal[k]).product();
+    if points.is_empty() || !(box_vol > 0.0) {
+        return (0.0, 0.0);
+    }
+    let mut hits = 0usize;
+    let mut s = vec![0.0; m];
+    for _ in 0..samples {
+        for k in 0..m {
+            s[k] = rng.random_range(ideal[k]..reference[k]);
+        }
+        if points.iter().any(|p| p.iter().zip(&s).all(|(a, b)| a <= b)) {
+            hits += 1;
+        }
+    }
+    let frac = hits as f64 / samples as f64;
+    (
+        frac * box_vol,
+        box_vol * (frac * (1.0 - frac) / samples as f64).sqrt(),
+    )
+}
+
+/// Inverted generational distance: mean over `reference_front` of the Euclidean distance to
+/// the nearest point of `points`.
+pub fn igd(points: &[Vec<f64>], reference_front: &[Vec<f64>]) -> f64 {
+    if points.is_empty() {
+        return f64::INFINITY;
+    }
+    reference_front
+        .iter()
+        .map(|r| {
+            points
+                .iter()
+                .map(|p| p.iter().zip(r).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+        })
+        .sum::<f64>()
+        / reference_front.len() as f64
+}
+
+/// The non-dominated subset of 2-objective points (sorted by f1), for reference fronts.
+pub fn non_dominated_2d(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    for p in pts {
+        if out.last().is_none_or(|l| p[1] < l[1]) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn ev(obj: Vec<f64>, violation: f64) -> Evaluation {
+        Evaluation {
+            objectives: obj,
+            violation,
+        }
+    }
+
+    #[test]
+    fn constraint_domination_cases() {
+        let feasible_bad = ev(vec![10.0, 10.0], 0.0);
+        let infeasible_good = ev(vec![0.0, 0.0], 0.5);
+        let infeasible_worse = ev(vec![0.0, 0.0], 0.9);
+        assert!(constrained_dominates(&feasible_bad, &infeasible_good));
+        assert!(!constrained_dominates(&infeasible_good, &feasible_bad));
+        assert!(constrained_dominates(&infeasible_good, &infeasible_worse));
+        assert!(constrained_dominates(
+            &ev(vec![1.0, 1.0], 0.0),
+            &ev(vec![1.0, 2.0], 0.0)
+        ));
+        assert!(!constrained_dominates(
+            &ev(vec![1.0, 3.0], 0.0),
+            &ev(vec![2.0, 1.0], 0.0)
+        ));
+        // NaN objectives count as infeasible (violation = ∞) and lose to everything feasible.
+        let nan = Evaluation::new(vec![f64::NAN, 0.0], 0.0);
+        assert!(!nan.is_feasible() && constrained_dominates(&feasible_bad, &nan));
+    }
+
+    #[test]
+    fn exact_hypervolume_on_hand_computed_sets() {
+        // 2-D staircase: (1,3), (2,2), (3,1) to (4,4): 3 + 2 + 1 = 6.
+        let pts = vec![vec![1.0, 3.0], vec![2.0, 2.0], vec![3.0, 1.0]];
+        assert_eq!(hypervolume(&pts, &[4.0, 4.0]), Some(6.0));
+        // A dominated point and one beyond the reference change nothing.
+        let more = vec![
+            vec![1.0, 3.0],
+            vec![2.0, 2.0],
+            vec![3.0, 1.0],
+            vec![3.0, 3.0],
+            vec![5.0, 0.0],
+        ];
+        assert_eq!(hypervolume(&more, &[4.0, 4.0]), Some(6.0));
+        // 3-D: two boxes from (0,0,0)-(2,1,1)... union of [0,2]×[0,1]×[0,2] and [0,1]×[0,2]×[0,2] to (2,2,2): 4 + 4 − 2 = 6.
+        let pts3 = vec![vec![0.0, 1.0, 0.0], vec![1.0, 0.0, 0.0]];
+        assert!((hypervolume(&pts3, &[2.0, 2.0, 2.0]).unwrap() - 6.0).abs() < 1e-12);
+        let pts3b = vec![vec![1.0, 1.0, 1.0]];
+        assert!((hypervolume(&pts3b, &[2.0, 2.0, 2.0]).unwrap() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn monte_carlo_hypervolume_agrees_with_exact_within_its_error() {
+        let pts = vec![vec![0.0, 1.0, 0.0], vec![1.0, 0.0, 0.0]];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        use rand::SeedableRng;
+        let (hv, se) = hypervolume_monte_carlo(&pts, &[2.0, 2.0, 2.0], 200_000, &mut rng);
+        assert!((hv - 6.0).abs() < 4.0 * se + 1e-9, "{hv} ± {se}");
+    }
+
+    fn brute_fronts(pop: &[Evaluation]) -> Vec<usize> {
+        // rank = 1 + length of the longest chain of dominators (peeling definition).
+        let n = pop.len();
+        let mut rank = vec![0usize; n];
+        let mut remaining: Vec<usize> = (0..n).collect();
+        let mut r = 0;
+        while !remaining.is_empty() {
+            let front: Vec<usize> = remaining
+                .iter()
+                .copied()
+                .filter(|&i| {
+                    !remaining
+                        .iter()
+                        .any(|&j| constrained_dominates(&pop[j], &pop[i]))
+                })
+                .collect();
+            for &i in &front {
+                rank[i] = r;
+            }
+            remaining.retain(|i| !front.contains(i));
+            r += 1;
+        }
+        rank
+    }
+
+    proptest! {
+        #[test]
+        fn sort_matches_brute_force(points in proptest::collection::vec((0u8..6, 0u8..6, 0u8..3, 0u8..4), 1..40)) {
+            let pop: Vec<Evaluation> = points.iter().map(|&(a, b, c, v)| ev(vec![a as f64, b as f64, c as f64], if v == 0 { 0.0 } else { v as f64 })).collect();
+            let fronts = non_dominated_sort(&pop);
+            let ranks = brute_fronts(&pop);
+            for (r, front) in fronts.iter().enumerate() {
+                for &i in front {
+                    prop_assert_eq!(ranks[i], r);
+                }
+            }
+            prop_assert_eq!(fronts.iter().map(Vec::len).sum::<usize>(), pop.len());
+        }
+
+        #[test]
+        fn crowding_matches_brute_force(points in proptest::collection::vec((0.0f64..10.0, 0.0f64..10.0), 3..30)) {
+            let pop: Vec<Evaluation> = points.iter().map(|&(a, b)| ev(vec![a, b], 0.0)).collect();
+            let front: Vec<usize> = (0..pop.len()).collect();
+            let d = crowding_distance(&pop, &front);
+            for i in 0..pop.len() {
+                let mut expected = 0.0;
+                let mut infinite = false;
+                for k in 0..2 {
+                    let v = pop[i].objectives[k];
+                    let (lo, hi) = pop.iter().map(|p| p.objectives[k]).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x), h.max(x)));
+                    // Neighbours in sorted order; ties make the neighbour ambiguous, so skip those cases.
+                    let ties = pop.iter().filter(|p| p.objectives[k] == v).count();
+                    prop_assume!(ties == 1);
+                    let below = pop.iter().map(|p| p.objectives[k]).filter(|&x| x < v).fold(f64::NEG_INFINITY, f64::max);
+                    let above = pop.iter().map(|p| p.objectives[k]).filter(|&x| x > v).fold(f64::INFINITY, f64::min);
+                    if below == f64::NEG_INFINITY || above == f64::INFINITY { infinite = true; } else { expected += (above - below) / (hi - lo); }
+                }
+                if infinite { prop_assert!(d[i].is_infinite()); } else { prop_assert!((d[i] - expected).abs() < 1e-9); }
+            }
+        }
+    }
+}

@@ -1,0 +1,361 @@
+//! Optimisation runs as the CLI starts them: settings from the config and flags, the
+//! progress bar and `--history` log, the output CSVs, and the paper's report tables (Table 2
+//! for test problems, Tables 4 and 5 for the suspension).
+
+use crate::cli::{resolve_config, scenarios, Algorithm, OptimiserArgs, OptimizeArgs, ProblemArgs};
+use crate::eval;
+use crate::metrics::{METRIC_NAMES, METRIC_UNITS};
+use crate::optim::pareto::{hypervolume, igd};
+use crate::optim::{mopso, nsga2, Front, GenerationStats, Problem};
+use crate::problems::suspension::SuspensionProblem;
+use crate::problems::TestProblem;
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::time::Instant;
+
+/// Progress bar on stderr (hidden when stderr is no terminal or with `--quiet`) and the
+/// optional history log.
+struct Monitor {
+    bar: ProgressBar,
+    history: Option<std::io::BufWriter<std::fs::File>>,
+    start: Instant,
+    /// Which objective the bar reports as "best" (a_wh for the suspension).
+    best_index: Option<(usize, &'static str)>,
+}
+
+impl Monitor {
+    fn new(
+        opt: &OptimiserArgs,
+        generations: usize,
+        best_index: Option<(usize, &'static str)>,
+    ) -> Result<Self> {
+        let bar = if opt.quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(generations as u64 + 1)
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} gen {pos}/{len} {msg} [{elapsed_precise}]")
+                .expect("valid template"),
+        );
+        let history = match &opt.history {
+            Some(path) => {
+                let mut f = std::io::BufWriter::new(
+                    std::fs::File::create(path)
+                        .with_context(|| format!("cannot create {}", path.display()))?,
+                );
+                writeln!(f, "generation,evaluations,feasible,non_dominated,min_violation,mean_violation,best_objectives")?;
+                Some(f)
+            }
+            None => None,
+        };
+        Ok(Self {
+            bar,
+            history,
+            start: Instant::now(),
+            best_index,
+        })
+    }
+
+    fn update(&mut self, s: &GenerationStats) {
+        let rate = s.evaluations as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+        let best = match (self.best_index, s.best.is_empty()) {
+            (Some((k, name)), false) => format!("best {name} {:.4}, ", s.best[k]),
+            _ => String::new(),
+        };
+        self.bar.set_message(format!(
+            "{best}{} feasible, {:.0} designs/s",
+            s.feasible, rate
+        ));
+        self.bar.set_position(s.generation as u64 + 1);
+        if let Some(h) = self.history.as_mut() {
+            let best = s
+                .best
+                .iter()
+                .map(|v| format!("{v}"))
+                .collect::<Vec<_>>()
+                .join(";");
+            let _ = writeln!(
+                h,
+                "{},{},{},{},{},{},{}",
+                s.generation,
+                s.evaluations,
+                s.feasible,
+                s.non_dominated,
+                s.min_violation,
+                s.mean_violation,
+                best
+            );
+        }
+    }
+
+    fn finish(mut self) -> Result<()> {
+        self.bar.finish_and_clear();
+        if let Some(h) = self.history.as_mut() {
+            h.flush()?;
+        }
+        Ok(())
+    }
+}
+
+fn run_algorithm(
+    problem: &mut dyn Problem,
+    algorithm: Algorithm,
+    pop: usize,
+    generations: usize,
+    seed: u64,
+    archive: usize,
+    opt: &OptimiserArgs,
+    encoding: nsga2::Encoding,
+    monitor: &mut Monitor,
+) -> Result<Front> {
+    let front = match algorithm {
+        Algorithm::Nsga2 => nsga2::run(
+            problem,
+            &nsga2::Nsga2Settings {
+                pop,
+                generations,
+                seed,
+                encoding,
+                ..Default::default()
+            },
+            |s| monitor.update(s),
+        )?,
+        Algorithm::MopsoCd => mopso::run(
+            problem,
+            &mopso::MopsoSettings {
+                pop,
+                generations,
+                seed,
+                archive,
+                constraints: opt.constraints,
+                ..Default::default()
+            },
+            |s| monitor.update(s),
+        )?,
+    };
+    Ok(front)
+}
+
+/// `ridepop problem NAME`.
+pub fn problem(args: ProblemArgs) -> Result<()> {
+    let mut p = TestProblem::from_name(&args.name)?;
+    let opt = &args.opt;
+    let (pop, generations, seed) = (
+        opt.pop.unwrap_or(100),
+        opt.generations.unwrap_or(100),
+        opt.seed.unwrap_or(1),
+    );
+    let algorithm = opt.algorithm.unwrap_or(Algorithm::Nsga2);
+    let mut monitor = Monitor::new(opt, generations, None)?;
+    let start = Instant::now();
+    let front = run_algorithm(
+        &mut p,
+        algorithm,
+        pop,
+        generations,
+        seed,
+        100,
+        opt,
+        opt.encoding.unwrap_or(nsga2::Encoding::Real),
+        &mut monitor,
+    )?;
+    let elapsed = start.elapsed().as_secs_f64();
+    monitor.finish()?;
+    let objs = front.objectives();
+    let hv = hypervolume(&objs, &p.reference_point()).unwrap_or(f64::NAN);
+    let reference = p.reference_front();
+    let igd_value = igd(&objs, &reference);
+    if let Some(path) = &opt.out {
+        let mut w = csv::Writer::from_path(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let n = front.x.first().map_or(2, Vec::len);
+        let mut header: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
+        header.extend(["f1".to_string(), "f2".to_string()]);
+        w.write_record(&header)?;
+        for (x, e) in front.x.iter().zip(&front.evaluations) {
+            w.write_record(x.iter().chain(&e.objectives).map(|v| format!("{v}")))?;
+        }
+        w.flush()?;
+    }
+    println!(
+        "{} with {:?}, pop {pop} × {generations} generations, seed {seed}",
+        p.name(),
+        algorithm
+    );
+    println!("| objective | min | max | mean |\n|---|---|---|---|");
+    for k in 0..2 {
+        let v: Vec<f64> = objs.iter().map(|o| o[k]).collect();
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        println!(
+            "| f{} | {lo:.6} | {hi:.6} | {:.6} |",
+            k + 1,
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        );
+    }
+    let r = p.reference_point();
+    println!("front size {}, hypervolume {hv:.6} (reference ({}, {})), IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s", objs.len(), r[0], r[1], front.evaluations_used, elapsed);
+    Ok(())
+}
+
+/// `ridepop optimize`.
+pub fn optimize(args: OptimizeArgs) -> Result<()> {
+    let cfg = resolve_config(&args.scenario)?;
+    let opt = &args.opt;
+    let o = &cfg.optimize;
+    let algorithm = opt.algorithm.unwrap_or(if o.algorithm == "mopso-cd" {
+        Algorithm::MopsoCd
+    } else {
+        Algorithm::Nsga2
+    });
+    let encoding = opt.encoding.unwrap_or(if o.encoding == "binary" {
+        nsga2::Encoding::Binary
+    } else {
+        nsga2::Encoding::Real
+    });
+    let (pop, generations, seed) = (
+        opt.pop.unwrap_or(o.pop),
+        opt.generations.unwrap_or(o.generations),
+        opt.seed.unwrap_or(o.seed),
+    );
+    let evaluator = eval::make_evaluator(args.backend)?;
+    let scen = scenarios(&cfg);
+    let mut problem = SuspensionProblem::new(&cfg, scen.clone(), evaluator.as_ref())?;
+    let best_index = problem
+        .objective_names()
+        .iter()
+        .position(|n| *n == "a_wh")
+        .map(|k| (k, "a_wh"));
+    eprintln!(
+        "optimising {} over {} with {:?}: pop {pop} × {generations} generations, {} scenario(s), {} s each",
+        problem.objective_names().join(", "),
+        problem.variable_names().join(", "),
+        algorithm,
+        scen.len(),
+        cfg.simulation.duration
+    );
+    let mut monitor = Monitor::new(opt, generations, best_index)?;
+    let start = Instant::now();
+    let front = run_algorithm(
+        &mut problem,
+        algorithm,
+        pop,
+        generations,
+        seed,
+        o.archive,
+        opt,
+        encoding,
+        &mut monitor,
+    )?;
+    let elapsed = start.elapsed().as_secs_f64();
+    monitor.finish()?;
+    // Every metric of the front and of the classical design, in one more backend call.
+    let classical = cfg.base_design();
+    let mut designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
+    designs.push(if cfg.simulation.linear {
+        classical.linearised()
+    } else {
+        classical
+    });
+    let rows = problem.metrics(designs)?;
+    let s = scen.len();
+    let metrics: Vec<_> = rows.chunks(s).map(|r| problem.aggregate(r)).collect();
+    let (front_metrics, classical_metrics) = metrics.split_at(metrics.len() - 1);
+    let classical_metrics = classical_metrics[0];
+    let names = problem.variable_names();
+    if let Some(path) = &opt.out {
+        let mut w = csv::Writer::from_path(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut header: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        header.extend(METRIC_NAMES.iter().map(|s| s.to_string()));
+        header.extend(["violation".to_string(), "feasible".to_string()]);
+        w.write_record(&header)?;
+        for (x, m) in front.x.iter().zip(front_metrics) {
+            let mut rec: Vec<String> = x.iter().map(|v| format!("{v}")).collect();
+            rec.extend(m.values.iter().map(|v| format!("{v}")));
+            rec.push(format!("{}", m.violation));
+            rec.push(m.feasible.to_string());
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        eprintln!(
+            "wrote {} front members to {}",
+            front.x.len(),
+            path.display()
+        );
+    }
+    println!(
+        "{:?} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s), {} backend calls, front of {}",
+        algorithm,
+        evaluator.describe(),
+        cfg.road.kind,
+        front.evaluations_used,
+        front.evaluations_used as f64 * s as f64 / elapsed,
+        problem.calls,
+        front.x.len()
+    );
+    if front.x.is_empty() {
+        println!("no feasible design was found: relax the constraint limits or widen the bounds");
+        return Ok(());
+    }
+    println!("\nTable 4 view: minimum of each objective over the front, and the constraint values (max over the front)");
+    println!("| metric | unit | front min | classical |\n|---|---|---|---|");
+    for name in problem.objective_names() {
+        let k = METRIC_NAMES
+            .iter()
+            .position(|m| *m == name)
+            .expect("objective is a metric");
+        let min = front_metrics
+            .iter()
+            .map(|m| m.values[k])
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "| {name} | {} | {min:.5} | {:.5} |",
+            METRIC_UNITS[k], classical_metrics.values[k]
+        );
+    }
+    for (name, limit) in [
+        ("max_a_seat", cfg.constraints.max_a_seat),
+        ("max_susp", cfg.constraints.max_susp),
+        ("max_tyre", cfg.constraints.max_tyre),
+    ] {
+        let k = METRIC_NAMES
+            .iter()
+            .position(|m| *m == name)
+            .expect("constraint is a metric");
+        let max = front_metrics
+            .iter()
+            .map(|m| m.values[k])
+            .fold(f64::NEG_INFINITY, f64::max);
+        println!(
+            "| {name} (limit {limit}) | {} | {max:.5} | {:.5} |",
+            METRIC_UNITS[k], classical_metrics.values[k]
+        );
+    }
+    let awh = METRIC_NAMES
+        .iter()
+        .position(|m| *m == "a_wh")
+        .expect("a_wh is a metric");
+    let best = (0..front.x.len())
+        .min_by(|&a, &b| front_metrics[a].values[awh].total_cmp(&front_metrics[b].values[awh]))
+        .expect("front is not empty");
+    println!("\nTable 5 view: the design minimising a_wh");
+    println!("| {} | a_wh | vs classical |", names.join(" | "));
+    println!("|{}", "---|".repeat(names.len() + 2));
+    let reduction = 100.0 * (1.0 - front_metrics[best].values[awh] / classical_metrics.values[awh]);
+    println!(
+        "| {} | {:.5} | −{reduction:.1} % |",
+        front.x[best]
+            .iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(" | "),
+        front_metrics[best].values[awh]
+    );
+    Ok(())
+}
