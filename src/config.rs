@@ -396,12 +396,14 @@ mod tests {
     #[test]
     fn paper_toml_holds_every_default() {
         let cfg = Config::parse(PAPER_TOML).unwrap();
-        let mut expected = Config::default();
-        expected.model = PARAM_NAMES
-            .iter()
-            .zip(crate::model::PAPER_VALUES)
-            .map(|(n, v)| (n.to_string(), v))
-            .collect();
+        let expected = Config {
+            model: PARAM_NAMES
+                .iter()
+                .zip(crate::model::PAPER_VALUES)
+                .map(|(n, v)| (n.to_string(), v))
+                .collect(),
+            ..Config::default()
+        };
         assert_eq!(cfg, expected);
     }
 

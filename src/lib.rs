@@ -15,6 +15,12 @@
 //! assert!(rows[0].get("a_wh").unwrap() > 0.0);
 //! # Ok::<(), ridepop::error::Error>(())
 //! ```
+// `!(x > 0.0)` is deliberate throughout: it rejects NaN along with the out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops mirror the WGSL kernel and the equations' body numbering.
+#![allow(clippy::needless_range_loop)]
+#![allow(clippy::too_many_arguments)]
+
 pub mod cli;
 pub mod config;
 pub mod error;

@@ -340,8 +340,10 @@ impl GpuEvaluator {
 
     /// Largest number of runs one chunk may hold under the device's buffer limits.
     fn max_chunk_jobs(&self) -> u64 {
-        let binding =
-            (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size);
+        let binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
         let per_job = STATE_WORDS as u64 * 4;
         let device_max = (binding / per_job)
             .max(1)
@@ -691,7 +693,7 @@ impl Evaluator for GpuEvaluator {
                 }
             })
             .collect();
-        let max_binding = self.limits.max_storage_buffer_binding_size as u64;
+        let max_binding = self.limits.max_storage_buffer_binding_size;
         for (what, bytes) in [
             ("road profiles", road.len() as u64 * 4),
             ("design parameters", params.len() as u64 * 4),

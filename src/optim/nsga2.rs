@@ -57,7 +57,7 @@ pub fn run(
     s: &Nsga2Settings,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
-    if s.pop < 4 || s.pop % 2 != 0 {
+    if s.pop < 4 || !s.pop.is_multiple_of(2) {
         return Err(Error::Invalid(format!(
             "--pop {} is not valid for NSGA-II: expected an even number >= 4",
             s.pop
