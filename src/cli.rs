@@ -573,21 +573,22 @@ fn bench(args: BenchArgs) -> Result<()> {
         for &n in &args.designs {
             let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
             evaluator.evaluate(&batch)?; // warm-up: pipelines, caches, thread pool
+                                         // (wall, kernel) per run; the reported pair is the median run's.
             let mut times = Vec::new();
             for _ in 0..args.repeat.max(1) {
                 let t = Instant::now();
                 let out = evaluator.evaluate(&batch)?;
-                times.push(t.elapsed().as_secs_f64());
+                times.push((t.elapsed().as_secs_f64(), evaluator.last_kernel_seconds()));
                 std::hint::black_box(out);
             }
-            times.sort_by(f64::total_cmp);
-            let wall = times[times.len() / 2];
+            times.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (wall, kernel_s) = times[times.len() / 2];
             let row = BenchRow {
                 backend: format!("{choice:?}").to_lowercase(),
                 adapter: label.clone(),
                 designs: n,
                 wall_s: wall,
-                kernel_s: evaluator.last_kernel_seconds(),
+                kernel_s,
                 designs_per_s: n as f64 / wall,
             };
             eprintln!(

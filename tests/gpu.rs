@@ -216,7 +216,12 @@ fn parity_over_many_dispatches_of_a_long_run() {
 
 #[test]
 fn chunked_batches_and_2d_grids_give_the_same_rows() {
-    let Some(gpu) = gpu() else { return };
+    if gpu().is_none() {
+        return;
+    }
+    // A private evaluator: tuning the shared one would change the tests running beside it.
+    let own = gpu::GpuEvaluator::new(true).unwrap();
+    let gpu = &own;
     let settings = RunSettings {
         duration: 1.0,
         ..Default::default()
@@ -237,6 +242,7 @@ fn chunked_batches_and_2d_grids_give_the_same_rows() {
     gpu.set_tuning(gpu::Tuning {
         max_chunk_jobs: Some(70),
         max_groups_x: Some(1),
+        ..Default::default()
     });
     let pieces = gpu.evaluate(&batch);
     gpu.set_tuning(gpu::Tuning::default());
@@ -277,6 +283,71 @@ fn blown_up_design_is_nan_and_infeasible_on_both_backends() {
         assert!(rows[1].values.iter().all(|v| v.is_nan()) && !rows[1].feasible);
         assert!(rows[0].values.iter().all(|v| v.is_finite()) && rows[0] == rows[2]);
     }
+}
+
+#[test]
+fn a_wait_that_times_out_is_an_error_and_the_evaluator_recovers() {
+    if gpu().is_none() {
+        return;
+    }
+    let own = gpu::GpuEvaluator::new(true).unwrap();
+    let gpu = &own;
+    let settings = RunSettings {
+        duration: 4.0,
+        ..Default::default()
+    };
+    let batch = Batch::new(
+        random_designs(64, 11),
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 0,
+        }],
+        &CLASS_C,
+        0.005,
+        settings,
+    )
+    .unwrap();
+    gpu.set_tuning(gpu::Tuning {
+        timeout: Some(std::time::Duration::from_nanos(1)),
+        ..Default::default()
+    });
+    let timed_out = gpu.evaluate(&batch);
+    gpu.set_tuning(gpu::Tuning::default());
+    let err = timed_out.expect_err("a 1 ns wait cannot finish 64 × 8 000 steps");
+    assert!(err.to_string().contains("waiting"), "{err}");
+    let again = gpu.evaluate(&batch).unwrap();
+    let cpu = CpuEvaluator::new().evaluate(&batch).unwrap();
+    assert_parity(&batch, &again, &cpu, "after a timeout");
+}
+
+#[test]
+fn a_lost_device_is_reported_not_panicked_on() {
+    if gpu().is_none() {
+        return;
+    }
+    // A private evaluator: destroying the shared one would break the other tests.
+    let own = gpu::GpuEvaluator::new(true).unwrap();
+    let settings = RunSettings {
+        duration: 0.5,
+        ..Default::default()
+    };
+    let batch = Batch::new(
+        vec![Params::default()],
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 0,
+        }],
+        &CLASS_C,
+        0.005,
+        settings,
+    )
+    .unwrap();
+    own.evaluate(&batch).unwrap();
+    own.destroy_device_for_test();
+    let err = own
+        .evaluate(&batch)
+        .expect_err("a destroyed device must be reported");
+    assert!(err.to_string().contains("GPU"), "{err}");
 }
 
 #[test]

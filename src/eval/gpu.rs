@@ -195,6 +195,8 @@ pub struct Tuning {
     pub max_chunk_jobs: Option<u64>,
     /// Most workgroups along x before the grid wraps into y (default 65 535).
     pub max_groups_x: Option<u32>,
+    /// Wait limit per chunk (default: 60 s plus 1 µs per 100 run-steps).
+    pub timeout: Option<Duration>,
 }
 
 impl GpuEvaluator {
@@ -331,6 +333,13 @@ impl GpuEvaluator {
 
     fn tuning(&self) -> Tuning {
         *self.tuning.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Destroys the device, as a driver reset would: later calls must report the loss.
+    /// For tests of that error path.
+    #[doc(hidden)]
+    pub fn destroy_device_for_test(&self) {
+        self.device.destroy();
     }
 
     /// The adapter's name and type.
@@ -719,7 +728,9 @@ impl Evaluator for GpuEvaluator {
         self.queue
             .write_buffer(&bufs.road_buf, 0, bytemuck::cast_slice(&road));
         // Generous: 60 s plus 1 µs per 100 run-steps (lavapipe manages ~1e7 run-steps/s).
-        let timeout = Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps as f64 * 1e-6);
+        let timeout = self.tuning().timeout.unwrap_or_else(|| {
+            Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps as f64 * 1e-6)
+        });
         let mut out = Vec::with_capacity(total as usize);
         let mut kernel_total = Some(0.0);
         let mut offset = 0;
