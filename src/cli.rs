@@ -71,7 +71,23 @@ pub struct OptimiserArgs {
     /// MOPSO-CD constraint handling: feasibility first, or the paper's penalty function.
     #[arg(long, value_enum, default_value = "feasibility")]
     pub constraints: crate::optim::ConstraintHandling,
-    /// Write per-generation statistics (evaluations, feasible, non-dominated, violation).
+    /// Stop once this many evaluations were spent (checked after each generation).
+    #[arg(long, value_name = "N")]
+    pub max_evaluations: Option<usize>,
+    /// Stop once this many seconds of wall time have passed (checked after each generation).
+    #[arg(long, value_name = "S")]
+    pub max_seconds: Option<f64>,
+    /// Write the whole optimiser state here every --checkpoint-every generations and at the end.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<PathBuf>,
+    /// Generations between checkpoints.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub checkpoint_every: usize,
+    /// Continue a run from its checkpoint (same problem, algorithm, --pop and --seed); the
+    /// result is bit-identical to an uninterrupted run.
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
+    /// Write per-generation statistics (evaluations, feasible, non-dominated, violation, hypervolume).
     #[arg(long, value_name = "FILE.csv")]
     pub history: Option<PathBuf>,
     /// Output CSV of the final front.

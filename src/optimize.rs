@@ -6,7 +6,7 @@ use crate::cli::{resolve_config, scenarios, Algorithm, OptimiserArgs, OptimizeAr
 use crate::eval;
 use crate::metrics::{METRIC_NAMES, METRIC_UNITS};
 use crate::optim::pareto::{hypervolume, igd};
-use crate::optim::{mopso, nsga2, Front, GenerationStats, Problem};
+use crate::optim::{mopso, nsga2, Control, Front, GenerationStats, Problem};
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
 use anyhow::{Context, Result};
@@ -45,7 +45,7 @@ impl Monitor {
                     std::fs::File::create(path)
                         .with_context(|| format!("cannot create {}", path.display()))?,
                 );
-                writeln!(f, "generation,evaluations,feasible,non_dominated,min_violation,mean_violation,best_objectives")?;
+                writeln!(f, "generation,evaluations,feasible,non_dominated,min_violation,mean_violation,hypervolume,best_objectives")?;
                 Some(f)
             }
             None => None,
@@ -78,13 +78,14 @@ impl Monitor {
                 .join(";");
             let _ = writeln!(
                 h,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
                 s.generation,
                 s.evaluations,
                 s.feasible,
                 s.non_dominated,
                 s.min_violation,
                 s.mean_violation,
+                s.hypervolume.map(|v| v.to_string()).unwrap_or_default(),
                 best
             );
         }
@@ -110,6 +111,13 @@ fn run_algorithm(
     encoding: nsga2::Encoding,
     monitor: &mut Monitor,
 ) -> Result<Front> {
+    let control = Control {
+        max_evaluations: opt.max_evaluations,
+        max_seconds: opt.max_seconds,
+        checkpoint: opt.checkpoint.clone(),
+        checkpoint_every: opt.checkpoint_every,
+        resume: opt.resume.clone(),
+    };
     let front = match algorithm {
         Algorithm::Nsga2 => nsga2::run(
             problem,
@@ -120,6 +128,7 @@ fn run_algorithm(
                 encoding,
                 ..Default::default()
             },
+            &control,
             |s| monitor.update(s),
         )?,
         Algorithm::MopsoCd => mopso::run(
@@ -132,6 +141,7 @@ fn run_algorithm(
                 constraints: opt.constraints,
                 ..Default::default()
             },
+            &control,
             |s| monitor.update(s),
         )?,
     };

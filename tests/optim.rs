@@ -4,7 +4,7 @@
 
 use ridepop::error::Result;
 use ridepop::optim::pareto::igd;
-use ridepop::optim::{mopso, nsga2, Evaluation, Front, Problem};
+use ridepop::optim::{mopso, nsga2, Control, Evaluation, Front, Problem};
 use ridepop::problems::TestProblem;
 
 fn nsga(p: &mut dyn Problem, pop: usize, generations: usize, seed: u64) -> Front {
@@ -16,6 +16,7 @@ fn nsga(p: &mut dyn Problem, pop: usize, generations: usize, seed: u64) -> Front
             seed,
             ..Default::default()
         },
+        &Control::default(),
         |_| {},
     )
     .unwrap()
@@ -30,6 +31,7 @@ fn pso(p: &mut dyn Problem, pop: usize, generations: usize, seed: u64) -> Front 
             seed,
             ..Default::default()
         },
+        &Control::default(),
         |_| {},
     )
     .unwrap()
@@ -130,6 +132,7 @@ fn binary_encoding_runs_on_the_paper_grid() {
             encoding: nsga2::Encoding::Binary,
             ..Default::default()
         },
+        &Control::default(),
         |_| {},
     )
     .unwrap();
@@ -161,4 +164,111 @@ fn suspension_problem_makes_one_backend_call_per_generation() {
         .evaluations
         .iter()
         .all(|e| e.is_feasible() && e.objectives.len() == 7));
+}
+
+/// A test problem that counts its batch evaluations.
+struct Counting(TestProblem, usize);
+
+impl Problem for Counting {
+    fn name(&self) -> String {
+        self.0.name()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        Problem::bounds(&self.0)
+    }
+    fn objective_count(&self) -> usize {
+        2
+    }
+    fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
+        self.1 += 1;
+        self.0.evaluate(xs)
+    }
+}
+
+/// Runs to generation 10 of a 20-generation run (stopped by an evaluation budget, as a
+/// killed run would be), resumes from the checkpoint, and compares with an uninterrupted run.
+fn resume_matches(algorithm: &str, p: TestProblem) {
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("run.json");
+    let (pop, generations, seed) = (20, 20, 5);
+    let run = |control: &Control| -> (Front, usize) {
+        let mut prob = Counting(p, 0);
+        let front = match algorithm {
+            "nsga2" => nsga2::run(
+                &mut prob,
+                &nsga2::Nsga2Settings {
+                    pop,
+                    generations,
+                    seed,
+                    ..Default::default()
+                },
+                control,
+                |_| {},
+            )
+            .unwrap(),
+            _ => mopso::run(
+                &mut prob,
+                &mopso::MopsoSettings {
+                    pop,
+                    generations,
+                    seed,
+                    ..Default::default()
+                },
+                control,
+                |_| {},
+            )
+            .unwrap(),
+        };
+        (front, prob.1)
+    };
+    let (whole, _) = run(&Control::default());
+    let (first, _) = run(&Control {
+        max_evaluations: Some(pop * 11),
+        checkpoint: Some(ck.clone()),
+        checkpoint_every: 3,
+        ..Default::default()
+    });
+    assert_eq!(
+        first.evaluations_used,
+        pop * 11,
+        "stopped after generation 10"
+    );
+    let (resumed, calls) = run(&Control {
+        resume: Some(ck.clone()),
+        ..Default::default()
+    });
+    assert_eq!(
+        calls, 10,
+        "the resumed run evaluates only generations 11-20"
+    );
+    assert_eq!(resumed.evaluations_used, whole.evaluations_used);
+    let bits = |f: &Front| {
+        f.x.iter()
+            .map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&resumed), bits(&whole), "{algorithm} on {p:?}");
+    // A checkpoint of another run is refused with a reason.
+    let mut other = TestProblem::Bnh;
+    let err = nsga2::run(
+        &mut other,
+        &nsga2::Nsga2Settings {
+            pop,
+            generations,
+            seed: seed + 1,
+            ..Default::default()
+        },
+        &Control {
+            resume: Some(ck),
+            ..Default::default()
+        },
+        |_| {},
+    );
+    assert!(err.unwrap_err().to_string().contains("checkpoint"));
+}
+
+#[test]
+fn resume_from_checkpoint_is_bit_identical() {
+    resume_matches("nsga2", TestProblem::Srn);
+    resume_matches("mopso-cd", TestProblem::Tnk);
 }

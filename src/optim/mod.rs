@@ -2,6 +2,7 @@
 //! population per call, so one backend call per generation), the optimisers' shared result
 //! and per-generation statistics, and the two algorithms.
 
+pub mod checkpoint;
 pub mod mopso;
 pub mod nsga2;
 pub mod pareto;
@@ -45,6 +46,61 @@ pub trait Problem {
     fn bits(&self) -> Vec<usize> {
         vec![20; self.bounds().0.len()]
     }
+    /// Hypervolume reference point, where the problem has one (for `--history`).
+    fn reference_point(&self) -> Option<Vec<f64>> {
+        None
+    }
+}
+
+/// How long a run goes on, and where its state is saved or restored.
+#[derive(Clone, Debug, Default)]
+pub struct Control {
+    /// Stop once this many evaluations were spent (checked after each generation).
+    pub max_evaluations: Option<usize>,
+    /// Stop once this much wall time (s) has passed (checked after each generation).
+    pub max_seconds: Option<f64>,
+    /// Write the whole optimiser state here every `checkpoint_every` generations and when
+    /// the run stops.
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// Generations between checkpoints (0 means 10).
+    pub checkpoint_every: usize,
+    /// Continue the run saved in this checkpoint.
+    pub resume: Option<std::path::PathBuf>,
+}
+
+impl Control {
+    /// Whether a limit other than the generation count has been reached.
+    pub fn should_stop(&self, evaluations: usize, started: std::time::Instant) -> bool {
+        self.max_evaluations.is_some_and(|m| evaluations >= m)
+            || self
+                .max_seconds
+                .is_some_and(|s| started.elapsed().as_secs_f64() >= s)
+    }
+
+    /// Whether to write a checkpoint after `generation`.
+    pub fn checkpoint_due(&self, generation: usize, last: bool) -> bool {
+        let every = if self.checkpoint_every == 0 {
+            10
+        } else {
+            self.checkpoint_every
+        };
+        self.checkpoint.is_some() && (last || generation % every == 0)
+    }
+}
+
+/// Checks that a checkpoint belongs to this run.
+pub(crate) fn check_resume(
+    kind: &str,
+    want: (&str, &str, usize, u64),
+    got: (&str, &str, usize, u64),
+) -> Result<()> {
+    if want != got {
+        return Err(crate::error::Error::Invalid(format!(
+            "the checkpoint is for {} on {} (pop {}, seed {}), not {kind} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
+            got.0, got.1, got.2, got.3, want.1, want.2, want.3
+        )));
+    }
+    Ok(())
 }
 
 /// Per-generation statistics for progress bars and `--history`.
@@ -58,16 +114,24 @@ pub struct GenerationStats {
     pub mean_violation: f64,
     /// Best (smallest) value of each objective among feasible solutions so far.
     pub best: Vec<f64>,
+    /// Hypervolume of the current feasible front, where the problem has a reference point
+    /// and at most 3 objectives.
+    pub hypervolume: Option<f64>,
 }
 
 impl GenerationStats {
+    /// Statistics of `pop`, whose feasible front is `front` (indices).
     pub fn of(
         generation: usize,
         evaluations: usize,
         pop: &[Evaluation],
-        front_len: usize,
+        front: &[usize],
+        reference: Option<&[f64]>,
         best: &mut Vec<f64>,
     ) -> Self {
+        let front_objectives: Vec<Vec<f64>> =
+            front.iter().map(|&i| pop[i].objectives.clone()).collect();
+        let hypervolume = reference.and_then(|r| pareto::hypervolume(&front_objectives, r));
         let finite: Vec<f64> = pop
             .iter()
             .map(|e| e.violation)
@@ -85,7 +149,7 @@ impl GenerationStats {
             generation,
             evaluations,
             feasible: pop.iter().filter(|e| e.is_feasible()).count(),
-            non_dominated: front_len,
+            non_dominated: front.len(),
             min_violation: finite.iter().copied().fold(f64::INFINITY, f64::min),
             mean_violation: if finite.is_empty() {
                 f64::NAN
@@ -93,6 +157,7 @@ impl GenerationStats {
                 finite.iter().sum::<f64>() / finite.len() as f64
             },
             best: best.clone(),
+            hypervolume,
         }
     }
 }

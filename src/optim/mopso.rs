@@ -11,11 +11,15 @@
 //! objective decide the crowding), and constraints are handled by feasibility first unless
 //! the paper's penalty function is asked for.
 
+use super::checkpoint::{self, EvaluationBits, RngState};
 use super::pareto::{constrained_dominates, crowding_distance, dominates};
-use super::{ConstraintHandling, Evaluation, Front, GenerationStats, Problem};
+use super::{
+    check_resume, ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem,
+};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug)]
 pub struct MopsoSettings {
@@ -141,10 +145,32 @@ impl Archive {
     }
 }
 
-/// Runs MOPSO-CD; `on_generation` sees each iteration's statistics.
+/// The whole state of a swarm between iterations (what a checkpoint holds).
+#[derive(Serialize, Deserialize)]
+struct Snapshot {
+    algorithm: String,
+    problem: String,
+    pop: usize,
+    seed: u64,
+    generation: usize,
+    used: usize,
+    x: Vec<Vec<u64>>,
+    v: Vec<Vec<u64>>,
+    pbest_x: Vec<Vec<u64>>,
+    pbest: Vec<EvaluationBits>,
+    archive_x: Vec<Vec<u64>>,
+    archive_cmp: Vec<EvaluationBits>,
+    archive_raw: Vec<EvaluationBits>,
+    best: Vec<u64>,
+    rng: RngState,
+}
+
+/// Runs MOPSO-CD for `s.generations` iterations (or until a limit of `control`);
+/// `on_generation` sees each iteration's statistics.
 pub fn run(
     problem: &mut dyn Problem,
     s: &MopsoSettings,
+    control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
     if s.pop == 0 || s.archive == 0 {
@@ -152,36 +178,70 @@ pub fn run(
             "--pop and the archive size must be at least 1".into(),
         ));
     }
+    let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();
-    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-    let mut x: Vec<Vec<f64>> = (0..s.pop)
-        .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
-        .collect();
-    let mut v = vec![vec![0.0; n]; s.pop];
-    let raw = problem.evaluate(&x)?;
-    let mut used = s.pop;
-    let mut cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
-    let mut pbest_x = x.clone();
-    let mut pbest = cur.clone();
-    let mut archive = Archive {
-        x: Vec::new(),
-        cmp: Vec::new(),
-        raw: Vec::new(),
+    let reference = problem.reference_point();
+    let name = problem.name();
+    let archive_stats = |archive: &Archive, t: usize, used: usize, best: &mut Vec<f64>| {
+        let all: Vec<usize> = (0..archive.raw.len())
+            .filter(|&i| archive.raw[i].is_feasible())
+            .collect();
+        GenerationStats::of(t, used, &archive.raw, &all, reference.as_deref(), best)
     };
-    for i in 0..s.pop {
-        archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
-    }
-    let mut best = Vec::new();
-    on_generation(&GenerationStats::of(
-        0,
-        used,
-        &raw,
-        archive.x.len(),
-        &mut best,
-    ));
+    let (mut rng, mut t, mut used, mut x, mut v, mut pbest_x, mut pbest, mut archive, mut best) =
+        match &control.resume {
+            Some(path) => {
+                let snap: Snapshot = checkpoint::load(path)?;
+                check_resume(
+                    "mopso-cd",
+                    ("mopso-cd", &name, s.pop, s.seed),
+                    (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                )?;
+                let best = checkpoint::from_bits(&snap.best);
+                let archive = Archive {
+                    x: checkpoint::matrix_from_bits(&snap.archive_x),
+                    cmp: checkpoint::evals_from_bits(&snap.archive_cmp),
+                    raw: checkpoint::evals_from_bits(&snap.archive_raw),
+                };
+                (
+                    snap.rng.restore()?,
+                    snap.generation,
+                    snap.used,
+                    checkpoint::matrix_from_bits(&snap.x),
+                    checkpoint::matrix_from_bits(&snap.v),
+                    checkpoint::matrix_from_bits(&snap.pbest_x),
+                    checkpoint::evals_from_bits(&snap.pbest),
+                    archive,
+                    best,
+                )
+            }
+            None => {
+                let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+                let x: Vec<Vec<f64>> = (0..s.pop)
+                    .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
+                    .collect();
+                let v = vec![vec![0.0; n]; s.pop];
+                let raw = problem.evaluate(&x)?;
+                let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
+                let mut archive = Archive {
+                    x: Vec::new(),
+                    cmp: Vec::new(),
+                    raw: Vec::new(),
+                };
+                for i in 0..s.pop {
+                    archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
+                }
+                let mut best = Vec::new();
+                let mut stats = archive_stats(&archive, 0, s.pop, &mut best);
+                stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
+                on_generation(&stats);
+                (rng, 0, s.pop, x.clone(), v, x, cur, archive, best)
+            }
+        };
     let t_mut = s.generations as f64 * s.mutation_share;
-    for t in 1..=s.generations {
+    while t < s.generations && !control.should_stop(used, started) {
+        t += 1;
         let order = archive.by_crowding();
         let top = (order.len() / 10).max(1);
         // Without a feasible solution yet, every particle follows the least-violating pbest.
@@ -222,7 +282,7 @@ pub fn run(
         }
         let raw = problem.evaluate(&x)?;
         used += s.pop;
-        cur = raw.iter().map(|e| effective(e, s)).collect();
+        let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
         for i in 0..s.pop {
             archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
             let replace = if constrained_dominates(&cur[i], &pbest[i]) {
@@ -237,13 +297,30 @@ pub fn run(
                 pbest_x[i] = x[i].clone();
             }
         }
-        on_generation(&GenerationStats::of(
-            t,
-            used,
-            &raw,
-            archive.x.len(),
-            &mut best,
-        ));
+        let mut stats = archive_stats(&archive, t, used, &mut best);
+        stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
+        on_generation(&stats);
+        let last = t == s.generations || control.should_stop(used, started);
+        if let (true, Some(path)) = (control.checkpoint_due(t, last), &control.checkpoint) {
+            let snap = Snapshot {
+                algorithm: "mopso-cd".into(),
+                problem: name.clone(),
+                pop: s.pop,
+                seed: s.seed,
+                generation: t,
+                used,
+                x: checkpoint::matrix_bits(&x),
+                v: checkpoint::matrix_bits(&v),
+                pbest_x: checkpoint::matrix_bits(&pbest_x),
+                pbest: checkpoint::evals_bits(&pbest),
+                archive_x: checkpoint::matrix_bits(&archive.x),
+                archive_cmp: checkpoint::evals_bits(&archive.cmp),
+                archive_raw: checkpoint::evals_bits(&archive.raw),
+                best: checkpoint::bits(&best),
+                rng: RngState::save(&rng),
+            };
+            checkpoint::save(path, &snap)?;
+        }
     }
     // Only truly feasible members are returned (penalty mode can archive infeasible ones).
     let keep: Vec<usize> = (0..archive.x.len())

@@ -4,11 +4,13 @@
 //! encoding (two-point crossover, bit-flip mutation) as an option. One `Problem::evaluate`
 //! call per generation.
 
+use super::checkpoint::{self, EvaluationBits, RngState};
 use super::pareto::{crowding_distance, feasible_front, non_dominated_sort};
-use super::{Evaluation, Front, GenerationStats, Problem};
+use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 /// Variation operators.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -51,10 +53,29 @@ impl Default for Nsga2Settings {
     }
 }
 
-/// Runs NSGA-II; `on_generation` sees each generation's statistics.
+/// The whole state of a run between generations (what a checkpoint holds).
+#[derive(Serialize, Deserialize)]
+struct Snapshot {
+    algorithm: String,
+    problem: String,
+    pop: usize,
+    seed: u64,
+    encoding: String,
+    generation: usize,
+    used: usize,
+    xs: Vec<Vec<u64>>,
+    chroms: Vec<Vec<bool>>,
+    evals: Vec<EvaluationBits>,
+    best: Vec<u64>,
+    rng: RngState,
+}
+
+/// Runs NSGA-II for `s.generations` generations (or until a limit of `control`);
+/// `on_generation` sees each generation's statistics.
 pub fn run(
     problem: &mut dyn Problem,
     s: &Nsga2Settings,
+    control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
     if s.pop < 4 || !s.pop.is_multiple_of(2) {
@@ -63,10 +84,12 @@ pub fn run(
             s.pop
         )));
     }
+    let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();
     let bits = problem.bits();
-    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+    let reference = problem.reference_point();
+    let encoding_name = format!("{:?}", s.encoding).to_lowercase();
     let decode = |chrom: &[bool]| -> Vec<f64> {
         let mut x = Vec::with_capacity(n);
         let mut at = 0;
@@ -81,32 +104,93 @@ pub fn run(
         x
     };
     let total_bits: usize = bits.iter().sum();
+    let mut best = Vec::new();
     // Genotypes: real vectors, or bit strings decoded to real vectors.
-    let mut chroms: Vec<Vec<bool>> = Vec::new();
-    let mut xs: Vec<Vec<f64>> = match s.encoding {
-        Encoding::Real => (0..s.pop)
-            .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
-            .collect(),
-        Encoding::Binary => {
-            chroms = (0..s.pop)
-                .map(|_| (0..total_bits).map(|_| rng.random_bool(0.5)).collect())
-                .collect();
-            chroms.iter().map(|c| decode(c)).collect()
+    let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals) = match &control.resume {
+        Some(path) => {
+            let snap: Snapshot = checkpoint::load(path)?;
+            check_resume(
+                "nsga2",
+                ("nsga2", &problem.name(), s.pop, s.seed),
+                (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+            )?;
+            if snap.encoding != encoding_name {
+                return Err(Error::Invalid(format!(
+                    "the checkpoint uses the {} encoding, not {encoding_name}",
+                    snap.encoding
+                )));
+            }
+            best = checkpoint::from_bits(&snap.best);
+            (
+                snap.rng.restore()?,
+                snap.generation,
+                snap.used,
+                checkpoint::matrix_from_bits(&snap.xs),
+                snap.chroms,
+                checkpoint::evals_from_bits(&snap.evals),
+            )
+        }
+        None => {
+            let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+            let mut chroms: Vec<Vec<bool>> = Vec::new();
+            let xs: Vec<Vec<f64>> = match s.encoding {
+                Encoding::Real => (0..s.pop)
+                    .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
+                    .collect(),
+                Encoding::Binary => {
+                    chroms = (0..s.pop)
+                        .map(|_| (0..total_bits).map(|_| rng.random_bool(0.5)).collect())
+                        .collect();
+                    chroms.iter().map(|c| decode(c)).collect()
+                }
+            };
+            let evals = problem.evaluate(&xs)?;
+            let used = xs.len();
+            on_generation(&GenerationStats::of(
+                0,
+                used,
+                &evals,
+                &feasible_front(&evals),
+                reference.as_deref(),
+                &mut best,
+            ));
+            (rng, 0, used, xs, chroms, evals)
         }
     };
-    let mut evals = problem.evaluate(&xs)?;
-    let mut used = xs.len();
-    let mut best = Vec::new();
+    let name = problem.name();
+    let save = |generation: usize,
+                used: usize,
+                xs: &[Vec<f64>],
+                chroms: &[Vec<bool>],
+                evals: &[Evaluation],
+                best: &[f64],
+                rng: &ChaCha8Rng|
+     -> Result<()> {
+        let Some(path) = &control.checkpoint else {
+            return Ok(());
+        };
+        let snap = Snapshot {
+            algorithm: "nsga2".into(),
+            problem: name.clone(),
+            pop: s.pop,
+            seed: s.seed,
+            encoding: encoding_name.clone(),
+            generation,
+            used,
+            xs: checkpoint::matrix_bits(xs),
+            chroms: chroms.to_vec(),
+            evals: checkpoint::evals_bits(evals),
+            best: checkpoint::bits(best),
+            rng: RngState::save(rng),
+        };
+        checkpoint::save(path, &snap)
+    };
     let (mut rank, mut crowd) = rank_and_crowding(&evals);
-    on_generation(&GenerationStats::of(
-        0,
-        used,
-        &evals,
-        feasible_front(&evals).len(),
-        &mut best,
-    ));
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
-    for generation in 1..=s.generations {
+    while generation < s.generations && !control.should_stop(used, started) {
+        generation += 1;
+        // Binary tournament on (rank, crowding) as SPEC §6 and Deb's paper; ranks already
+        // carry constraint-domination.
         let tournament = |rng: &mut ChaCha8Rng| {
             let (a, b) = (rng.random_range(0..s.pop), rng.random_range(0..s.pop));
             if rank[a] < rank[b] || (rank[a] == rank[b] && crowd[a] > crowd[b]) {
@@ -119,11 +203,14 @@ pub fn run(
                 b
             }
         };
-        let mut child_x = Vec::with_capacity(s.pop);
+        let mut child_x: Vec<Vec<f64>> = Vec::with_capacity(s.pop);
         let mut child_c = Vec::new();
+        // Offspring identical to a parent or an earlier child are redrawn (up to 100 tries),
+        // as pymoo's NSGA-II does: duplicates waste evaluations and crowd the front.
+        let mut tries = 0;
         while child_x.len() < s.pop {
             let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
-            match s.encoding {
+            let pair: Vec<(Vec<f64>, Option<Vec<bool>>)> = match s.encoding {
                 Encoding::Real => {
                     let (mut c1, mut c2) = sbx(
                         &xs[p1],
@@ -136,8 +223,7 @@ pub fn run(
                     );
                     polynomial_mutation(&mut c1, &lo, &hi, s.eta_m, pm, &mut rng);
                     polynomial_mutation(&mut c2, &lo, &hi, s.eta_m, pm, &mut rng);
-                    child_x.push(c1);
-                    child_x.push(c2);
+                    vec![(c1, None), (c2, None)]
                 }
                 Encoding::Binary => {
                     let (mut c1, mut c2) = (chroms[p1].clone(), chroms[p2].clone());
@@ -155,10 +241,16 @@ pub fn run(
                             }
                         }
                     }
-                    child_x.push(decode(&c1));
-                    child_x.push(decode(&c2));
-                    child_c.push(c1);
-                    child_c.push(c2);
+                    vec![(decode(&c1), Some(c1)), (decode(&c2), Some(c2))]
+                }
+            };
+            for (x, c) in pair {
+                let duplicate = xs.contains(&x) || child_x.contains(&x);
+                if child_x.len() < s.pop && (!duplicate || tries >= 100) {
+                    child_x.push(x);
+                    child_c.extend(c);
+                } else if duplicate {
+                    tries += 1;
                 }
             }
         }
@@ -199,9 +291,14 @@ pub fn run(
             generation,
             used,
             &evals,
-            feasible_front(&evals).len(),
+            &feasible_front(&evals),
+            reference.as_deref(),
             &mut best,
         ));
+        let last = generation == s.generations || control.should_stop(used, started);
+        if control.checkpoint_due(generation, last) {
+            save(generation, used, &xs, &chroms, &evals, &best, &rng)?;
+        }
     }
     let front = feasible_front(&evals);
     Ok(Front {

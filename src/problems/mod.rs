@@ -165,6 +165,9 @@ impl Problem for TestProblem {
     fn objective_count(&self) -> usize {
         2
     }
+    fn reference_point(&self) -> Option<Vec<f64>> {
+        Some(TestProblem::reference_point(*self).to_vec())
+    }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         Ok(xs
             .iter()

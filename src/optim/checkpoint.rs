@@ -1,0 +1,110 @@
+//! Optimiser checkpoints: the whole state of a run (population or swarm, archive, personal
+//! bests, velocities, RNG position, counters) as JSON, with every float stored by its bit
+//! pattern so that a resumed run continues bit-identically to an uninterrupted one.
+
+use super::Evaluation;
+use crate::error::{Error, Result};
+use rand_chacha::ChaCha8Rng;
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use std::path::Path;
+
+/// Floats by bit pattern (JSON has no NaN or ∞, and decimal text could round).
+pub fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+pub fn from_bits(v: &[u64]) -> Vec<f64> {
+    v.iter().map(|&b| f64::from_bits(b)).collect()
+}
+
+pub fn matrix_bits(m: &[Vec<f64>]) -> Vec<Vec<u64>> {
+    m.iter().map(|r| bits(r)).collect()
+}
+
+pub fn matrix_from_bits(m: &[Vec<u64>]) -> Vec<Vec<f64>> {
+    m.iter().map(|r| from_bits(r)).collect()
+}
+
+/// An [`Evaluation`] by bit pattern.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EvaluationBits {
+    pub objectives: Vec<u64>,
+    pub violation: u64,
+}
+
+pub fn evals_bits(e: &[Evaluation]) -> Vec<EvaluationBits> {
+    e.iter()
+        .map(|e| EvaluationBits {
+            objectives: bits(&e.objectives),
+            violation: e.violation.to_bits(),
+        })
+        .collect()
+}
+
+pub fn evals_from_bits(e: &[EvaluationBits]) -> Vec<Evaluation> {
+    e.iter()
+        .map(|e| Evaluation {
+            objectives: from_bits(&e.objectives),
+            violation: f64::from_bits(e.violation),
+        })
+        .collect()
+}
+
+/// The exact position of a ChaCha stream.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RngState {
+    pub seed: [u8; 32],
+    pub stream: u64,
+    /// Word position (a u128, as decimal text).
+    pub word_pos: String,
+}
+
+impl RngState {
+    pub fn save(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    pub fn restore(&self) -> Result<ChaCha8Rng> {
+        use rand::SeedableRng;
+        let mut rng = ChaCha8Rng::from_seed(self.seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(self.word_pos.parse().map_err(|_| {
+            Error::Invalid(format!(
+                "checkpoint: bad RNG word position `{}`",
+                self.word_pos
+            ))
+        })?);
+        Ok(rng)
+    }
+}
+
+/// Writes a checkpoint atomically (temporary file, then rename), so an interrupted write
+/// never leaves a torn file behind.
+pub fn save<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let io = |e: std::io::Error| Error::File {
+        path: path.into(),
+        message: format!("cannot write checkpoint: {e}"),
+    };
+    let text = serde_json::to_string(value).map_err(|e| Error::File {
+        path: path.into(),
+        message: format!("cannot encode checkpoint: {e}"),
+    })?;
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::File {
+        path: path.into(),
+        message: format!("cannot read checkpoint: {e}"),
+    })?;
+    serde_json::from_str(&text).map_err(|e| Error::File {
+        path: path.into(),
+        message: format!("not a ridepop checkpoint of this kind: {e}"),
+    })
+}
