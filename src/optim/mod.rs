@@ -84,7 +84,7 @@ impl Control {
         } else {
             self.checkpoint_every
         };
-        self.checkpoint.is_some() && (last || generation % every == 0)
+        self.checkpoint.is_some() && (last || generation.is_multiple_of(every))
     }
 }
 
