@@ -41,6 +41,75 @@ pub enum Command {
     Problem(ProblemArgs),
     /// Optimise the suspension (SPEC §6); with no arguments, the paper's setting.
     Optimize(OptimizeArgs),
+    /// Speed sweep with ISO 2631-1 health and comfort: every design × speed × seed in one batch.
+    Sweep(SweepArgs),
+    /// Frequency response from road displacement to head, upper torso, sprung mass and deflections.
+    Response(ResponseArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Designs CSV (parameter columns; others carried through). Without it, one design: the
+    /// config's, changed by --set.
+    #[arg(long, value_name = "FILE.csv")]
+    pub designs: Option<PathBuf>,
+    /// Override a parameter of the base design, e.g. `--set k_s=11750` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Backend: cpu, gpu, or auto.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendChoice,
+    /// Output CSV (one row per design × speed).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// Figure of a_wh and vdv_h against speed (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Format of the printed table.
+    #[arg(long, value_enum, default_value = "markdown")]
+    pub format: crate::report::Format,
+    /// No progress display.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ResponseArgs {
+    /// TOML config (defaults: configs/paper.toml).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Override a parameter, e.g. `--set k_s=11750` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Linear model (exact transfer functions only).
+    #[arg(long)]
+    pub linear: bool,
+    /// Lowest frequency (Hz).
+    #[arg(long, default_value_t = 0.5)]
+    pub fmin: f64,
+    /// Highest frequency (Hz).
+    #[arg(long, default_value_t = 30.0)]
+    pub fmax: f64,
+    /// Frequencies, log-spaced.
+    #[arg(long, default_value_t = 80)]
+    pub points: usize,
+    /// Road sine amplitude for the nonlinear stepped-sine estimate (m).
+    #[arg(long, default_value_t = 0.05)]
+    pub amplitude: f64,
+    /// Output CSV (f, then each gain).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// Figure of the gains (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Format of the printed peak table.
+    #[arg(long, value_enum, default_value = "markdown")]
+    pub format: crate::report::Format,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -115,6 +184,9 @@ pub struct OptimizeArgs {
     /// Backend: cpu, gpu, or auto.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: BackendChoice,
+    /// Figure of the front in key 2-D projections (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Flags that describe the driving scenarios and the integration; they override the config.
@@ -177,6 +249,13 @@ pub struct SimulateArgs {
     /// Backend for the metrics: cpu, gpu or auto (the series always comes from the CPU reference).
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: BackendChoice,
+    /// Figure of head and upper-torso acceleration, suspension travel and tyre deflection,
+    /// this design against the classical one (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Format of the printed metrics table (default: a readable text table).
+    #[arg(long, value_enum)]
+    pub format: Option<crate::report::Format>,
 }
 
 #[derive(Args, Debug)]
@@ -365,6 +444,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Devices => devices(),
         Command::Problem(a) => crate::optimize::problem(a),
         Command::Optimize(a) => crate::optimize::optimize(a),
+        Command::Sweep(a) => crate::studies::sweep(a),
+        Command::Response(a) => crate::studies::response(a),
     }
 }
 
@@ -463,11 +544,18 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         "nonlinear"
     };
     for (s, sc) in scen.iter().enumerate() {
-        println!(
-            "{model} model, {} road, {} km/h, road seed {}, {} s at dt = {} s:",
+        let title = format!(
+            "{model} model, {} road, {} km/h, road seed {}, {} s at dt = {} s",
             cfg.road.kind, sc.speed_kmh, sc.road_seed, cfg.simulation.duration, cfg.simulation.dt
         );
-        print!("{}", format_metrics(&rows[s], &cfg));
+        match args.format {
+            None => print!("{title}:\n{}", format_metrics(&rows[s], &cfg)),
+            Some(format) => print!("{}", metrics_table(&title, &rows[s], &cfg).render(format)),
+        }
+    }
+    if let Some(path) = &args.plot {
+        plot_time_responses(&cfg, design, &args.set, path)?;
+        eprintln!("wrote {}", path.display());
     }
     if let Some(path) = &args.series {
         if scen.len() > 1 {
@@ -479,6 +567,125 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         write_series(&batch, path)?;
         eprintln!("wrote {} samples to {}", batch.steps, path.display());
     }
+    Ok(())
+}
+
+/// The metrics of one run as a table (metric, value, unit, limit, check).
+pub fn metrics_table(title: &str, m: &Metrics, cfg: &Config) -> crate::report::Table {
+    let mut t = crate::report::Table::new(title, &["metric", "value", "unit", "limit", "check"]);
+    let limits = cfg.constraints;
+    for (i, name) in METRIC_NAMES.iter().enumerate() {
+        let limit = match *name {
+            "max_a_seat" => Some(limits.max_a_seat),
+            "max_susp" => Some(limits.max_susp),
+            "max_tyre" => Some(limits.max_tyre),
+            _ => None,
+        };
+        let check = limit.map_or(String::new(), |l| {
+            if m.values[i] <= l {
+                "ok".into()
+            } else {
+                "violated".into()
+            }
+        });
+        t.push(vec![
+            name.to_string(),
+            format!("{}", m.values[i]),
+            METRIC_UNITS[i].to_string(),
+            limit.map_or(String::new(), |l| l.to_string()),
+            check,
+        ]);
+    }
+    t.push(vec![
+        "violation".into(),
+        format!("{}", m.violation),
+        "–".into(),
+        String::new(),
+        String::new(),
+    ]);
+    t.push(vec![
+        "feasible".into(),
+        m.feasible.to_string(),
+        String::new(),
+        String::new(),
+        String::new(),
+    ]);
+    t
+}
+
+/// Time responses of the design (and of the classical design, when `--set` changed it) on
+/// the first scenario, like the paper's Fig. 5c.
+fn plot_time_responses(
+    cfg: &Config,
+    design: Params,
+    sets: &[String],
+    path: &std::path::Path,
+) -> Result<()> {
+    let classical = if cfg.simulation.linear {
+        cfg.base_design().linearised()
+    } else {
+        cfg.base_design()
+    };
+    let mut designs = vec![(
+        if sets.is_empty() {
+            "design".to_string()
+        } else {
+            sets.join(" ")
+        },
+        design,
+    )];
+    if design != classical {
+        designs.push(("classical".to_string(), classical));
+    }
+    let scen = scenarios(cfg)[0];
+    let batch = Batch::new(
+        designs.iter().map(|d| d.1).collect(),
+        vec![scen],
+        &cfg.road_spec()?,
+        cfg.road.dx,
+        cfg.run_settings(),
+    )?;
+    // At most ~4 000 points per line keeps SVGs small; 10 s at 0.5 ms is 20 000 samples.
+    let stride = batch.steps.div_ceil(4000).max(1);
+    let mut t = Vec::new();
+    let mut lines = Vec::new();
+    for (d, _) in designs.iter().enumerate() {
+        let mut series = vec![Vec::new(); 4];
+        let mut n = 0usize;
+        let mut record = |row: &SeriesRow| {
+            if n.is_multiple_of(stride) {
+                if d == 0 {
+                    t.push(row.t);
+                }
+                series[0].push(row.a[7]);
+                series[1].push(row.a[6]);
+                series[2].push(row.x[1] - row.x[0]);
+                series[3].push(row.x[0] - row.road);
+            }
+            n += 1;
+        };
+        eval::simulate_reference(&batch, d, 0, Some(&mut record));
+        lines.push(series);
+    }
+    let fig = crate::plot::TimeFigure {
+        title: format!(
+            "Time response on {} road at {} km/h (seed {})",
+            cfg.road.kind, scen.speed_kmh, scen.road_seed
+        ),
+        t,
+        signals: vec![
+            ("head acceleration".into(), "a_h".into(), "m/s²".into()),
+            (
+                "upper-torso acceleration".into(),
+                "a_ut".into(),
+                "m/s²".into(),
+            ),
+            ("suspension travel".into(), "x_s − x_us".into(), "m".into()),
+            ("tyre deflection".into(), "x_us − x_r".into(), "m".into()),
+        ],
+        designs: designs.iter().map(|d| d.0.clone()).zip(lines).collect(),
+    };
+    crate::plot::render(&fig, path)?;
     Ok(())
 }
 

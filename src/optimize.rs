@@ -7,6 +7,7 @@ use crate::eval;
 use crate::metrics::{METRIC_NAMES, METRIC_UNITS};
 use crate::optim::pareto::{hypervolume, igd};
 use crate::optim::{mopso, nsga2, Control, Front, GenerationStats, Problem};
+use crate::plot::FrontFigure;
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
 use anyhow::{Context, Result};
@@ -354,6 +355,37 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let best = (0..front.x.len())
         .min_by(|&a, &b| front_metrics[a].values[awh].total_cmp(&front_metrics[b].values[awh]))
         .expect("front is not empty");
+    if let Some(path) = &args.plot {
+        let idx = |n: &str| METRIC_NAMES.iter().position(|m| *m == n).expect("metric");
+        let fig = FrontFigure {
+            title: format!(
+                "{:?} front: {} designs, class {} road at {} km/h",
+                algorithm,
+                front.x.len(),
+                cfg.road.class,
+                scen.iter()
+                    .map(|s| s.speed_kmh.to_string())
+                    .collect::<Vec<_>>()
+                    .join("/")
+            ),
+            axes: METRIC_NAMES
+                .iter()
+                .zip(METRIC_UNITS)
+                .map(|(n, u)| (n.to_string(), u.to_string()))
+                .collect(),
+            front: front_metrics.iter().map(|m| m.values.to_vec()).collect(),
+            classical: classical_metrics.values.to_vec(),
+            best: front_metrics[best].values.to_vec(),
+            pairs: vec![
+                (idx("a_wh"), idx("rms_susp")),
+                (idx("a_wh"), idx("rms_tyre")),
+                (idx("a_wh"), idx("ar_h")),
+                (idx("a_wh"), idx("max_a_seat")),
+            ],
+        };
+        crate::plot::render(&fig, path)?;
+        eprintln!("wrote {}", path.display());
+    }
     println!("\nTable 5 view: the design minimising a_wh");
     println!("| {} | a_wh | vs classical |", names.join(" | "));
     println!("|{}", "---|".repeat(names.len() + 2));

@@ -91,6 +91,77 @@ pub fn spectral_moments(params: &Params, road: &RoadSpec, v: f64) -> Option<Spec
     Some(out)
 }
 
+/// The outputs of a frequency response, per metre of road displacement.
+pub const RESPONSE_OUTPUTS: [(&str, &str); 5] = [
+    ("head_acc", "(m/s²)/m"),
+    ("ut_acc", "(m/s²)/m"),
+    ("sprung_acc", "(m/s²)/m"),
+    ("susp_defl", "m/m"),
+    ("tyre_defl", "m/m"),
+];
+
+/// Exact gains of the linear model at `f` (Hz), in [`RESPONSE_OUTPUTS`] order.
+pub fn linear_gains(params: &Params, f: f64) -> [f64; 5] {
+    let h = transfer(params, f);
+    [
+        h.accel(DOF - 1).norm(),
+        h.accel(DOF - 2).norm(),
+        h.accel(1).norm(),
+        h.susp().norm(),
+        h.tyre().norm(),
+    ]
+}
+
+/// Gains estimated in the time domain by a stepped sine: the road is `amplitude·sin(2πft)`
+/// (m) from rest, the run settles for max(4 s, 3 periods), then the fundamental of each
+/// output is taken by a single-bin DFT over a whole number of periods (at least 2 s and 4
+/// periods). Uses the scalar reference RK4 at step `dt` (s), so it works for the nonlinear
+/// model, where the gain depends on the amplitude.
+pub fn stepped_sine_gains(params: &Params, f: f64, amplitude: f64, dt: f64) -> [f64; 5] {
+    let period = 1.0 / f;
+    let settle = (4.0f64.max(3.0 * period) / dt).round() as usize;
+    let cycles = (2.0f64.max(4.0 * period) / period).ceil();
+    let measure = (cycles * period / dt).round() as usize;
+    let w = 2.0 * PI * f;
+    let road = |t: f64| amplitude * (w * t).sin();
+    let mut state = crate::model::State::at_rest(0.0);
+    let mut acc = [Complex::new(0.0, 0.0); 5];
+    for n in 0..settle + measure {
+        let t = n as f64 * dt;
+        let (next, a) = crate::model::rk4_step(
+            params,
+            &state,
+            [road(t), road(t + 0.5 * dt), road(t + dt)],
+            dt,
+        );
+        if n >= settle {
+            let e = Complex::from_polar(1.0, -w * t);
+            let y = [
+                a[DOF - 1],
+                a[DOF - 2],
+                a[1],
+                state.pos[1],
+                state.pos[0] - road(t),
+            ];
+            for (s, v) in acc.iter_mut().zip(y) {
+                *s += v * e;
+            }
+        }
+        state = next;
+    }
+    acc.map(|s| 2.0 * s.norm() / measure as f64 / amplitude)
+}
+
+/// `n` frequencies spaced logarithmically from `fmin` to `fmax` (Hz).
+pub fn log_frequencies(fmin: f64, fmax: f64, n: usize) -> Vec<f64> {
+    if n <= 1 {
+        return vec![fmin];
+    }
+    (0..n)
+        .map(|i| fmin * (fmax / fmin).powf(i as f64 / (n - 1) as f64))
+        .collect()
+}
+
 /// Frequencies (Hz) of the local maxima of `gain` sampled at `freqs` (ascending).
 pub fn peaks(freqs: &[f64], gain: &[f64]) -> Vec<f64> {
     (1..gain.len().saturating_sub(1))
@@ -102,6 +173,43 @@ pub fn peaks(freqs: &[f64], gain: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stepped_sine_matches_the_exact_linear_gains_from_1_to_20_hz() {
+        let d = Params::default().linearised();
+        for f in log_frequencies(1.0, 20.0, 12) {
+            let exact = linear_gains(&d, f);
+            let est = stepped_sine_gains(&d, f, 0.01, 0.5e-3);
+            for k in 0..5 {
+                assert!(
+                    (est[k] / exact[k] - 1.0).abs() < 0.05,
+                    "{} at {f:.2} Hz: {} vs {}",
+                    RESPONSE_OUTPUTS[k].0,
+                    est[k],
+                    exact[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn linear_peaks_are_body_bounce_and_wheel_hop() {
+        let d = Params::default().linearised();
+        let f = log_frequencies(0.5, 30.0, 400);
+        let head: Vec<f64> = f.iter().map(|&x| linear_gains(&d, x)[0]).collect();
+        let sprung: Vec<f64> = f.iter().map(|&x| linear_gains(&d, x)[2]).collect();
+        let hp = peaks(&f, &head);
+        let sp = peaks(&f, &sprung);
+        // Paper Fig. 1b: the head's first peak in the ~3 Hz region, wheel hop near 10 Hz.
+        assert!(
+            hp.iter().any(|&p| (1.0..4.0).contains(&p)),
+            "head peaks {hp:?}"
+        );
+        assert!(
+            sp.iter().any(|&p| (8.0..13.0).contains(&p)),
+            "sprung-mass peaks {sp:?}"
+        );
+    }
 
     #[test]
     fn static_gain_is_one_and_high_frequency_isolated() {

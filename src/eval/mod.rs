@@ -32,6 +32,13 @@ pub struct RunSettings {
     pub limits: Limits,
 }
 
+impl RunSettings {
+    /// The duration actually simulated, N·dt (s).
+    pub fn steps_duration(&self) -> f64 {
+        (self.duration / self.dt).round() * self.dt
+    }
+}
+
 impl Default for RunSettings {
     fn default() -> Self {
         Self {

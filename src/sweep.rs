@@ -1,0 +1,120 @@
+//! Speed sweeps: every design × speed × road seed as **one** batch, reduced per design ×
+//! speed to the mean and spread over road seeds of every metric, with ISO 2631-1 health
+//! exposure times and the comfort label.
+
+use crate::config::HealthConfig;
+use crate::error::Result;
+use crate::eval::{Batch, Evaluator, RunSettings, Scenario};
+use crate::health::{comfort_label, exposure, Exposure};
+use crate::metrics::{Metrics, METRIC_NAMES};
+use crate::model::Params;
+use crate::road::RoadSpec;
+
+/// One design at one speed, over all road seeds.
+#[derive(Clone, Debug)]
+pub struct SweepRow {
+    /// Index of the design in the sweep's input.
+    pub design: usize,
+    pub speed_kmh: f64,
+    pub n_seeds: usize,
+    /// Mean over seeds of each metric, in [`METRIC_NAMES`] order.
+    pub mean: [f64; 12],
+    /// Sample standard deviation over seeds (0 for a single seed).
+    pub std: [f64; 12],
+    /// Exposure times from the mean a_wh and mean vdv_h over the run's duration.
+    pub exposure: Exposure,
+    pub comfort: String,
+}
+
+/// What to sweep.
+pub struct SweepSpec<'a> {
+    pub designs: Vec<Params>,
+    pub speeds_kmh: &'a [f64],
+    pub road_seeds: &'a [u64],
+    pub road: &'a RoadSpec,
+    pub dx: f64,
+    pub settings: RunSettings,
+    pub health: HealthConfig,
+}
+
+/// Runs the whole grid in one evaluator call and reduces it.
+pub fn sweep(spec: SweepSpec<'_>, evaluator: &dyn Evaluator) -> Result<Vec<SweepRow>> {
+    let scenarios: Vec<Scenario> = spec
+        .speeds_kmh
+        .iter()
+        .flat_map(|&speed_kmh| {
+            spec.road_seeds.iter().map(move |&road_seed| Scenario {
+                speed_kmh,
+                road_seed,
+            })
+        })
+        .collect();
+    let n_designs = spec.designs.len();
+    let batch = Batch::new(spec.designs, scenarios, spec.road, spec.dx, spec.settings)?;
+    let rows = evaluator.evaluate(&batch)?;
+    let per_design = batch.scenarios.len();
+    let n_seeds = spec.road_seeds.len();
+    let mut out = Vec::with_capacity(n_designs * spec.speeds_kmh.len());
+    for d in 0..n_designs {
+        for (si, &speed_kmh) in spec.speeds_kmh.iter().enumerate() {
+            let start = d * per_design + si * n_seeds;
+            let group: &[Metrics] = &rows[start..start + n_seeds];
+            let mut mean = [0.0; 12];
+            let mut std = [0.0; 12];
+            for k in 0..METRIC_NAMES.len() {
+                let vals: Vec<f64> = group.iter().map(|m| m.values[k]).collect();
+                mean[k] = vals.iter().sum::<f64>() / n_seeds as f64;
+                std[k] = if n_seeds > 1 {
+                    (vals.iter().map(|v| (v - mean[k]).powi(2)).sum::<f64>() / (n_seeds - 1) as f64)
+                        .sqrt()
+                } else {
+                    0.0
+                };
+            }
+            let (a_wh, vdv) = (mean[1], mean[0]);
+            out.push(SweepRow {
+                design: d,
+                speed_kmh,
+                n_seeds,
+                mean,
+                std,
+                exposure: exposure(a_wh, vdv, spec.settings.steps_duration(), &spec.health),
+                comfort: comfort_label(a_wh),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Column names after the design's columns (issue #5's order).
+pub fn sweep_header() -> Vec<String> {
+    let mut h = vec!["speed_kmh".to_string(), "n_seeds".to_string()];
+    for m in METRIC_NAMES {
+        h.push(format!("{m}_mean"));
+        h.push(format!("{m}_std"));
+    }
+    h.extend(
+        [
+            "hgcz_b1_lower_h",
+            "hgcz_b1_upper_h",
+            "hgcz_b2_lower_h",
+            "hgcz_b2_upper_h",
+            "comfort",
+        ]
+        .map(String::from),
+    );
+    h
+}
+
+/// The cells of a row after the design's columns.
+pub fn sweep_cells(r: &SweepRow) -> Vec<String> {
+    let mut c = vec![format!("{}", r.speed_kmh), r.n_seeds.to_string()];
+    for k in 0..METRIC_NAMES.len() {
+        c.push(format!("{}", r.mean[k]));
+        c.push(format!("{}", r.std[k]));
+    }
+    let e = r.exposure;
+    c.extend([e.b1_lower_h, e.b1_upper_h, e.b2_lower_h, e.b2_upper_h].map(|v| format!("{v}")));
+    c.push(r.comfort.clone());
+    c
+}
