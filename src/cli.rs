@@ -165,6 +165,9 @@ pub struct OptimiserArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Format of the printed tables.
+    #[arg(long, value_enum, default_value = "markdown")]
+    pub format: crate::report::Format,
 }
 
 #[derive(Args, Debug)]
@@ -234,6 +237,9 @@ pub struct EvaluateArgs {
     /// Backend: cpu, gpu, or auto (a real GPU if present, else the CPU).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: BackendChoice,
+    /// No progress display.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Args, Debug)]
@@ -471,7 +477,16 @@ fn evaluate(args: EvaluateArgs) -> Result<()> {
         other => anyhow::anyhow!(other),
     })?;
     let evaluator = eval::make_evaluator(args.backend)?;
+    let bar = crate::studies::spinner(
+        args.quiet,
+        format!(
+            "evaluating {} runs on {}",
+            batch.len(),
+            evaluator.describe()
+        ),
+    );
     let rows = evaluator.evaluate(&batch)?;
+    bar.finish_and_clear();
     match &args.out {
         Some(path) => {
             let f = std::fs::File::create(path)

@@ -10,6 +10,7 @@ use crate::optim::{mopso, nsga2, Control, Front, GenerationStats, Problem};
 use crate::plot::FrontFigure;
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
+use crate::report::{render_all, Format, Table};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
@@ -149,6 +150,17 @@ fn run_algorithm(
     Ok(front)
 }
 
+/// Prints the summary line and the tables: all on stdout as markdown; for CSV and JSON the
+/// summary goes to stderr so stdout parses.
+fn print_report(summary: &str, tables: &[Table], format: Format) {
+    if format == Format::Markdown {
+        println!("{summary}\n");
+    } else {
+        eprintln!("{summary}");
+    }
+    print!("{}", render_all(tables, format));
+}
+
 /// `ridepop problem NAME`.
 pub fn problem(args: ProblemArgs) -> Result<()> {
     let mut p = TestProblem::from_name(&args.name)?;
@@ -190,12 +202,21 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         }
         w.flush()?;
     }
-    println!(
-        "{} with {:?}, pop {pop} × {generations} generations, seed {seed}",
+    let r = p.reference_point();
+    let summary = format!(
+        "{} with {:?}, pop {pop} × {generations} generations, seed {seed}: front size {}, hypervolume {hv:.6} (reference ({}, {})), IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
         p.name(),
-        algorithm
+        algorithm,
+        objs.len(),
+        r[0],
+        r[1],
+        front.evaluations_used,
+        elapsed
     );
-    println!("| objective | min | max | mean |\n|---|---|---|---|");
+    let mut t = Table::new(
+        format!("Table 2 view: {} objectives over the final front", p.name()),
+        &["objective", "min", "max", "mean"],
+    );
     for k in 0..2 {
         let v: Vec<f64> = objs.iter().map(|o| o[k]).collect();
         let (lo, hi) = v
@@ -203,14 +224,14 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                 (a.min(x), b.max(x))
             });
-        println!(
-            "| f{} | {lo:.6} | {hi:.6} | {:.6} |",
-            k + 1,
-            v.iter().sum::<f64>() / v.len().max(1) as f64
-        );
+        t.push(vec![
+            format!("f{}", k + 1),
+            format!("{lo:.6}"),
+            format!("{hi:.6}"),
+            format!("{:.6}", v.iter().sum::<f64>() / v.len().max(1) as f64),
+        ]);
     }
-    let r = p.reference_point();
-    println!("front size {}, hypervolume {hv:.6} (reference ({}, {})), IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s", objs.len(), r[0], r[1], front.evaluations_used, elapsed);
+    print_report(&summary, &[t], opt.format);
     Ok(())
 }
 
@@ -300,7 +321,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             path.display()
         );
     }
-    println!(
+    let summary = format!(
         "{:?} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s), {} backend calls, front of {}",
         algorithm,
         evaluator.describe(),
@@ -311,11 +332,10 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         front.x.len()
     );
     if front.x.is_empty() {
-        println!("no feasible design was found: relax the constraint limits or widen the bounds");
+        println!("{summary}\nno feasible design was found: relax the constraint limits or widen the bounds");
         return Ok(());
     }
-    println!("\nTable 4 view: minimum of each objective over the front, and the constraint values (max over the front)");
-    println!("| metric | unit | front min | classical |\n|---|---|---|---|");
+    let mut table4 = Table::new("Table 4 view: minimum of each objective over the front, and the constraint values (max over the front)", &["metric", "unit", "front", "classical"]);
     for name in problem.objective_names() {
         let k = METRIC_NAMES
             .iter()
@@ -325,10 +345,12 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             .iter()
             .map(|m| m.values[k])
             .fold(f64::INFINITY, f64::min);
-        println!(
-            "| {name} | {} | {min:.5} | {:.5} |",
-            METRIC_UNITS[k], classical_metrics.values[k]
-        );
+        table4.push(vec![
+            name.to_string(),
+            METRIC_UNITS[k].to_string(),
+            format!("{min:.5}"),
+            format!("{:.5}", classical_metrics.values[k]),
+        ]);
     }
     for (name, limit) in [
         ("max_a_seat", cfg.constraints.max_a_seat),
@@ -343,10 +365,12 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             .iter()
             .map(|m| m.values[k])
             .fold(f64::NEG_INFINITY, f64::max);
-        println!(
-            "| {name} (limit {limit}) | {} | {max:.5} | {:.5} |",
-            METRIC_UNITS[k], classical_metrics.values[k]
-        );
+        table4.push(vec![
+            format!("{name} (limit {limit})"),
+            METRIC_UNITS[k].to_string(),
+            format!("{max:.5}"),
+            format!("{:.5}", classical_metrics.values[k]),
+        ]);
     }
     let awh = METRIC_NAMES
         .iter()
@@ -386,18 +410,17 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         crate::plot::render(&fig, path)?;
         eprintln!("wrote {}", path.display());
     }
-    println!("\nTable 5 view: the design minimising a_wh");
-    println!("| {} | a_wh | vs classical |", names.join(" | "));
-    println!("|{}", "---|".repeat(names.len() + 2));
     let reduction = 100.0 * (1.0 - front_metrics[best].values[awh] / classical_metrics.values[awh]);
-    println!(
-        "| {} | {:.5} | −{reduction:.1} % |",
-        front.x[best]
-            .iter()
-            .map(|v| format!("{v:.2}"))
-            .collect::<Vec<_>>()
-            .join(" | "),
-        front_metrics[best].values[awh]
-    );
+    let mut header: Vec<&str> = names.clone();
+    header.extend(["a_wh", "vdv_h", "reduction_vs_classical_pct"]);
+    let mut table5 = Table::new("Table 5 view: the design minimising a_wh", &header);
+    let mut row: Vec<String> = front.x[best].iter().map(|v| format!("{v:.2}")).collect();
+    row.extend([
+        format!("{:.5}", front_metrics[best].values[awh]),
+        format!("{:.5}", front_metrics[best].values[0]),
+        format!("{reduction:.1}"),
+    ]);
+    table5.push(row);
+    print_report(&summary, &[table4, table5], opt.format);
     Ok(())
 }

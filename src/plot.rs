@@ -253,8 +253,16 @@ pub struct SweepFigure {
     pub title: String,
     /// (metric name, unit) per panel.
     pub metrics: Vec<(String, String)>,
-    /// (design label, speeds, per metric: means and stds).
-    pub designs: Vec<(String, Vec<f64>, Vec<(Vec<f64>, Vec<f64>)>)>,
+    pub designs: Vec<SweepSeries>,
+}
+
+/// One design's line in a [`SweepFigure`].
+pub struct SweepSeries {
+    pub label: String,
+    /// Speeds (km/h).
+    pub speeds: Vec<f64>,
+    /// Per panel metric: (means, standard deviations) at each speed.
+    pub metrics: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 impl Figure for SweepFigure {
@@ -267,17 +275,29 @@ impl Figure for SweepFigure {
     ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         let root = root.titled(&self.title, ("sans-serif", 28))?;
         let panels = root.split_evenly((self.metrics.len(), 1));
-        let (x0, x1) = range_of(self.designs.iter().flat_map(|d| d.1.iter()));
+        let (x0, x1) = range_of(self.designs.iter().flat_map(|d| d.speeds.iter()));
         for (k, panel) in panels.iter().enumerate() {
             let lows: Vec<f64> = self
                 .designs
                 .iter()
-                .flat_map(|d| d.2[k].0.iter().zip(&d.2[k].1).map(|(m, s)| m - s))
+                .flat_map(|d| {
+                    d.metrics[k]
+                        .0
+                        .iter()
+                        .zip(&d.metrics[k].1)
+                        .map(|(m, s)| m - s)
+                })
                 .collect();
             let highs: Vec<f64> = self
                 .designs
                 .iter()
-                .flat_map(|d| d.2[k].0.iter().zip(&d.2[k].1).map(|(m, s)| m + s))
+                .flat_map(|d| {
+                    d.metrics[k]
+                        .0
+                        .iter()
+                        .zip(&d.metrics[k].1)
+                        .map(|(m, s)| m + s)
+                })
                 .collect();
             let (y0, y1) = range_of(lows.iter().chain(&highs));
             let mut chart = ChartBuilder::on(panel)
@@ -292,9 +312,17 @@ impl Figure for SweepFigure {
                 .label_style(("sans-serif", 17))
                 .axis_desc_style(("sans-serif", 19))
                 .draw()?;
-            for (i, (label, speeds, per_metric)) in self.designs.iter().enumerate() {
+            for (
+                i,
+                SweepSeries {
+                    label,
+                    speeds,
+                    metrics,
+                },
+            ) in self.designs.iter().enumerate()
+            {
                 let color = PALETTE[i % PALETTE.len()];
-                let (mean, std) = &per_metric[k];
+                let (mean, std) = &metrics[k];
                 chart
                     .draw_series(
                         LineSeries::new(
@@ -329,8 +357,17 @@ impl Figure for SweepFigure {
 pub struct ResponseFigure {
     pub title: String,
     pub f: Vec<f64>,
-    /// (panel y label, lines: (label, gains, dashed, colour index)).
-    pub panels: Vec<(String, Vec<(String, Vec<f64>, bool, usize)>)>,
+    /// (panel y label, lines).
+    pub panels: Vec<(String, Vec<ResponseLine>)>,
+}
+
+/// One line of a [`ResponseFigure`].
+pub struct ResponseLine {
+    pub label: String,
+    pub gains: Vec<f64>,
+    pub dashed: bool,
+    /// Index into the palette: one colour per output.
+    pub colour: usize,
 }
 
 impl Figure for ResponseFigure {
@@ -347,7 +384,7 @@ impl Figure for ResponseFigure {
         for (area, (ylabel, lines)) in areas.iter().zip(&self.panels) {
             let positive: Vec<f64> = lines
                 .iter()
-                .flat_map(|l| l.1.iter().copied())
+                .flat_map(|l| l.gains.iter().copied())
                 .filter(|v| *v > 0.0 && v.is_finite())
                 .collect();
             let y0 = positive
@@ -384,7 +421,13 @@ impl Figure for ResponseFigure {
                 .label_style(("sans-serif", 17))
                 .axis_desc_style(("sans-serif", 19))
                 .draw()?;
-            for (label, gains, dashed, colour) in lines.iter() {
+            for ResponseLine {
+                label,
+                gains,
+                dashed,
+                colour,
+            } in lines.iter()
+            {
                 let color = PALETTE[colour % PALETTE.len()];
                 let pts: Vec<(f64, f64)> = self
                     .f

@@ -84,6 +84,32 @@ impl Table {
     }
 }
 
+/// Several tables as one document: markdown and CSV one after another (CSV titles as `#`
+/// comment lines), JSON as one object keyed by title.
+pub fn render_all(tables: &[Table], format: Format) -> String {
+    match format {
+        Format::Markdown => tables
+            .iter()
+            .map(|t| t.render(format))
+            .collect::<Vec<_>>()
+            .join("\n"),
+        Format::Csv => tables
+            .iter()
+            .map(|t| format!("# {}\n{}", t.title, t.render(format)))
+            .collect::<Vec<_>>()
+            .join("\n"),
+        Format::Json => {
+            let mut m = Map::new();
+            for t in tables {
+                let rows: Value =
+                    serde_json::from_str(&t.render(Format::Json)).unwrap_or(Value::Null);
+                m.insert(t.title.clone(), rows);
+            }
+            serde_json::to_string_pretty(&Value::Object(m)).unwrap_or_default() + "\n"
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,7 +6,7 @@ use crate::cli::{apply_sets, parse_seeds, parse_speeds, resolve_config, Response
 use crate::eval;
 use crate::metrics::{METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
-use crate::plot::{self, ResponseFigure, SweepFigure};
+use crate::plot::{self, ResponseFigure, ResponseLine, SweepFigure, SweepSeries};
 use crate::report::Table;
 use crate::response::{linear_gains, log_frequencies, peaks, stepped_sine_gains, RESPONSE_OUTPUTS};
 use crate::sweep::{sweep_cells, sweep_header, SweepSpec};
@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// A spinner on stderr while one long call runs (hidden off a terminal or with --quiet).
-fn spinner(quiet: bool, msg: String) -> ProgressBar {
+pub fn spinner(quiet: bool, msg: String) -> ProgressBar {
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -169,7 +169,11 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
                         )
                     })
                     .collect();
-                (label(d), speeds, per_metric)
+                SweepSeries {
+                    label: label(d),
+                    speeds,
+                    metrics: per_metric,
+                }
             })
             .collect();
         let fig = SweepFigure {
@@ -306,23 +310,24 @@ pub fn response(args: ResponseArgs) -> Result<()> {
     print!("{}", t.render(args.format));
     if let Some(path) = &args.plot {
         // One colour per output; the nonlinear estimate dashed in the same colour.
-        let series = |k: usize| -> Vec<(String, Vec<f64>, bool, usize)> {
-            let mut v = vec![(
-                format!("{} linear", RESPONSE_OUTPUTS[k].0),
-                exact.iter().map(|g| g[k]).collect(),
-                false,
-                k,
-            )];
+        // One colour per output; the nonlinear estimate dashed in the same colour.
+        let series = |k: usize| -> Vec<ResponseLine> {
+            let mut v = vec![ResponseLine {
+                label: format!("{} linear", RESPONSE_OUTPUTS[k].0),
+                gains: exact.iter().map(|g| g[k]).collect(),
+                dashed: false,
+                colour: k,
+            }];
             if let Some(e) = &estimate {
-                v.push((
-                    format!(
+                v.push(ResponseLine {
+                    label: format!(
                         "{} nonlinear, {} m sine",
                         RESPONSE_OUTPUTS[k].0, args.amplitude
                     ),
-                    e.iter().map(|g| g[k]).collect(),
-                    true,
-                    k,
-                ));
+                    gains: e.iter().map(|g| g[k]).collect(),
+                    dashed: true,
+                    colour: k,
+                });
             }
             v
         };

@@ -1,0 +1,228 @@
+//! The studies: the sweep's one-batch property and its columns, and every `--plot` writing a
+//! non-empty image that decodes.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use ridepop::config::HealthConfig;
+use ridepop::error::Result;
+use ridepop::eval::{cpu::CpuEvaluator, Batch, Evaluator, RunSettings};
+use ridepop::metrics::Metrics;
+use ridepop::model::Params;
+use ridepop::road::RoadSpec;
+use ridepop::sweep::{sweep, SweepSpec};
+use std::fs;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The CPU backend, counting its calls and the runs per call.
+struct Counting {
+    inner: CpuEvaluator,
+    calls: AtomicUsize,
+    runs: AtomicUsize,
+}
+
+impl Evaluator for Counting {
+    fn describe(&self) -> String {
+        "counting cpu".into()
+    }
+    fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
+        self.calls.fetch_add(1, Ordering::SeqCst);
+        self.runs.store(batch.len(), Ordering::SeqCst);
+        self.inner.evaluate(batch)
+    }
+}
+
+#[test]
+fn sweep_sends_the_whole_grid_as_one_batch() {
+    let counting = Counting {
+        inner: CpuEvaluator::new(),
+        calls: AtomicUsize::new(0),
+        runs: AtomicUsize::new(0),
+    };
+    let mut soft = Params::default();
+    soft.values[ridepop::model::p::K_S] = 11_750.0;
+    let speeds = [50.0, 80.0, 120.0];
+    let seeds = [0, 1, 2, 3];
+    let rows = sweep(
+        SweepSpec {
+            designs: vec![Params::default(), soft],
+            speeds_kmh: &speeds,
+            road_seeds: &seeds,
+            road: &RoadSpec::Iso8608 {
+                gd_n0: 256e-6,
+                n0: 0.1,
+                n00: 0.011,
+            },
+            dx: 0.005,
+            settings: RunSettings {
+                duration: 1.0,
+                ..Default::default()
+            },
+            health: HealthConfig::default(),
+        },
+        &counting,
+    )
+    .unwrap();
+    assert_eq!(counting.calls.load(Ordering::SeqCst), 1);
+    assert_eq!(counting.runs.load(Ordering::SeqCst), 2 * 3 * 4);
+    assert_eq!(rows.len(), 2 * 3);
+    for r in &rows {
+        assert_eq!(r.n_seeds, 4);
+        assert!(r.std[1] > 0.0, "different seeds give a spread");
+        // Exposure from the mean a_wh by eq. B.1.
+        assert!((r.exposure.b1_lower_h - 8.0 * (0.43 / r.mean[1]).powi(2)).abs() < 1e-9);
+    }
+}
+
+fn ridepop() -> Command {
+    Command::cargo_bin("ridepop").unwrap()
+}
+
+fn assert_image(path: &std::path::Path) {
+    let bytes = fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        bytes.len() > 1000,
+        "{} is only {} bytes",
+        path.display(),
+        bytes.len()
+    );
+    if path.extension().unwrap() == "png" {
+        let img = image::load_from_memory(&bytes).expect("the PNG decodes");
+        assert!(img.width() >= 800 && img.height() >= 400);
+    } else {
+        let text = String::from_utf8(bytes).expect("SVG is text");
+        assert!(text.contains("<svg") && text.trim_end().ends_with("</svg>"));
+    }
+}
+
+#[test]
+fn sweep_cli_writes_csv_table_and_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep.csv");
+    let png = dir.path().join("sweep.png");
+    ridepop()
+        .args([
+            "sweep",
+            "--set",
+            "k_s=11750",
+            "--speed",
+            "50,100",
+            "--road-seed",
+            "0..2",
+            "--duration",
+            "1",
+            "--backend",
+            "cpu",
+            "--out",
+        ])
+        .arg(&out)
+        .arg("--plot")
+        .arg(&png)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("| k_s=11750 | 50 |").and(predicate::str::contains("comfort")),
+        );
+    let text = fs::read_to_string(&out).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.starts_with("k_s,speed_kmh,n_seeds,vdv_h_mean,vdv_h_std,a_wh_mean,a_wh_std,"),
+        "{header}"
+    );
+    assert!(header.ends_with("max_tyre_mean,max_tyre_std,hgcz_b1_lower_h,hgcz_b1_upper_h,hgcz_b2_lower_h,hgcz_b2_upper_h,comfort"), "{header}");
+    assert_eq!(text.lines().count(), 1 + 2);
+    assert_image(&png);
+}
+
+#[test]
+fn sweep_json_format_parses() {
+    let out = ridepop()
+        .args([
+            "sweep",
+            "--speed",
+            "80",
+            "--road-seed",
+            "0",
+            "--duration",
+            "0.5",
+            "--backend",
+            "cpu",
+            "--format",
+            "json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(v[0]["speed_kmh"], 80.0);
+}
+
+#[test]
+fn response_cli_reports_peaks_and_plots_svg() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("r.svg");
+    let csv = dir.path().join("r.csv");
+    ridepop()
+        .args(["response", "--points", "40", "--out"])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&svg)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("stepped sine")
+                .and(predicate::str::contains("0.05 m"))
+                .and(predicate::str::contains("head_acc")),
+        );
+    assert_image(&svg);
+    assert!(fs::read_to_string(&csv)
+        .unwrap()
+        .starts_with("f_hz,head_acc_linear,"));
+    ridepop()
+        .args(["response", "--linear", "--fmin", "5", "--fmax", "1"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--fmin"));
+}
+
+#[test]
+fn simulate_and_optimize_plots_decode() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim.png");
+    ridepop()
+        .args([
+            "simulate",
+            "--set",
+            "k_s=11750",
+            "--duration",
+            "1",
+            "--plot",
+        ])
+        .arg(&sim)
+        .assert()
+        .success();
+    assert_image(&sim);
+    let front = dir.path().join("front.svg");
+    ridepop()
+        .args([
+            "optimize",
+            "--backend",
+            "cpu",
+            "--pop",
+            "8",
+            "--generations",
+            "2",
+            "--duration",
+            "0.5",
+            "--quiet",
+            "--plot",
+        ])
+        .arg(&front)
+        .assert()
+        .success();
+    assert_image(&front);
+    ridepop()
+        .args(["simulate", "--duration", "0.5", "--plot", "x.gif"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(".png or .svg"));
+}
