@@ -310,7 +310,6 @@ pub fn response(args: ResponseArgs) -> Result<()> {
     print!("{}", t.render(args.format));
     if let Some(path) = &args.plot {
         // One colour per output; the nonlinear estimate dashed in the same colour.
-        // One colour per output; the nonlinear estimate dashed in the same colour.
         let series = |k: usize| -> Vec<ResponseLine> {
             let mut v = vec![ResponseLine {
                 label: format!("{} linear", RESPONSE_OUTPUTS[k].0),
