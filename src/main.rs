@@ -1,6 +1,13 @@
 use clap::Parser;
 
 fn main() {
+    // Die quietly when the reader of stdout goes away (`ridepop … | head`), as Unix tools do,
+    // instead of panicking on a broken pipe.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = ridepop::cli::Cli::parse();
     if let Err(e) = ridepop::cli::run(cli) {
         eprintln!("error: {e:#}");

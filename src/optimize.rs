@@ -173,22 +173,30 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let algorithm = opt.algorithm.unwrap_or(Algorithm::Nsga2);
     let mut monitor = Monitor::new(opt, generations, None)?;
     let start = Instant::now();
-    let front = run_algorithm(
-        &mut p,
-        algorithm,
-        pop,
-        generations,
-        seed,
-        100,
-        opt,
-        opt.encoding.unwrap_or(nsga2::Encoding::Real),
-        &mut monitor,
-    )?;
-    let elapsed = start.elapsed().as_secs_f64();
+    // The reference front (a dense grid for the constrained problems) is built on the other
+    // core while the optimiser runs.
+    let fixed = p;
+    let (front, reference) = rayon::join(
+        || {
+            let front = run_algorithm(
+                &mut p,
+                algorithm,
+                pop,
+                generations,
+                seed,
+                100,
+                opt,
+                opt.encoding.unwrap_or(nsga2::Encoding::Real),
+                &mut monitor,
+            );
+            (front, start.elapsed().as_secs_f64())
+        },
+        || fixed.reference_front(),
+    );
+    let (front, elapsed) = (front.0?, front.1);
     monitor.finish()?;
     let objs = front.objectives();
     let hv = hypervolume(&objs, &p.reference_point()).unwrap_or(f64::NAN);
-    let reference = p.reference_front();
     let igd_value = igd(&objs, &reference);
     if let Some(path) = &opt.out {
         let mut w = csv::Writer::from_path(path)

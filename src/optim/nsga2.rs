@@ -264,20 +264,27 @@ pub fn run(
         all_e.extend(child_e);
         let mut all_c = std::mem::take(&mut chroms);
         all_c.extend(child_c);
+        // Survivors keep the rank and crowding distance of the combined sort (Deb's code
+        // and pymoo do the same): the tournament needs no second sort.
         let mut chosen = Vec::with_capacity(s.pop);
-        for front in non_dominated_sort(&all_e) {
+        let (mut next_rank, mut next_crowd) =
+            (Vec::with_capacity(s.pop), Vec::with_capacity(s.pop));
+        for (r, front) in non_dominated_sort(&all_e).into_iter().enumerate() {
+            let d = crowding_distance(&all_e, &front);
             if chosen.len() + front.len() <= s.pop {
-                chosen.extend(front);
+                chosen.extend(&front);
+                next_rank.extend(std::iter::repeat_n(r, front.len()));
+                next_crowd.extend(d);
             } else {
-                let d = crowding_distance(&all_e, &front);
                 let mut order: Vec<usize> = (0..front.len()).collect();
                 order.sort_by(|&a, &b| d[b].total_cmp(&d[a]));
-                chosen.extend(
-                    order
-                        .into_iter()
-                        .take(s.pop - chosen.len())
-                        .map(|i| front[i]),
-                );
+                for i in order.into_iter().take(s.pop - chosen.len()) {
+                    chosen.push(front[i]);
+                    next_rank.push(r);
+                    next_crowd.push(d[i]);
+                }
+            }
+            if chosen.len() == s.pop {
                 break;
             }
         }
@@ -286,12 +293,17 @@ pub fn run(
         if s.encoding == Encoding::Binary {
             chroms = chosen.iter().map(|&i| all_c[i].clone()).collect();
         }
-        (rank, crowd) = rank_and_crowding(&evals);
+        (rank, crowd) = (next_rank, next_crowd);
+        // Rank 0 under constraint-domination is the feasible front whenever any member is
+        // feasible: no second O(N²) pass for the statistics.
+        let front: Vec<usize> = (0..s.pop)
+            .filter(|&i| rank[i] == 0 && evals[i].is_feasible())
+            .collect();
         on_generation(&GenerationStats::of(
             generation,
             used,
             &evals,
-            &feasible_front(&evals),
+            &front,
             reference.as_deref(),
             &mut best,
         ));

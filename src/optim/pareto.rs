@@ -29,6 +29,38 @@ pub fn constrained_dominates(a: &Evaluation, b: &Evaluation) -> bool {
     }
 }
 
+/// Constraint-domination both ways in one pass: `1` if `a` dominates `b`, `-1` if `b`
+/// dominates `a`, `0` if neither.
+pub fn constrained_compare(a: &Evaluation, b: &Evaluation) -> i8 {
+    match (a.is_feasible(), b.is_feasible()) {
+        (true, false) => 1,
+        (false, true) => -1,
+        (false, false) => match a.violation.partial_cmp(&b.violation) {
+            Some(std::cmp::Ordering::Less) => 1,
+            Some(std::cmp::Ordering::Greater) => -1,
+            _ => 0,
+        },
+        (true, true) => {
+            let (mut a_better, mut b_better) = (false, false);
+            for (x, y) in a.objectives.iter().zip(&b.objectives) {
+                if x < y {
+                    a_better = true;
+                } else if y < x {
+                    b_better = true;
+                }
+                if a_better && b_better {
+                    return 0;
+                }
+            }
+            match (a_better, b_better) {
+                (true, false) => 1,
+                (false, true) => -1,
+                _ => 0,
+            }
+        }
+    }
+}
+
 /// Fast non-dominated sort (Deb et al. 2002) under constraint-domination: the fronts, best
 /// first, as indices into `pop`.
 pub fn non_dominated_sort(pop: &[Evaluation]) -> Vec<Vec<usize>> {
@@ -37,12 +69,16 @@ pub fn non_dominated_sort(pop: &[Evaluation]) -> Vec<Vec<usize>> {
     let mut count = vec![0usize; n];
     for i in 0..n {
         for j in i + 1..n {
-            if constrained_dominates(&pop[i], &pop[j]) {
-                dominated_by_me[i].push(j);
-                count[j] += 1;
-            } else if constrained_dominates(&pop[j], &pop[i]) {
-                dominated_by_me[j].push(i);
-                count[i] += 1;
+            match constrained_compare(&pop[i], &pop[j]) {
+                1 => {
+                    dominated_by_me[i].push(j);
+                    count[j] += 1;
+                }
+                -1 => {
+                    dominated_by_me[j].push(i);
+                    count[i] += 1;
+                }
+                _ => {}
             }
         }
     }
@@ -249,6 +285,28 @@ mod tests {
         // NaN objectives count as infeasible (violation = ∞) and lose to everything feasible.
         let nan = Evaluation::new(vec![f64::NAN, 0.0], 0.0);
         assert!(!nan.is_feasible() && constrained_dominates(&feasible_bad, &nan));
+    }
+
+    #[test]
+    fn one_pass_compare_agrees_with_dominates_both_ways() {
+        let cases = [
+            (ev(vec![1.0, 1.0], 0.0), ev(vec![1.0, 2.0], 0.0)),
+            (ev(vec![1.0, 3.0], 0.0), ev(vec![2.0, 1.0], 0.0)),
+            (ev(vec![1.0, 1.0], 0.0), ev(vec![1.0, 1.0], 0.0)),
+            (ev(vec![5.0, 5.0], 0.0), ev(vec![0.0, 0.0], 0.1)),
+            (ev(vec![0.0, 0.0], 0.3), ev(vec![0.0, 0.0], 0.1)),
+        ];
+        for (a, b) in &cases {
+            let expected = if constrained_dominates(a, b) {
+                1
+            } else if constrained_dominates(b, a) {
+                -1
+            } else {
+                0
+            };
+            assert_eq!(constrained_compare(a, b), expected, "{a:?} vs {b:?}");
+            assert_eq!(constrained_compare(b, a), -expected);
+        }
     }
 
     #[test]

@@ -109,6 +109,42 @@ impl TestProblem {
     /// space filtered to its feasible non-dominated points, which also captures fronts that
     /// lie on a constraint boundary (as part of SRN's does on g2).
     pub fn reference_front(self) -> Vec<Vec<f64>> {
+        if let Some(front) = self.analytic_front() {
+            return front;
+        }
+        self.grid_front()
+    }
+
+    /// The analytic Pareto front where it is textbook (Deb 2001): BNH's set is x1 = x2 ∈ [0, 3]
+    /// then x2 = 3, x1 ∈ [3, 5]; CONSTR's lies on g1 (x2 = 6 − 9x1, x1 ∈ [7/18, 2/3]) then
+    /// on x2 = 0 (x1 ∈ [2/3, 1]). A test holds both to the grid front.
+    pub fn analytic_front(self) -> Option<Vec<Vec<f64>>> {
+        let n = 2000;
+        let t = |i: usize| i as f64 / n as f64;
+        let xs: Vec<[f64; 2]> = match self {
+            Self::Bnh => (0..=n)
+                .map(|i| [3.0 * t(i), 3.0 * t(i)])
+                .chain((1..=n).map(|i| [3.0 + 2.0 * t(i), 3.0]))
+                .collect(),
+            Self::Constr => (0..=n)
+                .map(|i| {
+                    let x1 = 7.0 / 18.0 + (2.0 / 3.0 - 7.0 / 18.0) * t(i);
+                    [x1, 6.0 - 9.0 * x1]
+                })
+                .chain((1..=n).map(|i| [2.0 / 3.0 + t(i) / 3.0, 0.0]))
+                .collect(),
+            _ => return None,
+        };
+        Some(
+            non_dominated_2d(xs.iter().map(|x| self.eval(x).0).collect())
+                .into_iter()
+                .map(|p| p.to_vec())
+                .collect(),
+        )
+    }
+
+    /// The front from a dense grid of the decision space (see [`TestProblem::reference_front`]).
+    pub fn grid_front(self) -> Vec<Vec<f64>> {
         let pts: Vec<[f64; 2]> = match self {
             Self::Zdt1 | Self::Zdt2 | Self::Zdt3 => {
                 let mut x = vec![0.0; self.n_var()];
@@ -120,9 +156,14 @@ impl TestProblem {
                     .collect()
             }
             _ => {
+                // A 1001² grid of the decision space; feasible points are binned by f1 keeping
+                // the lowest f2 per bin (only that one can be non-dominated within its bin),
+                // which keeps the filter linear in the grid size.
                 let (lo, hi) = self.bounds();
-                let n = 1200;
-                let mut pts = Vec::with_capacity(n * n);
+                let n = 1000;
+                let bins = 20_000;
+                let mut best: Vec<Option<[f64; 2]>> = vec![None; bins];
+                let mut feasible = Vec::new();
                 for i in 0..=n {
                     for j in 0..=n {
                         let x = [
@@ -131,11 +172,23 @@ impl TestProblem {
                         ];
                         let (f, g) = self.eval(&x);
                         if g.iter().all(|v| *v <= 0.0) {
-                            pts.push(f);
+                            feasible.push(f);
                         }
                     }
                 }
-                pts
+                let (f_lo, f_hi) = feasible
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                        (a.min(p[0]), b.max(p[0]))
+                    });
+                let width = ((f_hi - f_lo) / bins as f64).max(f64::MIN_POSITIVE);
+                for p in feasible {
+                    let k = (((p[0] - f_lo) / width) as usize).min(bins - 1);
+                    if best[k].is_none_or(|b| p[1] < b[1] || (p[1] == b[1] && p[0] < b[0])) {
+                        best[k] = Some(p);
+                    }
+                }
+                best.into_iter().flatten().collect()
             }
         };
         non_dominated_2d(pts)
@@ -182,6 +235,19 @@ impl Problem for TestProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn analytic_fronts_match_the_grid_fronts() {
+        use crate::optim::pareto::igd;
+        for p in [TestProblem::Bnh, TestProblem::Constr] {
+            let analytic = p.analytic_front().unwrap();
+            let grid = p.grid_front();
+            // Both ways: the grid finds no front the formula misses, and vice versa.
+            let (a, b) = (igd(&analytic, &grid), igd(&grid, &analytic));
+            let scale = if p == TestProblem::Bnh { 100.0 } else { 5.0 };
+            assert!(a < 2e-3 * scale && b < 2e-3 * scale, "{p:?}: {a} {b}");
+        }
+    }
 
     #[test]
     fn reference_fronts_are_sane() {
