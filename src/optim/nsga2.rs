@@ -67,6 +67,9 @@ struct Snapshot {
     chroms: Vec<Vec<bool>>,
     evals: Vec<EvaluationBits>,
     best: Vec<u64>,
+    /// Tournament keys of the population: rank and crowding distance from the last survival.
+    rank: Vec<usize>,
+    crowd: Vec<u64>,
     rng: RngState,
 }
 
@@ -106,57 +109,61 @@ pub fn run(
     let total_bits: usize = bits.iter().sum();
     let mut best = Vec::new();
     // Genotypes: real vectors, or bit strings decoded to real vectors.
-    let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals) = match &control.resume {
-        Some(path) => {
-            let snap: Snapshot = checkpoint::load(path)?;
-            check_resume(
-                "nsga2",
-                ("nsga2", &problem.name(), s.pop, s.seed),
-                (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
-            )?;
-            if snap.encoding != encoding_name {
-                return Err(Error::Invalid(format!(
-                    "the checkpoint uses the {} encoding, not {encoding_name}",
-                    snap.encoding
-                )));
-            }
-            best = checkpoint::from_bits(&snap.best);
-            (
-                snap.rng.restore()?,
-                snap.generation,
-                snap.used,
-                checkpoint::matrix_from_bits(&snap.xs),
-                snap.chroms,
-                checkpoint::evals_from_bits(&snap.evals),
-            )
-        }
-        None => {
-            let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-            let mut chroms: Vec<Vec<bool>> = Vec::new();
-            let xs: Vec<Vec<f64>> = match s.encoding {
-                Encoding::Real => (0..s.pop)
-                    .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
-                    .collect(),
-                Encoding::Binary => {
-                    chroms = (0..s.pop)
-                        .map(|_| (0..total_bits).map(|_| rng.random_bool(0.5)).collect())
-                        .collect();
-                    chroms.iter().map(|c| decode(c)).collect()
+    let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
+        match &control.resume {
+            Some(path) => {
+                let snap: Snapshot = checkpoint::load(path)?;
+                check_resume(
+                    "nsga2",
+                    ("nsga2", &problem.name(), s.pop, s.seed),
+                    (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                )?;
+                if snap.encoding != encoding_name {
+                    return Err(Error::Invalid(format!(
+                        "the checkpoint uses the {} encoding, not {encoding_name}",
+                        snap.encoding
+                    )));
                 }
-            };
-            let evals = problem.evaluate(&xs)?;
-            let used = xs.len();
-            on_generation(&GenerationStats::of(
-                0,
-                used,
-                &evals,
-                &feasible_front(&evals),
-                reference.as_deref(),
-                &mut best,
-            ));
-            (rng, 0, used, xs, chroms, evals)
-        }
-    };
+                best = checkpoint::from_bits(&snap.best);
+                (
+                    snap.rng.restore()?,
+                    snap.generation,
+                    snap.used,
+                    checkpoint::matrix_from_bits(&snap.xs),
+                    snap.chroms,
+                    checkpoint::evals_from_bits(&snap.evals),
+                    snap.rank,
+                    checkpoint::from_bits(&snap.crowd),
+                )
+            }
+            None => {
+                let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+                let mut chroms: Vec<Vec<bool>> = Vec::new();
+                let xs: Vec<Vec<f64>> = match s.encoding {
+                    Encoding::Real => (0..s.pop)
+                        .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
+                        .collect(),
+                    Encoding::Binary => {
+                        chroms = (0..s.pop)
+                            .map(|_| (0..total_bits).map(|_| rng.random_bool(0.5)).collect())
+                            .collect();
+                        chroms.iter().map(|c| decode(c)).collect()
+                    }
+                };
+                let evals = problem.evaluate(&xs)?;
+                let used = xs.len();
+                on_generation(&GenerationStats::of(
+                    0,
+                    used,
+                    &evals,
+                    &feasible_front(&evals),
+                    reference.as_deref(),
+                    &mut best,
+                ));
+                let (rank, crowd) = rank_and_crowding(&evals);
+                (rng, 0, used, xs, chroms, evals, rank, crowd)
+            }
+        };
     let name = problem.name();
     let save = |generation: usize,
                 used: usize,
@@ -164,6 +171,7 @@ pub fn run(
                 chroms: &[Vec<bool>],
                 evals: &[Evaluation],
                 best: &[f64],
+                (rank, crowd): (&[usize], &[f64]),
                 rng: &ChaCha8Rng|
      -> Result<()> {
         let Some(path) = &control.checkpoint else {
@@ -181,11 +189,12 @@ pub fn run(
             chroms: chroms.to_vec(),
             evals: checkpoint::evals_bits(evals),
             best: checkpoint::bits(best),
+            rank: rank.to_vec(),
+            crowd: checkpoint::bits(crowd),
             rng: RngState::save(rng),
         };
         checkpoint::save(path, &snap)
     };
-    let (mut rank, mut crowd) = rank_and_crowding(&evals);
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
     while generation < s.generations && !control.should_stop(used, started) {
         generation += 1;
@@ -309,7 +318,16 @@ pub fn run(
         ));
         let last = generation == s.generations || control.should_stop(used, started);
         if control.checkpoint_due(generation, last) {
-            save(generation, used, &xs, &chroms, &evals, &best, &rng)?;
+            save(
+                generation,
+                used,
+                &xs,
+                &chroms,
+                &evals,
+                &best,
+                (&rank, &crowd),
+                &rng,
+            )?;
         }
     }
     let front = feasible_front(&evals);
