@@ -8,6 +8,15 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on headless
+    // machines while wgpu enumerates adapters; that reads like one of our errors. Give them a
+    // private directory when the session has none (before any thread starts).
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join("ridepop-runtime");
+        if std::fs::create_dir_all(&dir).is_ok() {
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
     let cli = ridepop::cli::Cli::parse();
     if let Err(e) = ridepop::cli::run(cli) {
         eprintln!("error: {e:#}");
