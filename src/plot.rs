@@ -85,6 +85,26 @@ fn range_with_headroom<'a>(values: impl IntoIterator<Item = &'a f64>, share: f64
     (lo, hi + share * (hi - lo))
 }
 
+/// The legend box every figure uses.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    font_size: u32,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", font_size))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+}
+
+/// A solid line's legend key.
+fn line_key(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+}
+
 const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -169,13 +189,7 @@ impl Figure for FrontFigure {
                 )])?
                 .label("min a_wh design")
                 .legend(|(x, y)| Cross::new((x, y), 7, PALETTE[2].stroke_width(3)));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 18))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 18)?;
         }
         Ok(())
     }
@@ -230,18 +244,10 @@ impl Figure for TimeFigure {
                         color.stroke_width(2),
                     ))?
                     .label(label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-                    });
+                    .legend(line_key(color));
             }
             if k == 0 {
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .label_font(("sans-serif", 17))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()?;
+                draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 17)?;
             }
         }
         Ok(())
@@ -332,22 +338,14 @@ impl Figure for SweepFigure {
                         .point_size(4),
                     )?
                     .label(label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-                    });
+                    .legend(line_key(color));
                 chart.draw_series(speeds.iter().zip(mean.iter().zip(std)).map(
                     |(&x, (&m, &s))| {
                         ErrorBar::new_vertical(x, m - s, m, m + s, color.stroke_width(2), 8)
                     },
                 ))?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 17))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 17)?;
         }
         Ok(())
     }
@@ -462,13 +460,7 @@ impl Figure for ResponseFigure {
                         )
                 });
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerLeft)
-                .label_font(("sans-serif", 17))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 17)?;
         }
         Ok(())
     }
