@@ -471,8 +471,8 @@ fn evaluate(args: EvaluateArgs) -> Result<()> {
     )
     .map_err(|e| match e {
         // Design d (1-based) is on CSV row d + 1, below the header.
-        Error::Design { row, source } => {
-            anyhow::anyhow!("{}: row {}: {source}", args.designs.display(), row + 1)
+        Error::Design { row, inner } => {
+            anyhow::anyhow!("{}: row {}: {inner}", args.designs.display(), row + 1)
         }
         other => anyhow::anyhow!(other),
     })?;
@@ -547,7 +547,8 @@ fn simulate(args: SimulateArgs) -> Result<()> {
         &cfg.road_spec()?,
         cfg.road.dx,
         cfg.run_settings(),
-    )?;
+    )
+    .map_err(Error::without_design)?;
     let rows = if args.backend == BackendChoice::Cpu {
         eval::cpu::CpuEvaluator::new().evaluate(&batch)?
     } else {

@@ -19,8 +19,10 @@ pub enum Error {
     #[error("dt = {dt} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", suggest = max_stable * 0.9)]
     UnstableDt { dt: f64, max_stable: f64 },
 
-    #[error("design {row}: {source}")]
-    Design { row: usize, source: Box<Error> },
+    /// A design of a batch was refused; `row` is 1-based. The inner error is part of the
+    /// message (not a `source`), so chains do not print it twice.
+    #[error("design {row}: {inner}")]
+    Design { row: usize, inner: Box<Error> },
 
     #[error("config key `{key}` = {value} is not valid: expected {valid}")]
     Config {
@@ -54,11 +56,19 @@ pub enum Error {
 }
 
 impl Error {
+    /// The inner error of a one-design batch, where "design 1" would only be noise.
+    pub fn without_design(self) -> Self {
+        match self {
+            Error::Design { inner, .. } => *inner,
+            other => other,
+        }
+    }
+
     /// Attaches the design row (0-based in the batch, reported 1-based as in a CSV body).
     pub fn in_design(self, index: usize) -> Self {
         Error::Design {
             row: index + 1,
-            source: Box::new(self),
+            inner: Box::new(self),
         }
     }
 }

@@ -93,7 +93,14 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             health: cfg.health,
         },
         evaluator.as_ref(),
-    )?;
+    )
+    .map_err(|e| match (e, &args.designs) {
+        // Design d (1-based) is on CSV row d + 1, below the header.
+        (crate::error::Error::Design { row, inner }, Some(path)) => {
+            anyhow::anyhow!("{}: row {}: {inner}", path.display(), row + 1)
+        }
+        (e, _) => anyhow::anyhow!(e.without_design()),
+    })?;
     bar.finish_and_clear();
     eprintln!(
         "{runs} runs in {:.2} s on {}",

@@ -371,3 +371,15 @@ fn unknown_problem_is_refused_with_the_list() {
         .failure()
         .stderr(predicate::str::contains("zdt9").and(predicate::str::contains("bnh")));
 }
+
+#[test]
+fn simulate_states_an_unstable_dt_once() {
+    let out = ridepop()
+        .args(["simulate", "--dt", "0.01"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(err.matches("unstable").count(), 1, "{err}");
+    assert!(err.contains("--dt 1.0e-3"), "{err}");
+}
