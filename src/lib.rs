@@ -21,6 +21,7 @@
 #![allow(clippy::needless_range_loop)]
 #![allow(clippy::too_many_arguments)]
 
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod error;

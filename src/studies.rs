@@ -1,9 +1,16 @@
-//! The studies a user runs after optimising, as the CLI starts them: `sweep` (speed sweep with
-//! ISO 2631-1 health and comfort) and `response` (frequency response), with their tables,
-//! CSVs and figures.
+//! The studies a user runs, as the CLI starts them: `simulate` (one design, its metrics, time
+//! series and time-response figure), `sweep` (speed sweep with ISO 2631-1 health and
+//! comfort) and `response` (frequency response), with their tables, CSVs and figures.
 
-use crate::cli::{apply_sets, parse_seeds, parse_speeds, resolve_config, ResponseArgs, SweepArgs};
+use crate::cli::{
+    apply_sets, parse_seeds, parse_speeds, resolve_config, scenarios, ResponseArgs, SimulateArgs,
+    SweepArgs,
+};
+use crate::config::Config;
+use crate::error::Error;
 use crate::eval;
+use crate::eval::{BackendChoice, Batch, Evaluator, SeriesRow};
+use crate::metrics::Metrics;
 use crate::metrics::{METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::plot::{self, ResponseFigure, ResponseLine, SweepFigure, SweepSeries};
@@ -361,5 +368,233 @@ pub fn response(args: ResponseArgs) -> Result<()> {
         plot::render(&fig, path)?;
         eprintln!("wrote {}", path.display());
     }
+    Ok(())
+}
+
+/// A readable metrics table with units and the constraint check.
+pub fn format_metrics(m: &Metrics, cfg: &Config) -> String {
+    let mut s = String::new();
+    let limits = cfg.constraints;
+    for (i, name) in METRIC_NAMES.iter().enumerate() {
+        let limit = match *name {
+            "max_a_seat" => Some(limits.max_a_seat),
+            "max_susp" => Some(limits.max_susp),
+            "max_tyre" => Some(limits.max_tyre),
+            _ => None,
+        };
+        let check = match limit {
+            Some(l) if m.values[i] <= l => format!("  <= {l} ok"),
+            Some(l) => format!("  >  {l} VIOLATED"),
+            None => String::new(),
+        };
+        s.push_str(&format!(
+            "  {name:<11} {:>12.6} {:<9}{check}\n",
+            m.values[i], METRIC_UNITS[i]
+        ));
+    }
+    s.push_str(&format!(
+        "  {:<11} {:>12.6}\n  {:<11} {:>12}\n",
+        "violation", m.violation, "feasible", m.feasible
+    ));
+    s
+}
+
+pub fn simulate(args: SimulateArgs) -> Result<()> {
+    let cfg = resolve_config(&args.scenario)?;
+    let mut design = cfg.base_design();
+    apply_sets(&mut design, &args.set)?;
+    if cfg.simulation.linear {
+        design = design.linearised();
+    }
+    let scen = scenarios(&cfg);
+    let batch = Batch::new(
+        vec![design],
+        scen.clone(),
+        &cfg.road_spec()?,
+        cfg.road.dx,
+        cfg.run_settings(),
+    )
+    .map_err(Error::without_design)?;
+    let rows = if args.backend == BackendChoice::Cpu {
+        eval::cpu::CpuEvaluator::new().evaluate(&batch)?
+    } else {
+        eval::make_evaluator(args.backend)?.evaluate(&batch)?
+    };
+    let model = if cfg.simulation.linear {
+        "linear"
+    } else {
+        "nonlinear"
+    };
+    for (s, sc) in scen.iter().enumerate() {
+        let title = format!(
+            "{model} model, {} road, {} km/h, road seed {}, {} s at dt = {} s",
+            cfg.road.kind, sc.speed_kmh, sc.road_seed, cfg.simulation.duration, cfg.simulation.dt
+        );
+        match args.format {
+            None => print!("{title}:\n{}", format_metrics(&rows[s], &cfg)),
+            Some(format) => print!("{}", metrics_table(&title, &rows[s], &cfg).render(format)),
+        }
+    }
+    if let Some(path) = &args.plot {
+        plot_time_responses(&cfg, design, &args.set, path)?;
+        eprintln!("wrote {}", path.display());
+    }
+    if let Some(path) = &args.series {
+        if scen.len() > 1 {
+            eprintln!(
+                "note: --series writes the first scenario ({} km/h, seed {})",
+                scen[0].speed_kmh, scen[0].road_seed
+            );
+        }
+        write_series(&batch, path)?;
+        eprintln!("wrote {} samples to {}", batch.steps, path.display());
+    }
+    Ok(())
+}
+
+/// The metrics of one run as a table (metric, value, unit, limit, check).
+pub fn metrics_table(title: &str, m: &Metrics, cfg: &Config) -> crate::report::Table {
+    let mut t = crate::report::Table::new(title, &["metric", "value", "unit", "limit", "check"]);
+    let limits = cfg.constraints;
+    for (i, name) in METRIC_NAMES.iter().enumerate() {
+        let limit = match *name {
+            "max_a_seat" => Some(limits.max_a_seat),
+            "max_susp" => Some(limits.max_susp),
+            "max_tyre" => Some(limits.max_tyre),
+            _ => None,
+        };
+        let check = limit.map_or(String::new(), |l| {
+            if m.values[i] <= l {
+                "ok".into()
+            } else {
+                "violated".into()
+            }
+        });
+        t.push(vec![
+            name.to_string(),
+            format!("{}", m.values[i]),
+            METRIC_UNITS[i].to_string(),
+            limit.map_or(String::new(), |l| l.to_string()),
+            check,
+        ]);
+    }
+    t.push(vec![
+        "violation".into(),
+        format!("{}", m.violation),
+        "–".into(),
+        String::new(),
+        String::new(),
+    ]);
+    t.push(vec![
+        "feasible".into(),
+        m.feasible.to_string(),
+        String::new(),
+        String::new(),
+        String::new(),
+    ]);
+    t
+}
+
+/// Time responses of the design (and of the classical design, when `--set` changed it) on
+/// the first scenario, like the paper's Fig. 5c.
+fn plot_time_responses(
+    cfg: &Config,
+    design: Params,
+    sets: &[String],
+    path: &std::path::Path,
+) -> Result<()> {
+    let classical = if cfg.simulation.linear {
+        cfg.base_design().linearised()
+    } else {
+        cfg.base_design()
+    };
+    let mut designs = vec![(
+        if sets.is_empty() {
+            "design".to_string()
+        } else {
+            sets.join(" ")
+        },
+        design,
+    )];
+    if design != classical {
+        designs.push(("classical".to_string(), classical));
+    }
+    let scen = scenarios(cfg)[0];
+    let batch = Batch::new(
+        designs.iter().map(|d| d.1).collect(),
+        vec![scen],
+        &cfg.road_spec()?,
+        cfg.road.dx,
+        cfg.run_settings(),
+    )?;
+    // At most ~4 000 points per line keeps SVGs small; 10 s at 0.5 ms is 20 000 samples.
+    let stride = batch.steps.div_ceil(4000).max(1);
+    let mut t = Vec::new();
+    let mut lines = Vec::new();
+    for (d, _) in designs.iter().enumerate() {
+        let mut series = vec![Vec::new(); 4];
+        let mut n = 0usize;
+        let mut record = |row: &SeriesRow| {
+            if n.is_multiple_of(stride) {
+                if d == 0 {
+                    t.push(row.t);
+                }
+                series[0].push(row.a[7]);
+                series[1].push(row.a[6]);
+                series[2].push(row.x[1] - row.x[0]);
+                series[3].push(row.x[0] - row.road);
+            }
+            n += 1;
+        };
+        eval::simulate_reference(&batch, d, 0, Some(&mut record));
+        lines.push(series);
+    }
+    let fig = crate::plot::TimeFigure {
+        title: format!(
+            "Time response on {} road at {} km/h (seed {})",
+            cfg.road.kind, scen.speed_kmh, scen.road_seed
+        ),
+        t,
+        signals: vec![
+            ("head acceleration".into(), "a_h".into(), "m/s²".into()),
+            (
+                "upper-torso acceleration".into(),
+                "a_ut".into(),
+                "m/s²".into(),
+            ),
+            ("suspension travel".into(), "x_s − x_us".into(), "m".into()),
+            ("tyre deflection".into(), "x_us − x_r".into(), "m".into()),
+        ],
+        designs: designs.iter().map(|d| d.0.clone()).zip(lines).collect(),
+    };
+    crate::plot::render(&fig, path)?;
+    Ok(())
+}
+
+fn write_series(batch: &Batch, path: &std::path::Path) -> Result<()> {
+    let f =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
+    let mut header = vec!["t".to_string(), "road".to_string()];
+    let bodies = ["us", "s", "f", "c", "tp", "lt", "ut", "h"];
+    header.extend(bodies.iter().map(|b| format!("x_{b}")));
+    header.extend(bodies.iter().map(|b| format!("a_{b}")));
+    header.push("a_wh".into());
+    w.write_record(&header)?;
+    let mut err = None;
+    let mut cb = |row: &SeriesRow| {
+        let mut rec = vec![format!("{}", row.t), format!("{}", row.road)];
+        rec.extend(row.x.iter().map(|v| format!("{v}")));
+        rec.extend(row.a.iter().map(|v| format!("{v}")));
+        rec.push(format!("{}", row.a_wh));
+        if let Err(e) = w.write_record(&rec) {
+            err.get_or_insert(e);
+        }
+    };
+    eval::simulate_reference(batch, 0, 0, Some(&mut cb));
+    if let Some(e) = err {
+        bail!("cannot write {}: {e}", path.display());
+    }
+    w.flush()?;
     Ok(())
 }
