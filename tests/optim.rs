@@ -272,3 +272,41 @@ fn resume_from_checkpoint_is_bit_identical() {
     resume_matches("nsga2", TestProblem::Srn);
     resume_matches("mopso-cd", TestProblem::Tnk);
 }
+
+#[test]
+fn penalty_mode_returns_only_feasible_members() {
+    for p in [TestProblem::Constr, TestProblem::Srn] {
+        let settings = mopso::MopsoSettings {
+            pop: 60,
+            generations: 40,
+            constraints: ridepop::optim::ConstraintHandling::Penalty,
+            ..Default::default()
+        };
+        let front = mopso::run(&mut p.clone(), &settings, &Control::default(), |_| {}).unwrap();
+        assert!(!front.x.is_empty(), "{p:?}");
+        assert!(
+            front
+                .x
+                .iter()
+                .all(|x| p.eval(x).1.iter().all(|g| *g <= 0.0)),
+            "{p:?}"
+        );
+    }
+}
+
+#[test]
+fn paper_binary_encoding_has_51_bits() {
+    use ridepop::eval::{cpu::CpuEvaluator, Scenario};
+    use ridepop::problems::suspension::SuspensionProblem;
+    let cpu = CpuEvaluator::new();
+    let p = SuspensionProblem::new(
+        &ridepop::config::Config::default(),
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 0,
+        }],
+        &cpu,
+    )
+    .unwrap();
+    assert_eq!(p.bits(), vec![15, 10, 15, 11]);
+}
