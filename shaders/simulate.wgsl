@@ -71,15 +71,19 @@ struct Rates {
     a: array<f32, 8>,
 }
 
-// Road height (m) at half step m: grid position m·adv, linear interpolation.
+// Road height (m) at half step m: grid position m·adv, linear interpolation. The position is
+// formed without rounding its integer part: with m = m_hi·4096 + m_lo and adv_hi carrying 12
+// significant bits, m_hi·(4096·adv_hi) and m_lo·adv_hi are exact f32 products for m < 2²⁴,
+// so only the small m·adv_lo term rounds (gpu.rs split_advance).
 fn road_at(sc: ScenarioGpu, m: u32) -> f32 {
-    let mf = f32(m);
-    let p_hi = mf * sc.adv_hi;
-    let i_hi = floor(p_hi);
-    var frac = (p_hi - i_hi) + mf * sc.adv_lo;
+    let a = f32(m >> 12u) * (sc.adv_hi * 4096.0);
+    let b = f32(m & 4095u) * sc.adv_hi;
+    let ia = floor(a);
+    let ib = floor(b);
+    var frac = (a - ia) + (b - ib) + f32(m) * sc.adv_lo;
     let carry = floor(frac);
     frac = frac - carry;
-    var i = u32(max(i_hi + carry, 0.0));
+    var i = u32(max(f32(i32(ia) + i32(ib)) + carry, 0.0));
     if (i >= sc.road_last) {
         i = sc.road_last - 1u;
         frac = 1.0;

@@ -438,3 +438,19 @@ fn shader_validates_and_struct_layouts_match() {
         [adv_hi, adv_lo, road_offset, road_last]
     );
 }
+
+#[test]
+fn parity_on_a_run_longer_than_a_minute() {
+    // 150 s at 120 km/h = 300 000 steps: half-step indices past 2¹⁸, where a single f32
+    // product m·advance is no longer exact.
+    compare(
+        random_designs(4, 12),
+        vec![Scenario {
+            speed_kmh: 120.0,
+            road_seed: 3,
+        }],
+        CLASS_C,
+        150.0,
+        "150 s run",
+    );
+}

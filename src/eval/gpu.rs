@@ -81,8 +81,8 @@ pub struct RunConstants {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct ScenarioGpu {
-    /// High part of the road advance per half step (grid units), with few enough mantissa
-    /// bits that `m · adv_hi` is exact in f32 for m < 2¹⁸.
+    /// High part of the road advance per half step (grid units), with 12 significant bits so
+    /// that the shader's split products `m_hi·4096·adv_hi` and `m_lo·adv_hi` are exact in f32.
     pub adv_hi: f32,
     /// The rest of the advance.
     pub adv_lo: f32,
@@ -92,13 +92,13 @@ pub struct ScenarioGpu {
     pub road_last: u32,
 }
 
-/// Splits an advance so that its high part has 6 significant bits.
+/// Splits an advance so that its high part has 12 significant bits.
 pub fn split_advance(adv: f64) -> (f32, f32) {
     if adv == 0.0 {
         return (0.0, 0.0);
     }
     let e = adv.abs().log2().floor();
-    let quantum = 2f64.powf(e - 5.0);
+    let quantum = 2f64.powf(e - 11.0);
     let hi = (adv / quantum).round() * quantum;
     (hi as f32, (adv - hi) as f32)
 }
@@ -760,12 +760,18 @@ mod tests {
 
     #[test]
     fn advance_split_is_exact_in_f32_products() {
-        for adv in [2.2222222222, 0.6944444, 3.3333333333, 1e-3] {
+        for adv in [2.2222222222, 0.6944444, 3.3333333333, 1e-3, 77.7] {
             let (hi, lo) = split_advance(adv);
             assert!(((hi as f64 + lo as f64) - adv).abs() < adv * 1e-9);
-            let m = (1u32 << 18) - 1;
-            let exact = m as f64 * hi as f64;
-            assert_eq!((m as f32 * hi) as f64, exact, "adv {adv}");
+            // The shader's two partial products at the largest m it accepts (2²⁴ − 1).
+            let m: u32 = (1 << 24) - 1;
+            let (m_hi, m_lo) = ((m >> 12) as f32, (m & 4095) as f32);
+            assert_eq!(
+                (m_hi * (hi * 4096.0)) as f64,
+                m_hi as f64 * hi as f64 * 4096.0,
+                "adv {adv}"
+            );
+            assert_eq!((m_lo * hi) as f64, m_lo as f64 * hi as f64, "adv {adv}");
         }
     }
 }
