@@ -60,11 +60,11 @@ pub fn transfer(params: &Params, f: f64) -> Transfer {
 /// Mean squares of a linear model's responses to a random road at speed `v` (m/s).
 #[derive(Clone, Copy, Debug)]
 pub struct SpectralMoments {
-    /// E[a_wh²] (m²/s⁴), head acceleration weighted by the analog W_k.
+    /// E\[a_wh²\] (m²/s⁴), head acceleration weighted by the analog W_k.
     pub a_wh2: f64,
-    /// E[(x_s − x_us)²] (m²).
+    /// E\[(x_s − x_us)²\] (m²).
     pub susp2: f64,
-    /// E[(x_us − x_r)²] (m²).
+    /// E\[(x_us − x_r)²\] (m²).
     pub tyre2: f64,
 }
 
