@@ -268,14 +268,9 @@ impl Config {
                 "`mean` or `worst`",
             ));
         }
-        let c = &self.constraints;
-        for (k, v) in [
-            ("constraints.max_a_seat", c.max_a_seat),
-            ("constraints.max_susp", c.max_susp),
-            ("constraints.max_tyre", c.max_tyre),
-        ] {
+        for (name, v) in self.constraints.constraints() {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(bad(k, v, "> 0"));
+                return Err(bad(&format!("constraints.{name}"), v, "> 0"));
             }
         }
         let h = &self.health;

@@ -79,6 +79,25 @@ impl Default for Limits {
     }
 }
 
+impl Limits {
+    /// The constrained metrics (column names) with their limits, in SPEC §5 order.
+    pub fn constraints(&self) -> [(&'static str, f64); 3] {
+        [
+            ("max_a_seat", self.max_a_seat),
+            ("max_susp", self.max_susp),
+            ("max_tyre", self.max_tyre),
+        ]
+    }
+
+    /// The limit on metric `name`, if it is constrained.
+    pub fn limit_of(&self, name: &str) -> Option<f64> {
+        self.constraints()
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, l)| *l)
+    }
+}
+
 /// The metric row of one design × scenario run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Metrics {
@@ -147,14 +166,13 @@ impl Metrics {
         if values.iter().any(|v| !v.is_finite()) {
             return Self::blown_up();
         }
-        let violation = [
-            (red[r::MAX_ASEAT], limits.max_a_seat),
-            (red[r::MAX_SUSP], limits.max_susp),
-            (red[r::MAX_TYRE], limits.max_tyre),
-        ]
-        .iter()
-        .map(|(g, limit)| (g / limit - 1.0).max(0.0))
-        .sum::<f64>();
+        let violation = limits
+            .constraints()
+            .iter()
+            .map(|(name, limit)| {
+                (values[Self::index(name).expect("constraints are metrics")] / limit - 1.0).max(0.0)
+            })
+            .sum::<f64>();
         Self {
             values,
             violation,

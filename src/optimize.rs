@@ -360,11 +360,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             format!("{:.5}", classical_metrics.values[k]),
         ]);
     }
-    for (name, limit) in [
-        ("max_a_seat", cfg.constraints.max_a_seat),
-        ("max_susp", cfg.constraints.max_susp),
-        ("max_tyre", cfg.constraints.max_tyre),
-    ] {
+    for (name, limit) in cfg.constraints.constraints() {
         let k = METRIC_NAMES
             .iter()
             .position(|m| *m == name)

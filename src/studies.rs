@@ -2,10 +2,7 @@
 //! series and time-response figure), `sweep` (speed sweep with ISO 2631-1 health and
 //! comfort) and `response` (frequency response), with their tables, CSVs and figures.
 
-use crate::cli::{
-    apply_sets, parse_seeds, parse_speeds, resolve_config, scenarios, ResponseArgs, SimulateArgs,
-    SweepArgs,
-};
+use crate::cli::{apply_sets, resolve_config, scenarios, ResponseArgs, SimulateArgs, SweepArgs};
 use crate::config::Config;
 use crate::error::Error;
 use crate::eval;
@@ -56,26 +53,15 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     scenario.road_seed.get_or_insert_with(|| "0..9".into());
     let cfg = resolve_config(&scenario)?;
     let mut base = cfg.base_design();
-    apply_sets(&mut base, &args.set)?;
+    let touched = apply_sets(&mut base, &args.set)?;
     let mut table = match &args.designs {
         Some(path) => DesignTable::read(path, &base)?,
-        None => {
-            let touched: Vec<usize> = args
-                .set
-                .iter()
-                .filter_map(|s| {
-                    s.split_once('=')
-                        .and_then(|(n, _)| crate::model::param_index(n.trim()))
-                })
-                .collect();
-            DesignTable::from_designs(&touched, vec![base])
-        }
+        None => DesignTable::from_designs(&touched, vec![base]),
     };
     if cfg.simulation.linear {
         table.designs = table.designs.into_iter().map(Params::linearised).collect();
     }
-    let speeds = parse_speeds(scenario.speed.as_deref().unwrap_or("50:120:10"))?;
-    let seeds = parse_seeds(scenario.road_seed.as_deref().unwrap_or("0..9"))?;
+    let (speeds, seeds) = (&cfg.scenarios.speeds_kmh, &cfg.scenarios.road_seeds);
     let evaluator = eval::make_evaluator(args.backend)?;
     let runs = table.designs.len() * speeds.len() * seeds.len();
     let bar = spinner(
@@ -374,14 +360,8 @@ pub fn response(args: ResponseArgs) -> Result<()> {
 /// A readable metrics table with units and the constraint check.
 pub fn format_metrics(m: &Metrics, cfg: &Config) -> String {
     let mut s = String::new();
-    let limits = cfg.constraints;
     for (i, name) in METRIC_NAMES.iter().enumerate() {
-        let limit = match *name {
-            "max_a_seat" => Some(limits.max_a_seat),
-            "max_susp" => Some(limits.max_susp),
-            "max_tyre" => Some(limits.max_tyre),
-            _ => None,
-        };
+        let limit = cfg.constraints.limit_of(name);
         let check = match limit {
             Some(l) if m.values[i] <= l => format!("  <= {l} ok"),
             Some(l) => format!("  >  {l} VIOLATED"),
@@ -455,14 +435,8 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
 /// The metrics of one run as a table (metric, value, unit, limit, check).
 pub fn metrics_table(title: &str, m: &Metrics, cfg: &Config) -> crate::report::Table {
     let mut t = crate::report::Table::new(title, &["metric", "value", "unit", "limit", "check"]);
-    let limits = cfg.constraints;
     for (i, name) in METRIC_NAMES.iter().enumerate() {
-        let limit = match *name {
-            "max_a_seat" => Some(limits.max_a_seat),
-            "max_susp" => Some(limits.max_susp),
-            "max_tyre" => Some(limits.max_tyre),
-            _ => None,
-        };
+        let limit = cfg.constraints.limit_of(name);
         let check = limit.map_or(String::new(), |l| {
             if m.values[i] <= l {
                 "ok".into()

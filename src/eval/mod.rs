@@ -92,11 +92,7 @@ impl Batch {
                 "duration = {duration} s is not valid: expected > 0 s"
             )));
         }
-        for (name, v) in [
-            ("max_a_seat", limits.max_a_seat),
-            ("max_susp", limits.max_susp),
-            ("max_tyre", limits.max_tyre),
-        ] {
+        for (name, v) in limits.constraints() {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(Error::Invalid(format!(
                     "constraint limit {name} = {v} is not valid: expected > 0"
