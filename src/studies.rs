@@ -78,8 +78,8 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let rows = crate::sweep::sweep(
         SweepSpec {
             designs: table.designs.clone(),
-            speeds_kmh: &speeds,
-            road_seeds: &seeds,
+            speeds_kmh: speeds,
+            road_seeds: seeds,
             road: &cfg.road_spec()?,
             dx: cfg.road.dx,
             settings: cfg.run_settings(),
