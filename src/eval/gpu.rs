@@ -686,7 +686,7 @@ impl Evaluator for GpuEvaluator {
             .collect();
         let mut road: Vec<f32> = Vec::new();
         let mut offsets = Vec::new();
-        for r in &batch.roads {
+        for r in batch.roads.iter() {
             offsets.push(road.len() as u32);
             road.extend(r.z.iter().map(|&z| z as f32));
         }

@@ -11,6 +11,7 @@ use crate::model::{self, Params, State, DOF};
 use crate::road::{RoadProfile, RoadSpec};
 use crate::weighting::WkFilter;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// One driving condition: a speed on one realisation of the road.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,8 +57,9 @@ impl Default for RunSettings {
 pub struct Batch {
     pub designs: Vec<Params>,
     pub scenarios: Vec<Scenario>,
-    /// One profile per distinct road seed, all on the same grid step.
-    pub roads: Vec<RoadProfile>,
+    /// One profile per distinct road seed, all on the same grid step; shared by batches made
+    /// with [`Batch::with_designs`].
+    pub roads: Arc<Vec<RoadProfile>>,
     /// For each scenario, the index of its profile in `roads`.
     pub scenario_road: Vec<usize>,
     pub settings: RunSettings,
@@ -118,13 +120,7 @@ impl Batch {
                 "duration {duration} s is shorter than one step of {dt} s"
             )));
         }
-        designs.par_iter().enumerate().try_for_each(|(i, d)| {
-            {
-                d.validate()?;
-                model::check_stable_dt(d, dt, limits.max_tyre, limits.max_susp)
-            }
-            .map_err(|e| e.in_design(i))
-        })?;
+        validate_designs(&designs, &settings)?;
 
         let max_speed = scenarios.iter().map(|s| s.speed_kmh).fold(0.0, f64::max) / 3.6;
         let needed = max_speed * steps as f64 * dt;
@@ -161,11 +157,26 @@ impl Batch {
         Ok(Self {
             designs,
             scenarios,
-            roads,
+            roads: Arc::new(roads),
             scenario_road,
             settings,
             steps,
             filter: WkFilter::new(1.0 / dt),
+        })
+    }
+
+    /// The same scenarios, roads and settings with other designs, validated like
+    /// [`Batch::new`]'s: an optimiser builds its roads once, not once per generation.
+    pub fn with_designs(&self, designs: Vec<Params>) -> Result<Self> {
+        validate_designs(&designs, &self.settings)?;
+        Ok(Self {
+            designs,
+            scenarios: self.scenarios.clone(),
+            roads: Arc::clone(&self.roads),
+            scenario_road: self.scenario_road.clone(),
+            settings: self.settings,
+            steps: self.steps,
+            filter: self.filter,
         })
     }
 
@@ -184,6 +195,18 @@ impl Batch {
         let road = &self.roads[self.scenario_road[scenario]];
         self.scenarios[scenario].speed_kmh / 3.6 * self.settings.dt / (2.0 * road.dx)
     }
+}
+
+/// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
+fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
+    let limits = settings.limits;
+    designs.par_iter().enumerate().try_for_each(|(i, d)| {
+        {
+            d.validate()?;
+            model::check_stable_dt(d, settings.dt, limits.max_tyre, limits.max_susp)
+        }
+        .map_err(|e| e.in_design(i))
+    })
 }
 
 /// A backend that evaluates a whole batch in one call.

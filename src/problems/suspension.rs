@@ -9,7 +9,6 @@ use crate::eval::{Batch, Evaluator, Scenario};
 use crate::metrics::{Metrics, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
 use crate::optim::{Evaluation, Problem};
-use crate::road::RoadSpec;
 
 pub struct SuspensionProblem<'a> {
     evaluator: &'a dyn Evaluator,
@@ -19,13 +18,11 @@ pub struct SuspensionProblem<'a> {
     upper: Vec<f64>,
     objectives: Vec<usize>,
     worst_case: bool,
-    scenarios: Vec<Scenario>,
-    road: RoadSpec,
+    /// Scenarios, roads and settings, built once; each population is put into it.
+    template: Batch,
     cfg: Config,
     /// Backend calls made (one per population).
     pub calls: usize,
-    /// Every metric row of the last call, design-major.
-    pub last_rows: Vec<Metrics>,
 }
 
 impl<'a> SuspensionProblem<'a> {
@@ -100,11 +97,15 @@ impl<'a> SuspensionProblem<'a> {
             upper: o.upper.clone(),
             objectives,
             worst_case: cfg.scenarios.aggregate == "worst",
-            scenarios,
-            road: cfg.road_spec()?,
+            template: Batch::new(
+                Vec::new(),
+                scenarios,
+                &cfg.road_spec()?,
+                cfg.road.dx,
+                cfg.run_settings(),
+            )?,
             cfg: cfg.clone(),
             calls: 0,
-            last_rows: Vec::new(),
         })
     }
 
@@ -130,13 +131,7 @@ impl<'a> SuspensionProblem<'a> {
 
     /// Metric rows of designs over every scenario (one backend call).
     pub fn metrics(&mut self, designs: Vec<Params>) -> Result<Vec<Metrics>> {
-        let batch = Batch::new(
-            designs,
-            self.scenarios.clone(),
-            &self.road,
-            self.cfg.road.dx,
-            self.cfg.run_settings(),
-        )?;
+        let batch = self.template.with_designs(designs)?;
         self.calls += 1;
         self.evaluator.evaluate(&batch)
     }
@@ -202,7 +197,7 @@ impl Problem for SuspensionProblem<'_> {
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         let designs: Vec<Params> = xs.iter().map(|x| self.design(x)).collect();
         let rows = self.metrics(designs)?;
-        let s = self.scenarios.len();
+        let s = self.template.scenarios.len();
         let out = rows
             .chunks(s)
             .map(|per_design| {
@@ -213,7 +208,6 @@ impl Problem for SuspensionProblem<'_> {
                 )
             })
             .collect();
-        self.last_rows = rows;
         Ok(out)
     }
 }
