@@ -29,6 +29,13 @@ fn gpu() -> Option<&'static gpu::GpuEvaluator> {
     .as_ref()
 }
 
+/// A fresh evaluator of its own, for tests that tune or destroy it: changing the shared one
+/// would change the tests running beside them. `None` where [`gpu`] is `None`.
+fn private_gpu() -> Option<gpu::GpuEvaluator> {
+    gpu()?;
+    Some(gpu::GpuEvaluator::new(true).expect("the adapter that opened once opens again"))
+}
+
 /// Relative tolerances (issue #3): RMS/VDV-type metrics 1e-3, max-type metrics 1e-2.
 fn tolerance(name: &str) -> f64 {
     if name.starts_with("max_") || name == "cf" {
@@ -216,11 +223,7 @@ fn parity_over_many_dispatches_of_a_long_run() {
 
 #[test]
 fn chunked_batches_and_2d_grids_give_the_same_rows() {
-    if gpu().is_none() {
-        return;
-    }
-    // A private evaluator: tuning the shared one would change the tests running beside it.
-    let own = gpu::GpuEvaluator::new(true).unwrap();
+    let Some(own) = private_gpu() else { return };
     let gpu = &own;
     let settings = RunSettings {
         duration: 1.0,
@@ -287,10 +290,7 @@ fn blown_up_design_is_nan_and_infeasible_on_both_backends() {
 
 #[test]
 fn a_wait_that_times_out_is_an_error_and_the_evaluator_recovers() {
-    if gpu().is_none() {
-        return;
-    }
-    let own = gpu::GpuEvaluator::new(true).unwrap();
+    let Some(own) = private_gpu() else { return };
     let gpu = &own;
     let settings = RunSettings {
         duration: 4.0,
@@ -322,11 +322,7 @@ fn a_wait_that_times_out_is_an_error_and_the_evaluator_recovers() {
 
 #[test]
 fn a_lost_device_is_reported_not_panicked_on() {
-    if gpu().is_none() {
-        return;
-    }
-    // A private evaluator: destroying the shared one would break the other tests.
-    let own = gpu::GpuEvaluator::new(true).unwrap();
+    let Some(own) = private_gpu() else { return };
     let settings = RunSettings {
         duration: 0.5,
         ..Default::default()
