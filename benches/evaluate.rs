@@ -30,7 +30,7 @@ fn bench(c: &mut Criterion) {
         ..Default::default()
     };
     let batch = Batch::new(
-        ridepop::bench::random_designs(100, 1),
+        ridepop::problems::suspension::random_designs(100, 1),
         vec![Scenario {
             speed_kmh: 80.0,
             road_seed: 0,

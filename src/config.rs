@@ -1,12 +1,18 @@
-//! TOML configuration → typed [`Config`]. Every key has a default (the paper's value, see
-//! `configs/paper.toml`, which a test holds equal to [`Config::default`]); unknown keys and
-//! out-of-range values are refused with the key's name and what would be valid.
+//! TOML configuration → typed [`Config`] → the domain specs the layers below take
+//! ([`RoadSpec`], [`RunSettings`], [`SuspensionSpec`], [`HealthBoundaries`], batches). Every
+//! key has a default (the paper's value, see `configs/paper.toml`, which a test holds equal to
+//! [`Config::default`]); closed sets are enums, so a misspelt value is refused with the valid
+//! ones; unknown keys and out-of-range values are refused with the key's name and what would
+//! be valid. Only the CLI reads a `Config`: nothing below it sees one.
 
 use crate::error::{Error, Result};
-use crate::eval::RunSettings;
-use crate::metrics::Limits;
+use crate::eval::{speed_is_valid, Batch, RunSettings, Scenario, MAX_SPEED_KMH};
+use crate::metrics::{metric_index, Limits, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
-use crate::road::{iso8608_class_gd, RoadSpec, ISO_N0, ISO_N00};
+use crate::optim::{nsga2::Encoding, Algorithm, ConstraintHandling};
+use crate::problems::suspension::{Aggregate, SuspensionSpec};
+use crate::road::{iso8608_class_gd, RoadKind, RoadSpec, ISO_N0, ISO_N00};
+use crate::studies::health::HealthBoundaries;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,7 +28,7 @@ pub struct Config {
     pub scenarios: ScenarioConfig,
     pub constraints: Limits,
     pub optimize: OptimizeConfig,
-    pub health: HealthConfig,
+    pub health: HealthBoundaries,
 }
 
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -51,7 +57,7 @@ impl Default for SimulationConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct RoadConfig {
     /// `iso8608` | `paper` | `step` | `bump` | `file`.
-    pub kind: String,
+    pub kind: RoadKind,
     /// ISO 8608 class letter A–H. Class C: G_d(n0) = 256e-6 m³.
     pub class: String,
     /// Explicit G_d(n0) (m³); overrides `class` when set.
@@ -78,7 +84,7 @@ pub struct RoadConfig {
 impl Default for RoadConfig {
     fn default() -> Self {
         Self {
-            kind: "iso8608".into(),
+            kind: RoadKind::Iso8608,
             class: "C".into(),
             gd_n0: None,
             n0: ISO_N0,
@@ -103,7 +109,7 @@ pub struct ScenarioConfig {
     /// Road realisations.
     pub road_seeds: Vec<u64>,
     /// How an optimisation objective combines scenarios: `mean` or `worst`.
-    pub aggregate: String,
+    pub aggregate: Aggregate,
 }
 
 impl Default for ScenarioConfig {
@@ -111,7 +117,7 @@ impl Default for ScenarioConfig {
         Self {
             speeds_kmh: vec![80.0],
             road_seeds: vec![0],
-            aggregate: "mean".into(),
+            aggregate: Aggregate::Mean,
         }
     }
 }
@@ -121,7 +127,7 @@ impl Default for ScenarioConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct OptimizeConfig {
     /// `nsga2` or `mopso-cd`.
-    pub algorithm: String,
+    pub algorithm: Algorithm,
     /// Population / swarm size. Paper: 100.
     pub pop: usize,
     /// Generations / iterations. Paper: 100.
@@ -135,53 +141,63 @@ pub struct OptimizeConfig {
     /// Objectives by metric name, all minimised.
     pub objectives: Vec<String>,
     /// NSGA-II encoding: `real` (SBX + polynomial mutation) or `binary` (the paper's 51 bits).
-    pub encoding: String,
+    pub encoding: Encoding,
     /// Archive size of MOPSO-CD. Paper: 100.
     pub archive: usize,
+    /// MOPSO-CD constraint handling: `feasibility` (feasible first) or `penalty` (the paper's).
+    pub constraint_handling: ConstraintHandling,
 }
 
 impl Default for OptimizeConfig {
     fn default() -> Self {
+        let paper = SuspensionSpec::paper();
         Self {
-            algorithm: "nsga2".into(),
+            algorithm: Algorithm::Nsga2,
             pop: 100,
             generations: 100,
             seed: 1,
-            variables: ["k_s", "c_s", "k_c", "c_c"].map(String::from).to_vec(),
-            lower: vec![11_750.0, 350.0, 2_500.0, 131.59],
-            upper: vec![35_250.0, 1_050.0, 20_000.0, 1_649.03],
-            objectives: [
-                "vdv_h", "a_wh", "cf", "ar_h", "ar_ut", "rms_susp", "rms_tyre",
-            ]
-            .map(String::from)
-            .to_vec(),
-            encoding: "real".into(),
+            variables: paper
+                .variables
+                .iter()
+                .map(|&i| PARAM_NAMES[i].to_string())
+                .collect(),
+            lower: paper.lower,
+            upper: paper.upper,
+            objectives: paper
+                .objectives
+                .iter()
+                .map(|&k| METRIC_NAMES[k].to_string())
+                .collect(),
+            encoding: Encoding::Real,
             archive: 100,
+            constraint_handling: ConstraintHandling::Feasibility,
         }
     }
 }
 
-/// ISO 2631-1 health guidance caution zone boundaries (SPEC §8).
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct HealthConfig {
-    /// Eq. B.1 lower and upper boundary at 8 h (m/s²). ISO 2631-1: 0.43 and 0.86.
-    pub b1_lower: f64,
-    pub b1_upper: f64,
-    /// Eq. B.2 lower and upper VDV boundary (m/s^1.75). ISO 2631-1: 8.5 and 17.
-    pub b2_lower: f64,
-    pub b2_upper: f64,
-}
-
-impl Default for HealthConfig {
-    fn default() -> Self {
-        Self {
-            b1_lower: 0.43,
-            b1_upper: 0.86,
-            b2_lower: 8.5,
-            b2_upper: 17.0,
-        }
-    }
+/// A TOML error as one line naming the dotted key and its line where the error sits on a
+/// `key = value` line (an unknown enum value, a wrong type), else toml's own report.
+fn describe_toml_error(text: &str, e: &toml::de::Error) -> Error {
+    let located = e.span().and_then(|span| {
+        let line_no = text[..span.start.min(text.len())].matches('\n').count();
+        let lines: Vec<&str> = text.lines().collect();
+        let (key, value) = lines.get(line_no)?.split_once('=')?;
+        let key = key.trim();
+        let section = lines[..line_no].iter().rev().find_map(|l| {
+            let l = l.trim();
+            l.strip_prefix('[')
+                .and_then(|r| r.split(']').next())
+                .map(|t| t.trim().to_string())
+        });
+        let dotted = section.map_or(key.to_string(), |t| format!("{t}.{key}"));
+        let value = value.split('#').next().unwrap_or("").trim();
+        Some(format!(
+            "line {}: `{dotted}` = {value}: {}",
+            line_no + 1,
+            e.message()
+        ))
+    });
+    Error::Invalid(located.unwrap_or_else(|| format!("invalid config: {e}")))
 }
 
 fn bad(key: &str, value: impl std::fmt::Display, valid: &str) -> Error {
@@ -213,8 +229,7 @@ impl Config {
 
     /// Parses and validates TOML text.
     pub fn parse(text: &str) -> Result<Self> {
-        let cfg: Config =
-            toml::from_str(text).map_err(|e| Error::Invalid(format!("invalid config: {e}")))?;
+        let cfg: Config = toml::from_str(text).map_err(|e| describe_toml_error(text, &e))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -242,16 +257,12 @@ impl Config {
             return Err(bad("road.dx", self.road.dx, "> 0 m (default 0.005)"));
         }
         if self.scenarios.speeds_kmh.is_empty()
-            || self
-                .scenarios
-                .speeds_kmh
-                .iter()
-                .any(|v| !(*v > 0.0 && *v <= 1000.0))
+            || !self.scenarios.speeds_kmh.iter().all(|v| speed_is_valid(*v))
         {
             return Err(bad(
                 "scenarios.speeds_kmh",
                 format!("{:?}", self.scenarios.speeds_kmh),
-                "a non-empty list of speeds in (0, 1000] km/h",
+                &format!("a non-empty list of speeds in (0, {MAX_SPEED_KMH}] km/h"),
             ));
         }
         if self.scenarios.road_seeds.is_empty() {
@@ -261,33 +272,15 @@ impl Config {
                 "a non-empty list of seeds",
             ));
         }
-        if !["mean", "worst"].contains(&self.scenarios.aggregate.as_str()) {
-            return Err(bad(
-                "scenarios.aggregate",
-                &self.scenarios.aggregate,
-                "`mean` or `worst`",
-            ));
-        }
         for (name, v) in self.constraints.constraints() {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(bad(&format!("constraints.{name}"), v, "> 0"));
             }
         }
-        let h = &self.health;
-        if !(h.b1_lower > 0.0 && h.b1_upper > h.b1_lower) {
-            return Err(bad(
-                "health.b1_upper",
-                h.b1_upper,
-                "> health.b1_lower > 0 m/s²",
-            ));
+        if let Some((field, value, valid)) = self.health.check() {
+            return Err(bad(&format!("health.{field}"), value, valid));
         }
-        if !(h.b2_lower > 0.0 && h.b2_upper > h.b2_lower) {
-            return Err(bad(
-                "health.b2_upper",
-                h.b2_upper,
-                "> health.b2_lower > 0 m/s^1.75",
-            ));
-        }
+        self.suspension_spec()?;
         Ok(())
     }
 
@@ -308,8 +301,8 @@ impl Config {
     /// The road described by `[road]`.
     pub fn road_spec(&self) -> Result<RoadSpec> {
         let r = &self.road;
-        Ok(match r.kind.as_str() {
-            "iso8608" => {
+        Ok(match r.kind {
+            RoadKind::Iso8608 => {
                 let gd_n0 = match r.gd_n0 {
                     Some(g) if g > 0.0 && g.is_finite() => g,
                     Some(g) => return Err(bad("road.gd_n0", g, "> 0 m³ (class C: 256e-6)")),
@@ -328,7 +321,7 @@ impl Config {
                     n00: r.n00,
                 }
             }
-            "paper" => {
+            RoadKind::Paper => {
                 if !(r.paper_sq > 0.0) {
                     return Err(bad("road.paper_sq", r.paper_sq, "> 0 m³ (paper: 512e-6)"));
                 }
@@ -337,11 +330,11 @@ impl Config {
                     n0: r.n0,
                 }
             }
-            "step" => RoadSpec::Step {
+            RoadKind::Step => RoadSpec::Step {
                 height: r.step_height,
                 x0: r.step_x0,
             },
-            "bump" => {
+            RoadKind::Bump => {
                 if !(r.bump_length > 0.0) {
                     return Err(bad("road.bump_length", r.bump_length, "> 0 m"));
                 }
@@ -351,7 +344,7 @@ impl Config {
                     x0: r.bump_x0,
                 }
             }
-            "file" => match &r.file {
+            RoadKind::File => match &r.file {
                 Some(path) => RoadSpec::File { path: path.clone() },
                 None => {
                     return Err(bad(
@@ -361,13 +354,6 @@ impl Config {
                     ))
                 }
             },
-            other => {
-                return Err(bad(
-                    "road.kind",
-                    other,
-                    "one of iso8608, paper, step, bump, file",
-                ))
-            }
         })
     }
 
@@ -378,6 +364,73 @@ impl Config {
             duration: self.simulation.duration,
             limits: self.constraints,
         }
+    }
+
+    /// Every speed × road seed of `[scenarios]`, speed-major.
+    pub fn scenario_list(&self) -> Vec<Scenario> {
+        let s = &self.scenarios;
+        s.speeds_kmh
+            .iter()
+            .flat_map(|&speed_kmh| {
+                s.road_seeds.iter().map(move |&road_seed| Scenario {
+                    speed_kmh,
+                    road_seed,
+                })
+            })
+            .collect()
+    }
+
+    /// A validated batch of `designs` × `scenarios` on this config's road and settings.
+    pub fn batch(&self, designs: Vec<Params>, scenarios: Vec<Scenario>) -> Result<Batch> {
+        Batch::new(
+            designs,
+            scenarios,
+            &self.road_spec()?,
+            self.road.dx,
+            self.run_settings(),
+        )
+    }
+
+    /// The suspension problem of `[optimize]` over the base design, names resolved and
+    /// bounds checked (errors name the `optimize.*` key).
+    pub fn suspension_spec(&self) -> Result<SuspensionSpec> {
+        let o = &self.optimize;
+        // Names → indices; an unknown name is refused with the list of valid ones.
+        let resolve =
+            |key: &str, names: &[String], index: fn(&str) -> Option<usize>, valid: &[&str]| {
+                names
+                    .iter()
+                    .map(|n| {
+                        index(n).ok_or_else(|| bad(key, n, &format!("one of {}", valid.join(", "))))
+                    })
+                    .collect::<Result<Vec<_>>>()
+            };
+        let variables = resolve(
+            "optimize.variables",
+            &o.variables,
+            param_index,
+            &PARAM_NAMES,
+        );
+        let objectives = resolve(
+            "optimize.objectives",
+            &o.objectives,
+            metric_index,
+            &METRIC_NAMES,
+        );
+        let (variables, objectives) = (variables?, objectives?);
+        let spec = SuspensionSpec {
+            base: self.base_design(),
+            variables,
+            lower: o.lower.clone(),
+            upper: o.upper.clone(),
+            objectives,
+            aggregate: self.scenarios.aggregate,
+            linear: self.simulation.linear,
+        };
+        if let Some((field, value, valid)) = spec.check() {
+            return Err(bad(&format!("optimize.{field}"), value, &valid));
+        }
+        Ok(spec)
     }
 }
 
@@ -412,6 +465,55 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("k_x") && e.contains("k_s"), "{e}");
+    }
+
+    #[test]
+    fn misspelt_closed_set_values_name_the_key_and_the_valid_values() {
+        for (toml, key, valid) in [
+            (
+                "[optimize]\nalgorithm = \"bogus\"\n",
+                "optimize.algorithm",
+                "mopso-cd",
+            ),
+            (
+                "[optimize]\nencoding = \"gray\"\n",
+                "optimize.encoding",
+                "binary",
+            ),
+            (
+                "[road]\nkind = \"Step\"  # capitalised\n",
+                "road.kind",
+                "iso8608",
+            ),
+            (
+                "[scenarios]\naggregate = \"median\"\n",
+                "scenarios.aggregate",
+                "worst",
+            ),
+            (
+                "[optimize]\nconstraint_handling = \"soft\"\n",
+                "optimize.constraint_handling",
+                "penalty",
+            ),
+        ] {
+            let e = Config::parse(toml).unwrap_err().to_string();
+            assert!(
+                e.contains(key) && e.contains(valid) && e.contains("line 2"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn health_boundaries_blame_the_key_that_is_wrong() {
+        let e = Config::parse("[health]\nb1_lower = 0.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("health.b1_lower"), "{e}");
+        let e = Config::parse("[health]\nb2_upper = 1.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("health.b2_upper"), "{e}");
     }
 
     #[test]

@@ -51,7 +51,7 @@ pub enum Error {
     #[error("GPU: {0}")]
     Gpu(String),
 
-    #[error("no usable GPU adapter: {0} (use --backend cpu)")]
+    #[error("no usable GPU adapter: {0}")]
     NoGpu(String),
 }
 

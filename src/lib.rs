@@ -21,22 +21,17 @@
 #![allow(clippy::needless_range_loop)]
 #![allow(clippy::too_many_arguments)]
 
-pub mod bench;
+// Layers, top to bottom; each uses only the ones below it (tests/layers.rs checks the rule):
+// cli → config → studies / optim / problems / output → eval → model / road / weighting / metrics.
 pub mod cli;
 pub mod config;
 pub mod error;
 pub mod eval;
-pub mod health;
 pub mod metrics;
 pub mod model;
 pub mod optim;
-pub mod optimize;
-pub mod plot;
+pub mod output;
 pub mod problems;
-pub mod report;
-pub mod response;
 pub mod road;
 pub mod studies;
-pub mod sweep;
-pub mod table;
 pub mod weighting;

@@ -36,8 +36,40 @@ pub mod r {
     pub const MAX_TYRE: usize = 11;
 }
 
+/// Number of public metrics per run.
+pub const METRIC_COUNT: usize = 12;
+
+/// Index of each public metric in [`METRIC_NAMES`], [`METRIC_UNITS`] and [`Metrics::values`]
+/// (a test holds each to its name).
+pub mod m {
+    /// Vibration dose value of the weighted head acceleration (m/s^1.75).
+    pub const VDV_H: usize = 0;
+    /// Weighted RMS head acceleration a_wh (m/s²).
+    pub const A_WH: usize = 1;
+    /// Crest factor of a_wh (–).
+    pub const CF: usize = 2;
+    /// Head-to-seat RMS acceleration ratio (–).
+    pub const AR_H: usize = 3;
+    /// Upper-torso-to-seat RMS acceleration ratio (–).
+    pub const AR_UT: usize = 4;
+    /// RMS suspension travel (m).
+    pub const RMS_SUSP: usize = 5;
+    /// RMS tyre deflection (m).
+    pub const RMS_TYRE: usize = 6;
+    /// Weighted RMS sprung-mass acceleration (m/s²).
+    pub const A_W_SPR: usize = 7;
+    /// Peak |a_wh| (m/s²).
+    pub const MAX_A_WH: usize = 8;
+    /// Peak |a_seat| (m/s²).
+    pub const MAX_A_SEAT: usize = 9;
+    /// Peak suspension travel (m).
+    pub const MAX_SUSP: usize = 10;
+    /// Peak tyre deflection (m).
+    pub const MAX_TYRE: usize = 11;
+}
+
 /// Public metric column names, in CSV order (SPEC §5).
-pub const METRIC_NAMES: [&str; 12] = [
+pub const METRIC_NAMES: [&str; METRIC_COUNT] = [
     "vdv_h",
     "a_wh",
     "cf",
@@ -53,7 +85,7 @@ pub const METRIC_NAMES: [&str; 12] = [
 ];
 
 /// Units of each metric, in [`METRIC_NAMES`] order.
-pub const METRIC_UNITS: [&str; 12] = [
+pub const METRIC_UNITS: [&str; METRIC_COUNT] = [
     "m/s^1.75", "m/s²", "–", "–", "–", "m", "m", "m/s²", "m/s²", "m/s²", "m", "m",
 ];
 
@@ -102,7 +134,7 @@ impl Limits {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Metrics {
     /// Metric values in [`METRIC_NAMES`] order; all NaN when the run blew up.
-    pub values: [f64; 12],
+    pub values: [f64; METRIC_COUNT],
     /// Σ max(0, g_i/limit_i − 1) over the three constraints (dimensionless); NaN if blown up.
     pub violation: f64,
     /// `violation == 0` and every value finite.
@@ -118,10 +150,15 @@ fn ratio(num: f64, den: f64) -> f64 {
     }
 }
 
+/// Index of a metric by its column name.
+pub fn metric_index(name: &str) -> Option<usize> {
+    METRIC_NAMES.iter().position(|n| *n == name)
+}
+
 impl Metrics {
     /// Index of a metric by its column name.
     pub fn index(name: &str) -> Option<usize> {
-        METRIC_NAMES.iter().position(|n| *n == name)
+        metric_index(name)
     }
 
     pub fn get(&self, name: &str) -> Option<f64> {
@@ -131,7 +168,7 @@ impl Metrics {
     /// A blown-up run: NaN everywhere, infeasible.
     pub fn blown_up() -> Self {
         Self {
-            values: [f64::NAN; 12],
+            values: [f64::NAN; METRIC_COUNT],
             violation: f64::NAN,
             feasible: false,
         }
@@ -149,6 +186,7 @@ impl Metrics {
         }
         let n = samples as f64;
         let a_wh = (red[r::SUM_AWH2] / n).sqrt();
+        // In [`m`] order.
         let values = [
             (red[r::SUM_AWH4] * dt).powf(0.25),
             a_wh,
@@ -283,6 +321,28 @@ mod tests {
     }
 
     #[test]
+    fn metric_indices_match_their_names() {
+        let table = [
+            (m::VDV_H, "vdv_h"),
+            (m::A_WH, "a_wh"),
+            (m::CF, "cf"),
+            (m::AR_H, "ar_h"),
+            (m::AR_UT, "ar_ut"),
+            (m::RMS_SUSP, "rms_susp"),
+            (m::RMS_TYRE, "rms_tyre"),
+            (m::A_W_SPR, "a_w_spr"),
+            (m::MAX_A_WH, "max_a_wh"),
+            (m::MAX_A_SEAT, "max_a_seat"),
+            (m::MAX_SUSP, "max_susp"),
+            (m::MAX_TYRE, "max_tyre"),
+        ];
+        assert_eq!(table.len(), METRIC_COUNT);
+        for (i, name) in table {
+            assert_eq!(metric_index(name), Some(i), "{name}");
+        }
+    }
+
+    #[test]
     fn sine_gives_iso_rms_vdv_and_crest_factor() {
         for f in [1.0, 4.0, 8.0, 16.0] {
             let (amp, dt) = (2.0, 0.5e-3);
@@ -293,7 +353,7 @@ mod tests {
             assert!(
                 (m.get("a_wh").unwrap() / a_w - 1.0).abs() < 5e-3,
                 "f {f}: {} vs {a_w}",
-                m.values[1]
+                m.values[m::A_WH]
             );
             assert!(
                 (m.get("vdv_h").unwrap() / vdv - 1.0).abs() < 5e-3,

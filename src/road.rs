@@ -26,6 +26,50 @@ pub fn iso8608_class_gd(letter: &str) -> Result<f64> {
     }
 }
 
+/// The kinds of road, as users name them in `--road` and `road.kind`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RoadKind {
+    /// ISO 8608 random road of a class A–H.
+    Iso8608,
+    /// The seed paper's literal random-road equation.
+    Paper,
+    /// A step.
+    Step,
+    /// A (1 − cos) bump.
+    Bump,
+    /// A measured profile from a CSV.
+    File,
+}
+
+impl RoadKind {
+    /// Every kind, in the order help texts list them.
+    pub const ALL: [RoadKind; 5] = [
+        Self::Iso8608,
+        Self::Paper,
+        Self::Step,
+        Self::Bump,
+        Self::File,
+    ];
+
+    /// The name users write.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Iso8608 => "iso8608",
+            Self::Paper => "paper",
+            Self::Step => "step",
+            Self::Bump => "bump",
+            Self::File => "file",
+        }
+    }
+}
+
+impl std::fmt::Display for RoadKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// What kind of road to build; lengths in m, heights in m.
 #[derive(Clone, Debug, PartialEq)]
 pub enum RoadSpec {
@@ -43,13 +87,13 @@ pub enum RoadSpec {
 
 impl RoadSpec {
     /// The short name used on the CLI and in configs.
-    pub fn kind(&self) -> &'static str {
+    pub fn kind(&self) -> RoadKind {
         match self {
-            RoadSpec::Iso8608 { .. } => "iso8608",
-            RoadSpec::Paper { .. } => "paper",
-            RoadSpec::Step { .. } => "step",
-            RoadSpec::Bump { .. } => "bump",
-            RoadSpec::File { .. } => "file",
+            RoadSpec::Iso8608 { .. } => RoadKind::Iso8608,
+            RoadSpec::Paper { .. } => RoadKind::Paper,
+            RoadSpec::Step { .. } => RoadKind::Step,
+            RoadSpec::Bump { .. } => RoadKind::Bump,
+            RoadSpec::File { .. } => RoadKind::File,
         }
     }
 

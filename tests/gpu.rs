@@ -64,7 +64,7 @@ fn assert_parity(batch: &Batch, gpu_rows: &[Metrics], cpu_rows: &[Metrics], what
             assert!(
                 rel <= tolerance(name),
                 "{what} row {row} ({:?}): {name} gpu {a} vs cpu {b} (rel {rel:e})",
-                batch.scenarios[row % batch.scenarios.len()]
+                batch.scenarios()[row % batch.scenarios().len()]
             );
         }
     }

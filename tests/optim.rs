@@ -156,7 +156,12 @@ fn suspension_problem_makes_one_backend_call_per_generation() {
             road_seed: 1,
         },
     ];
-    let mut p = SuspensionProblem::new(&cfg, scenarios, &cpu).unwrap();
+    let mut p = SuspensionProblem::new(
+        cfg.suspension_spec().unwrap(),
+        cfg.batch(Vec::new(), scenarios).unwrap(),
+        &cpu,
+    )
+    .unwrap();
     let front = nsga(&mut p, 8, 3, 1);
     assert_eq!(p.calls, 4, "initial population + 3 generations");
     assert_eq!(front.evaluations_used, 32);
@@ -299,14 +304,16 @@ fn paper_binary_encoding_has_51_bits() {
     use ridepop::eval::{cpu::CpuEvaluator, Scenario};
     use ridepop::problems::suspension::SuspensionProblem;
     let cpu = CpuEvaluator::new();
-    let p = SuspensionProblem::new(
-        &ridepop::config::Config::default(),
-        vec![Scenario {
-            speed_kmh: 80.0,
-            road_seed: 0,
-        }],
-        &cpu,
-    )
-    .unwrap();
+    let cfg = ridepop::config::Config::default();
+    let template = cfg
+        .batch(
+            Vec::new(),
+            vec![Scenario {
+                speed_kmh: 80.0,
+                road_seed: 0,
+            }],
+        )
+        .unwrap();
+    let p = SuspensionProblem::new(cfg.suspension_spec().unwrap(), template, &cpu).unwrap();
     assert_eq!(p.bits(), vec![15, 10, 15, 11]);
 }

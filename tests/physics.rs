@@ -6,8 +6,8 @@ use ridepop::eval::{
     cpu::CpuEvaluator, simulate_reference, Batch, Evaluator, RunSettings, Scenario,
 };
 use ridepop::model::{self, Params, State};
-use ridepop::response::spectral_moments;
 use ridepop::road::{RoadProfile, RoadSpec};
+use ridepop::studies::response::spectral_moments;
 use std::f64::consts::PI;
 
 const CLASS_C: RoadSpec = RoadSpec::Iso8608 {

@@ -3,13 +3,13 @@
 
 use assert_cmd::Command;
 use predicates::prelude::*;
-use ridepop::config::HealthConfig;
 use ridepop::error::Result;
 use ridepop::eval::{cpu::CpuEvaluator, Batch, Evaluator, RunSettings};
 use ridepop::metrics::Metrics;
 use ridepop::model::Params;
 use ridepop::road::RoadSpec;
-use ridepop::sweep::{sweep, SweepSpec};
+use ridepop::studies::health::HealthBoundaries;
+use ridepop::studies::sweep::{sweep, SweepSpec};
 use std::fs;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -57,7 +57,7 @@ fn sweep_sends_the_whole_grid_as_one_batch() {
                 duration: 1.0,
                 ..Default::default()
             },
-            health: HealthConfig::default(),
+            health: HealthBoundaries::default(),
         },
         &counting,
     )

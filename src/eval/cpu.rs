@@ -356,33 +356,32 @@ impl KernelChoice {
 
 /// Runs every block of the batch through `kernel`, in parallel.
 fn evaluate_blocks<const L: usize>(batch: &Batch, kernel: Kernel<L>) -> Vec<Metrics> {
-    let n_scen = batch.scenarios.len();
+    let n_scen = batch.scenarios().len();
     let total = batch.len();
     let adv: Vec<f64> = (0..n_scen).map(|s| batch.half_step_advance(s)).collect();
     let mut out = vec![Metrics::blown_up(); total];
     out.par_chunks_mut(L).enumerate().for_each(|(block, rows)| {
         // A short last block repeats its last run in the spare lanes.
         let job = |l: usize| (block * L + l).min(total - 1);
-        let designs: [&Params; L] = std::array::from_fn(|l| &batch.designs[job(l) / n_scen]);
-        let roads: [&RoadProfile; L] =
-            std::array::from_fn(|l| &batch.roads[batch.scenario_road[job(l) % n_scen]]);
+        let designs: [&Params; L] = std::array::from_fn(|l| &batch.designs()[job(l) / n_scen]);
+        let roads: [&RoadProfile; L] = std::array::from_fn(|l| batch.road_of(job(l) % n_scen));
         let adv_lanes: Lane<L> = std::array::from_fn(|l| adv[job(l) % n_scen]);
         let lp = LaneParams::new(&designs);
         let red = kernel(
             &lp,
             &roads,
             &adv_lanes,
-            batch.steps,
-            batch.settings.dt,
-            &batch.filter,
+            batch.steps(),
+            batch.settings().dt,
+            batch.filter(),
         );
         for (l, row) in rows.iter_mut().enumerate() {
             let lane_red: [f64; REDUCTION_COUNT] = std::array::from_fn(|k| red[k][l]);
             *row = Metrics::from_reductions(
                 &lane_red,
-                batch.steps,
-                batch.settings.dt,
-                &batch.settings.limits,
+                batch.steps(),
+                batch.settings().dt,
+                &batch.settings().limits,
             );
         }
     });
@@ -498,7 +497,7 @@ mod tests {
     }
 
     fn check_against_reference(batch: &Batch, fast: &[Metrics]) {
-        for d in 0..batch.designs.len() {
+        for d in 0..batch.designs().len() {
             for s in 0..2 {
                 let reference = simulate_reference(batch, d, s, None);
                 let got = fast[d * 2 + s];

@@ -518,13 +518,13 @@ impl GpuEvaluator {
         };
         let constants = RunConstants {
             wk,
-            steps: batch.steps as u32,
+            steps: batch.steps() as u32,
             steps_per_dispatch: STEPS_PER_DISPATCH,
             jobs: jobs as u32,
-            n_scenarios: batch.scenarios.len() as u32,
+            n_scenarios: batch.scenarios().len() as u32,
             row_stride: gx * WORKGROUP_SIZE,
             job_offset: offset as u32,
-            dt: batch.settings.dt as f32,
+            dt: batch.settings().dt as f32,
             pad0: 0.0,
         };
         self.queue
@@ -534,7 +534,7 @@ impl GpuEvaluator {
             0,
             bytemuck::cast_slice(&vec![0u32; jobs as usize]),
         );
-        let dispatches = batch.steps.div_ceil(STEPS_PER_DISPATCH as usize);
+        let dispatches = batch.steps().div_ceil(STEPS_PER_DISPATCH as usize);
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut last = None;
         let mut done = 0;
@@ -663,11 +663,11 @@ impl Evaluator for GpuEvaluator {
             return Ok(Vec::new());
         }
         let total = batch.len() as u64;
-        if total > u32::MAX as u64 || batch.steps > (1 << 23) {
-            return Err(Error::Invalid(format!("{total} runs × {} steps exceeds the GPU backend's 32-bit indexing; split the batch", batch.steps)));
+        if total > u32::MAX as u64 || batch.steps() > (1 << 23) {
+            return Err(Error::Invalid(format!("{total} runs × {} steps exceeds the GPU backend's 32-bit indexing; split the batch", batch.steps())));
         }
-        let wk = batch.filter.sections.map(|b| {
-            let s = DeltaBiquad::from_biquad(&b, batch.settings.dt);
+        let wk = batch.filter().sections.map(|b| {
+            let s = DeltaBiquad::from_biquad(&b, batch.settings().dt);
             GpuBiquad {
                 d: s.d as f32,
                 g0: s.g0 as f32,
@@ -680,25 +680,25 @@ impl Evaluator for GpuEvaluator {
         });
         // Designs, scenarios and one concatenated road buffer.
         let params: Vec<f32> = batch
-            .designs
+            .designs()
             .iter()
             .flat_map(|d| d.values.map(|v| v as f32))
             .collect();
         let mut road: Vec<f32> = Vec::new();
         let mut offsets = Vec::new();
-        for r in batch.roads.iter() {
+        for r in batch.roads().iter() {
             offsets.push(road.len() as u32);
             road.extend(r.z.iter().map(|&z| z as f32));
         }
-        let scenarios: Vec<ScenarioGpu> = (0..batch.scenarios.len())
+        let scenarios: Vec<ScenarioGpu> = (0..batch.scenarios().len())
             .map(|s| {
                 let (adv_hi, adv_lo) = split_advance(batch.half_step_advance(s));
-                let r = batch.scenario_road[s];
+                let r = batch.scenario_roads()[s];
                 ScenarioGpu {
                     adv_hi,
                     adv_lo,
                     road_offset: offsets[r],
-                    road_last: (batch.roads[r].z.len() - 1) as u32,
+                    road_last: (batch.roads()[r].z.len() - 1) as u32,
                 }
             })
             .collect();
@@ -716,7 +716,7 @@ impl Evaluator for GpuEvaluator {
         self.ensure_buffers(
             &mut slot,
             chunk,
-            batch.designs.len() as u64,
+            batch.designs().len() as u64,
             scenarios.len() as u64,
             road.len() as u64,
         );
@@ -729,7 +729,7 @@ impl Evaluator for GpuEvaluator {
             .write_buffer(&bufs.road_buf, 0, bytemuck::cast_slice(&road));
         // Generous: 60 s plus 1 µs per 100 run-steps (lavapipe manages ~1e7 run-steps/s).
         let timeout = self.tuning().timeout.unwrap_or_else(|| {
-            Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps as f64 * 1e-6)
+            Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps() as f64 * 1e-6)
         });
         let mut out = Vec::with_capacity(total as usize);
         let mut kernel_total = Some(0.0);
@@ -742,9 +742,9 @@ impl Evaluator for GpuEvaluator {
                 let r: [f64; REDUCTION_COUNT] = std::array::from_fn(|k| row[k] as f64);
                 out.push(Metrics::from_reductions(
                     &r,
-                    batch.steps,
-                    batch.settings.dt,
-                    &batch.settings.limits,
+                    batch.steps(),
+                    batch.settings().dt,
+                    &batch.settings().limits,
                 ));
             }
             offset += jobs;

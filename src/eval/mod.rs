@@ -2,16 +2,16 @@
 //! [`Evaluator`] trait they implement (one call per batch, argmin's `bulk_cost` shape), the
 //! scalar reference simulation the backends are tested against, and backend selection.
 
+mod batch;
 pub mod cpu;
 pub mod gpu;
+mod reference;
 
-use crate::error::{Error, Result};
-use crate::metrics::{Accumulator, Limits, Metrics, Sample};
-use crate::model::{self, Params, State, DOF};
-use crate::road::{RoadProfile, RoadSpec};
-use crate::weighting::WkFilter;
-use rayon::prelude::*;
-use std::sync::Arc;
+pub use batch::Batch;
+pub use reference::{simulate_reference, SeriesRow};
+
+use crate::error::Result;
+use crate::metrics::{Limits, Metrics};
 
 /// One driving condition: a speed on one realisation of the road.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -20,6 +20,14 @@ pub struct Scenario {
     pub speed_kmh: f64,
     /// Road realisation (ignored by deterministic roads, but still reported).
     pub road_seed: u64,
+}
+
+/// The fastest speed a scenario may have (km/h).
+pub const MAX_SPEED_KMH: f64 = 1000.0;
+
+/// Whether `speed_kmh` is a speed a scenario may have: in (0, [`MAX_SPEED_KMH`]] (NaN is not).
+pub fn speed_is_valid(speed_kmh: f64) -> bool {
+    speed_kmh > 0.0 && speed_kmh <= MAX_SPEED_KMH
 }
 
 /// Time-integration settings shared by every run of a batch.
@@ -50,165 +58,6 @@ impl Default for RunSettings {
     }
 }
 
-/// A validated batch: every design × every scenario, the road profiles they drive on, and
-/// the W_k coefficients at `fs = 1/dt`. Results come back design-major:
-/// row `d·scenarios.len() + s`.
-#[derive(Clone, Debug)]
-pub struct Batch {
-    pub designs: Vec<Params>,
-    pub scenarios: Vec<Scenario>,
-    /// One profile per distinct road seed, all on the same grid step; shared by batches made
-    /// with [`Batch::with_designs`].
-    pub roads: Arc<Vec<RoadProfile>>,
-    /// For each scenario, the index of its profile in `roads`.
-    pub scenario_road: Vec<usize>,
-    pub settings: RunSettings,
-    /// Number of samples (and RK4 steps) N = round(T/dt).
-    pub steps: usize,
-    pub filter: WkFilter,
-}
-
-impl Batch {
-    /// Builds roads for every seed and validates everything a run could trip on: each
-    /// design's parameters and RK4 stability at `dt` (errors name the design row), speeds,
-    /// dt, duration and road length.
-    pub fn new(
-        designs: Vec<Params>,
-        scenarios: Vec<Scenario>,
-        road: &RoadSpec,
-        dx: f64,
-        settings: RunSettings,
-    ) -> Result<Self> {
-        let RunSettings {
-            dt,
-            duration,
-            limits,
-        } = settings;
-        if !(dt > 0.0 && dt.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "dt = {dt} s is not valid: expected > 0 s (default 0.0005)"
-            )));
-        }
-        if !(duration > 0.0 && duration.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "duration = {duration} s is not valid: expected > 0 s"
-            )));
-        }
-        for (name, v) in limits.constraints() {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(Error::Invalid(format!(
-                    "constraint limit {name} = {v} is not valid: expected > 0"
-                )));
-            }
-        }
-        if scenarios.is_empty() {
-            return Err(Error::Invalid(
-                "no scenarios: give at least one speed and one road seed".into(),
-            ));
-        }
-        for s in &scenarios {
-            if !(s.speed_kmh > 0.0 && s.speed_kmh.is_finite() && s.speed_kmh <= 1000.0) {
-                return Err(Error::Invalid(format!(
-                    "speed {} km/h is not valid: expected 0 < speed <= 1000 km/h",
-                    s.speed_kmh
-                )));
-            }
-        }
-        let steps = (duration / dt).round() as usize;
-        if steps == 0 {
-            return Err(Error::Invalid(format!(
-                "duration {duration} s is shorter than one step of {dt} s"
-            )));
-        }
-        validate_designs(&designs, &settings)?;
-
-        let max_speed = scenarios.iter().map(|s| s.speed_kmh).fold(0.0, f64::max) / 3.6;
-        let needed = max_speed * steps as f64 * dt;
-        let mut seeds: Vec<u64> = Vec::new();
-        let mut roads = Vec::new();
-        let mut scenario_road = Vec::with_capacity(scenarios.len());
-        for s in &scenarios {
-            // Deterministic roads are the same for every seed: build them once.
-            let key = if road.is_random() { s.road_seed } else { 0 };
-            let idx = match seeds.iter().position(|&k| k == key) {
-                Some(i) => i,
-                None => {
-                    let profile = RoadProfile::generate(road, key, needed, dx)?;
-                    if profile.length() < needed {
-                        return Err(Error::Road(format!(
-                            "the road is {:.3} m long but a run of {duration} s at {:.1} km/h drives {needed:.3} m: use a longer road file or a shorter --duration",
-                            profile.length(),
-                            max_speed * 3.6
-                        )));
-                    }
-                    seeds.push(key);
-                    roads.push(profile);
-                    roads.len() - 1
-                }
-            };
-            scenario_road.push(idx);
-        }
-        let dx_used = roads[0].dx;
-        if roads.iter().any(|r| r.dx != dx_used) {
-            return Err(Error::Road(
-                "all road profiles of a batch must share one grid step".into(),
-            ));
-        }
-        Ok(Self {
-            designs,
-            scenarios,
-            roads: Arc::new(roads),
-            scenario_road,
-            settings,
-            steps,
-            filter: WkFilter::new(1.0 / dt),
-        })
-    }
-
-    /// The same scenarios, roads and settings with other designs, validated like
-    /// [`Batch::new`]'s: an optimiser builds its roads once, not once per generation.
-    pub fn with_designs(&self, designs: Vec<Params>) -> Result<Self> {
-        validate_designs(&designs, &self.settings)?;
-        Ok(Self {
-            designs,
-            scenarios: self.scenarios.clone(),
-            roads: Arc::clone(&self.roads),
-            scenario_road: self.scenario_road.clone(),
-            settings: self.settings,
-            steps: self.steps,
-            filter: self.filter,
-        })
-    }
-
-    /// Number of runs (designs × scenarios).
-    pub fn len(&self) -> usize {
-        self.designs.len() * self.scenarios.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Road advance per half step in grid units: `v·dt / (2·dx)`. Road reads happen at half
-    /// steps m = 2n, 2n+1, 2n+2, at grid position `m · half_step_advance`.
-    pub fn half_step_advance(&self, scenario: usize) -> f64 {
-        let road = &self.roads[self.scenario_road[scenario]];
-        self.scenarios[scenario].speed_kmh / 3.6 * self.settings.dt / (2.0 * road.dx)
-    }
-}
-
-/// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
-fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
-    let limits = settings.limits;
-    designs.par_iter().enumerate().try_for_each(|(i, d)| {
-        {
-            d.validate()?;
-            model::check_stable_dt(d, settings.dt, limits.max_tyre, limits.max_susp)
-        }
-        .map_err(|e| e.in_design(i))
-    })
-}
-
 /// A backend that evaluates a whole batch in one call.
 pub trait Evaluator: Send + Sync {
     /// A one-line description (backend and device) for logs and bench tables.
@@ -221,66 +70,10 @@ pub trait Evaluator: Send + Sync {
     }
 }
 
-/// One sample of a time series (for `simulate --series`).
-#[derive(Clone, Copy, Debug)]
-pub struct SeriesRow {
-    /// Time t_n (s).
-    pub t: f64,
-    /// Road height x_r(t_n) (m).
-    pub road: f64,
-    /// Absolute displacements x_us … x_h (m).
-    pub x: [f64; DOF],
-    /// Accelerations a_us … a_h (m/s²), the k1 stage.
-    pub a: [f64; DOF],
-    /// Weighted head acceleration a_wh (m/s²).
-    pub a_wh: f64,
-}
-
-/// Simulates run `(design, scenario)` of `batch` with the scalar reference equations of
-/// [`model`], calling `series` for every sample if given. This is the truth the backends
-/// are tested against, and what `simulate` uses.
-pub fn simulate_reference(
-    batch: &Batch,
-    design: usize,
-    scenario: usize,
-    mut series: Option<&mut dyn FnMut(&SeriesRow)>,
-) -> Metrics {
-    let params = &batch.designs[design];
-    let road = &batch.roads[batch.scenario_road[scenario]];
-    let adv = batch.half_step_advance(scenario);
-    let dt = batch.settings.dt;
-    let z_at = |m: usize| road.at_grid(m as f64 * adv);
-    let mut state = State::at_rest(z_at(0));
-    let mut acc = Accumulator::new(batch.filter);
-    for n in 0..batch.steps {
-        let road_now = [z_at(2 * n), z_at(2 * n + 1), z_at(2 * n + 2)];
-        let (next, a) = model::rk4_step(params, &state, road_now, dt);
-        let sample = Sample {
-            a_h: a[7],
-            a_ut: a[6],
-            a_seat: a[3],
-            a_s: a[1],
-            susp: state.pos[1],
-            tyre: state.pos[0] - road_now[0],
-        };
-        let a_wh = acc.push(&sample);
-        if let Some(cb) = series.as_mut() {
-            cb(&SeriesRow {
-                t: n as f64 * dt,
-                road: road_now[0],
-                x: state.displacements(),
-                a,
-                a_wh,
-            });
-        }
-        state = next;
-    }
-    acc.finish(dt, &batch.settings.limits)
-}
-
-/// Which backend the user asked for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum BackendChoice {
+/// Which backend evaluates a batch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
     /// The multithreaded f64 CPU backend.
     Cpu,
     /// A GPU adapter through wgpu (fails if none is usable).
@@ -289,20 +82,42 @@ pub enum BackendChoice {
     Auto,
 }
 
-/// Makes the evaluator for `choice`. `auto` prints one line on stderr saying what it chose.
-pub fn make_evaluator(choice: BackendChoice) -> Result<Box<dyn Evaluator>> {
-    match choice {
-        BackendChoice::Cpu => Ok(Box::new(cpu::CpuEvaluator::new())),
-        BackendChoice::Gpu => Ok(Box::new(gpu::GpuEvaluator::new(true)?)),
-        BackendChoice::Auto => match gpu::GpuEvaluator::new(false) {
+impl Backend {
+    /// The name users write (`cpu`, `gpu`, `auto`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cpu => "cpu",
+            Self::Gpu => "gpu",
+            Self::Auto => "auto",
+        }
+    }
+}
+
+/// An evaluator and, for [`Backend::Auto`], a sentence saying which backend it chose and why.
+pub struct Selected {
+    pub evaluator: Box<dyn Evaluator>,
+    pub choice: Option<String>,
+}
+
+/// Makes the evaluator for `backend`. `gpu` fails with [`crate::error::Error::NoGpu`] when no adapter is
+/// usable; `auto` never fails and says in [`Selected::choice`] what it picked.
+pub fn make_evaluator(backend: Backend) -> Result<Selected> {
+    let (evaluator, choice): (Box<dyn Evaluator>, _) = match backend {
+        Backend::Cpu => (Box::new(cpu::CpuEvaluator::new()), None),
+        Backend::Gpu => (Box::new(gpu::GpuEvaluator::new(true)?), None),
+        Backend::Auto => match gpu::GpuEvaluator::new(false) {
             Ok(g) => {
-                eprintln!("backend: GPU ({})", g.describe());
-                Ok(Box::new(g))
+                let why = format!(
+                    "backend: GPU ({}), the first usable GPU adapter",
+                    g.describe()
+                );
+                (Box::new(g), Some(why))
             }
             Err(e) => {
-                eprintln!("backend: CPU ({e})");
-                Ok(Box::new(cpu::CpuEvaluator::new()))
+                let why = format!("backend: CPU, because {}", e);
+                (Box::new(cpu::CpuEvaluator::new()), Some(why))
             }
         },
-    }
+    };
+    Ok(Selected { evaluator, choice })
 }

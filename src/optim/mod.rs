@@ -180,10 +180,43 @@ impl Front {
     }
 }
 
+/// Which optimiser runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+pub enum Algorithm {
+    /// NSGA-II (Deb et al. 2002).
+    #[serde(rename = "nsga2")]
+    Nsga2,
+    /// MOPSO-CD (Raquel & Naval 2005).
+    #[serde(rename = "mopso-cd")]
+    MopsoCd,
+}
+
+impl Algorithm {
+    /// The name users write on the command line and in configs (`nsga2`, `mopso-cd`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Nsga2 => "nsga2",
+            Self::MopsoCd => "mopso-cd",
+        }
+    }
+}
+
+/// The name as the literature writes it (`NSGA-II`, `MOPSO-CD`), for logs, tables and titles.
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Nsga2 => "NSGA-II",
+            Self::MopsoCd => "MOPSO-CD",
+        })
+    }
+}
+
 /// Which constraint handling MOPSO-CD uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ConstraintHandling {
     /// Feasible beats infeasible, smaller violation wins (default).
+    #[default]
     Feasibility,
     /// The paper's penalty f_p = f + C·violation.
     Penalty,

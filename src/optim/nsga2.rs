@@ -13,9 +13,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// Variation operators.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Encoding {
     /// Real-coded: SBX crossover and polynomial mutation.
+    #[default]
     Real,
     /// Binary chromosome (the paper's 15+10+15+11 = 51 bits for k_s, c_s, k_c, c_c).
     Binary,

@@ -3,130 +3,173 @@
 //! evaluated over every scenario in **one** backend call; a design's objective is the mean or
 //! the worst over scenarios, its violation the worst.
 
-use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::eval::{Batch, Evaluator, Scenario};
-use crate::metrics::{Metrics, METRIC_NAMES};
+use crate::eval::{Batch, Evaluator};
+use crate::metrics::{metric_index, Metrics, METRIC_COUNT, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
 use crate::optim::{Evaluation, Problem};
 
+/// How a design's objectives combine its scenarios (`scenarios.aggregate`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Aggregate {
+    /// The mean over scenarios (peaks, `max_*`, are still the worst).
+    #[default]
+    Mean,
+    /// The worst scenario of every metric.
+    Worst,
+}
+
+/// What the suspension problem varies, within which bounds, and what it minimises.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SuspensionSpec {
+    /// The design every variable vector starts from.
+    pub base: Params,
+    /// Design variables as parameter indices ([`PARAM_NAMES`]).
+    pub variables: Vec<usize>,
+    /// Lower and upper bound of each variable, in its parameter's unit.
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    /// Objectives as metric indices ([`METRIC_NAMES`]), all minimised.
+    pub objectives: Vec<usize>,
+    pub aggregate: Aggregate,
+    /// Switch the nonlinear terms off in every design (k_tnl = k_snl = 0).
+    pub linear: bool,
+}
+
+impl SuspensionSpec {
+    /// SPEC §6: k_s, c_s, k_c, c_c within Table 3's bounds; the seven objectives.
+    pub fn paper() -> Self {
+        let index = |n: &str| param_index(n).expect("paper variables are parameters");
+        let metric = |n: &str| metric_index(n).expect("paper objectives are metrics");
+        Self {
+            base: Params::default(),
+            variables: ["k_s", "c_s", "k_c", "c_c"].map(index).to_vec(),
+            lower: vec![11_750.0, 350.0, 2_500.0, 131.59],
+            upper: vec![35_250.0, 1_050.0, 20_000.0, 1_649.03],
+            objectives: [
+                "vdv_h", "a_wh", "cf", "ar_h", "ar_ut", "rms_susp", "rms_tyre",
+            ]
+            .map(metric)
+            .to_vec(),
+            aggregate: Aggregate::Mean,
+            linear: false,
+        }
+    }
+
+    /// The first thing wrong with the spec, as `(field, value, what would be valid)`: one
+    /// finite bound pair with lower < upper per variable, at least one variable and objective.
+    pub fn check(&self) -> Option<(&'static str, String, String)> {
+        let n = self.variables.len();
+        if n == 0 {
+            return Some((
+                "variables",
+                "[]".into(),
+                "at least one parameter name".into(),
+            ));
+        }
+        if self.objectives.is_empty() {
+            return Some(("objectives", "[]".into(), "at least one metric name".into()));
+        }
+        if self.lower.len() != n || self.upper.len() != n {
+            return Some((
+                "lower/upper",
+                format!("{} / {} values", self.lower.len(), self.upper.len()),
+                format!("one bound per variable ({n})"),
+            ));
+        }
+        for (k, &i) in self.variables.iter().enumerate() {
+            let (lo, hi) = (self.lower[k], self.upper[k]);
+            if !(lo < hi) || !lo.is_finite() || !hi.is_finite() {
+                return Some((
+                    "lower/upper",
+                    format!("[{lo}, {hi}] for {}", PARAM_NAMES[i]),
+                    "finite bounds with lower < upper".into(),
+                ));
+            }
+        }
+        None
+    }
+}
+
+/// `n` designs drawn uniformly inside the paper's bounds of [`SuspensionSpec::paper`]
+/// (seeded ChaCha8): the benchmarks' workload.
+pub fn random_designs(n: usize, seed: u64) -> Vec<Params> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let spec = SuspensionSpec::paper();
+    (0..n)
+        .map(|_| {
+            let mut d = spec.base;
+            for (k, &i) in spec.variables.iter().enumerate() {
+                d.set(i, rng.random_range(spec.lower[k]..=spec.upper[k]));
+            }
+            d
+        })
+        .collect()
+}
+
 pub struct SuspensionProblem<'a> {
     evaluator: &'a dyn Evaluator,
-    base: Params,
-    variables: Vec<usize>,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
-    objectives: Vec<usize>,
-    worst_case: bool,
+    spec: SuspensionSpec,
     /// Scenarios, roads and settings, built once; each population is put into it.
     template: Batch,
-    cfg: Config,
     /// Backend calls made (one per population).
     pub calls: usize,
 }
 
 impl<'a> SuspensionProblem<'a> {
+    /// The problem `spec` over the scenarios, roads and settings of `template` (whose designs
+    /// are ignored).
     pub fn new(
-        cfg: &Config,
-        scenarios: Vec<Scenario>,
+        spec: SuspensionSpec,
+        template: Batch,
         evaluator: &'a dyn Evaluator,
     ) -> Result<Self> {
-        let o = &cfg.optimize;
-        let bad = |key: &str, v: String, valid: &str| Error::Config {
-            key: key.into(),
-            value: v,
-            valid: valid.into(),
-        };
-        let variables = o
-            .variables
-            .iter()
-            .map(|n| {
-                param_index(n).ok_or_else(|| {
-                    bad(
-                        "optimize.variables",
-                        n.clone(),
-                        &format!("parameter names: {}", PARAM_NAMES.join(", ")),
-                    )
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        if variables.is_empty()
-            || o.lower.len() != variables.len()
-            || o.upper.len() != variables.len()
-        {
-            return Err(bad(
-                "optimize.lower/upper",
-                format!("{} / {} values", o.lower.len(), o.upper.len()),
-                &format!("one bound per variable ({})", variables.len()),
-            ));
-        }
-        for (k, name) in o.variables.iter().enumerate() {
-            if !(o.lower[k] < o.upper[k]) || !o.lower[k].is_finite() || !o.upper[k].is_finite() {
-                return Err(bad(
-                    "optimize.lower/upper",
-                    format!("[{}, {}] for {name}", o.lower[k], o.upper[k]),
-                    "finite bounds with lower < upper",
-                ));
-            }
-        }
-        let objectives = o
-            .objectives
-            .iter()
-            .map(|n| {
-                METRIC_NAMES.iter().position(|m| m == n).ok_or_else(|| {
-                    bad(
-                        "optimize.objectives",
-                        n.clone(),
-                        &format!("metric names: {}", METRIC_NAMES.join(", ")),
-                    )
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        if objectives.is_empty() {
-            return Err(bad(
-                "optimize.objectives",
-                "[]".into(),
-                "at least one metric name",
-            ));
+        if let Some((field, value, valid)) = spec.check() {
+            return Err(Error::Invalid(format!(
+                "suspension problem: {field} = {value} is not valid: expected {valid}"
+            )));
         }
         Ok(Self {
             evaluator,
-            base: cfg.base_design(),
-            variables,
-            lower: o.lower.clone(),
-            upper: o.upper.clone(),
-            objectives,
-            worst_case: cfg.scenarios.aggregate == "worst",
-            template: Batch::new(
-                Vec::new(),
-                scenarios,
-                &cfg.road_spec()?,
-                cfg.road.dx,
-                cfg.run_settings(),
-            )?,
-            cfg: cfg.clone(),
+            spec,
+            template,
             calls: 0,
         })
     }
 
+    /// The problem's spec.
+    pub fn spec(&self) -> &SuspensionSpec {
+        &self.spec
+    }
+
     /// The design a variable vector describes.
     pub fn design(&self, x: &[f64]) -> Params {
-        let mut d = self.base;
-        for (k, &i) in self.variables.iter().enumerate() {
+        let mut d = self.spec.base;
+        for (k, &i) in self.spec.variables.iter().enumerate() {
             d.set(i, x[k]);
         }
-        if self.cfg.simulation.linear {
+        if self.spec.linear {
             d = d.linearised();
         }
         d
     }
 
     pub fn variable_names(&self) -> Vec<&'static str> {
-        self.variables.iter().map(|&i| PARAM_NAMES[i]).collect()
+        self.spec
+            .variables
+            .iter()
+            .map(|&i| PARAM_NAMES[i])
+            .collect()
     }
 
     pub fn objective_names(&self) -> Vec<&'static str> {
-        self.objectives.iter().map(|&i| METRIC_NAMES[i]).collect()
+        self.spec
+            .objectives
+            .iter()
+            .map(|&i| METRIC_NAMES[i])
+            .collect()
     }
 
     /// Metric rows of designs over every scenario (one backend call).
@@ -139,9 +182,9 @@ impl<'a> SuspensionProblem<'a> {
     /// Mean (or worst) of the metrics of one design over the scenarios.
     pub fn aggregate(&self, rows: &[Metrics]) -> Metrics {
         let n = rows.len() as f64;
-        let mut values = [0.0; 12];
+        let mut values = [0.0; METRIC_COUNT];
         for (k, v) in values.iter_mut().enumerate() {
-            *v = if self.worst_case || METRIC_NAMES[k].starts_with("max_") {
+            *v = if self.spec.aggregate == Aggregate::Worst || METRIC_NAMES[k].starts_with("max_") {
                 rows.iter()
                     .map(|r| r.values[k])
                     .fold(f64::NEG_INFINITY, |a, b| {
@@ -175,15 +218,16 @@ impl Problem for SuspensionProblem<'_> {
         "suspension".into()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.lower.clone(), self.upper.clone())
+        (self.spec.lower.clone(), self.spec.upper.clone())
     }
     fn objective_count(&self) -> usize {
-        self.objectives.len()
+        self.spec.objectives.len()
     }
     /// The paper's binary encoding: 15, 10, 15 and 11 bits for k_s, c_s, k_c, c_c (one bit
     /// step per unit of range, Table 3); 20 bits for any other variable.
     fn bits(&self) -> Vec<usize> {
-        self.variables
+        self.spec
+            .variables
             .iter()
             .map(|&i| match PARAM_NAMES[i] {
                 "k_s" => 15,
@@ -197,13 +241,13 @@ impl Problem for SuspensionProblem<'_> {
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         let designs: Vec<Params> = xs.iter().map(|x| self.design(x)).collect();
         let rows = self.metrics(designs)?;
-        let s = self.template.scenarios.len();
+        let s = self.template.scenarios().len();
         let out = rows
             .chunks(s)
             .map(|per_design| {
                 let m = self.aggregate(per_design);
                 Evaluation::new(
-                    self.objectives.iter().map(|&k| m.values[k]).collect(),
+                    self.spec.objectives.iter().map(|&k| m.values[k]).collect(),
                     m.violation,
                 )
             })

@@ -2,13 +2,12 @@
 //! speed to the mean and spread over road seeds of every metric, with ISO 2631-1 health
 //! exposure times and the comfort label.
 
-use crate::config::HealthConfig;
 use crate::error::Result;
 use crate::eval::{Batch, Evaluator, RunSettings, Scenario};
-use crate::health::{comfort_label, exposure, Exposure};
-use crate::metrics::{Metrics, METRIC_NAMES};
+use crate::metrics::{m, Metrics, METRIC_COUNT, METRIC_NAMES};
 use crate::model::Params;
 use crate::road::RoadSpec;
+use crate::studies::health::{comfort_label, exposure, Exposure, HealthBoundaries};
 
 /// One design at one speed, over all road seeds.
 #[derive(Clone, Debug)]
@@ -18,9 +17,9 @@ pub struct SweepRow {
     pub speed_kmh: f64,
     pub n_seeds: usize,
     /// Mean over seeds of each metric, in [`METRIC_NAMES`] order.
-    pub mean: [f64; 12],
+    pub mean: [f64; METRIC_COUNT],
     /// Sample standard deviation over seeds (0 for a single seed).
-    pub std: [f64; 12],
+    pub std: [f64; METRIC_COUNT],
     /// Exposure times from the mean a_wh and mean vdv_h over the run's duration.
     pub exposure: Exposure,
     pub comfort: String,
@@ -34,7 +33,7 @@ pub struct SweepSpec<'a> {
     pub road: &'a RoadSpec,
     pub dx: f64,
     pub settings: RunSettings,
-    pub health: HealthConfig,
+    pub health: HealthBoundaries,
 }
 
 /// Runs the whole grid in one evaluator call and reduces it.
@@ -52,15 +51,15 @@ pub fn sweep(spec: SweepSpec<'_>, evaluator: &dyn Evaluator) -> Result<Vec<Sweep
     let n_designs = spec.designs.len();
     let batch = Batch::new(spec.designs, scenarios, spec.road, spec.dx, spec.settings)?;
     let rows = evaluator.evaluate(&batch)?;
-    let per_design = batch.scenarios.len();
+    let per_design = batch.scenarios().len();
     let n_seeds = spec.road_seeds.len();
     let mut out = Vec::with_capacity(n_designs * spec.speeds_kmh.len());
     for d in 0..n_designs {
         for (si, &speed_kmh) in spec.speeds_kmh.iter().enumerate() {
             let start = d * per_design + si * n_seeds;
             let group: &[Metrics] = &rows[start..start + n_seeds];
-            let mut mean = [0.0; 12];
-            let mut std = [0.0; 12];
+            let mut mean = [0.0; METRIC_COUNT];
+            let mut std = [0.0; METRIC_COUNT];
             for k in 0..METRIC_NAMES.len() {
                 let vals: Vec<f64> = group.iter().map(|m| m.values[k]).collect();
                 mean[k] = vals.iter().sum::<f64>() / n_seeds as f64;
@@ -71,7 +70,7 @@ pub fn sweep(spec: SweepSpec<'_>, evaluator: &dyn Evaluator) -> Result<Vec<Sweep
                     0.0
                 };
             }
-            let (a_wh, vdv) = (mean[1], mean[0]);
+            let (a_wh, vdv) = (mean[m::A_WH], mean[m::VDV_H]);
             out.push(SweepRow {
                 design: d,
                 speed_kmh,

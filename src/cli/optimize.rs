@@ -1,19 +1,23 @@
-//! Optimisation runs as the CLI starts them: settings from the config and flags, the
+//! `ridepop problem` and `ridepop optimize`: settings from the config and flags, the
 //! progress bar and `--history` log, the output CSVs, and the paper's report tables (Table 2
 //! for test problems, Tables 4 and 5 for the suspension).
 
-use crate::cli::{resolve_config, scenarios, Algorithm, OptimiserArgs, OptimizeArgs, ProblemArgs};
-use crate::eval;
-use crate::metrics::{METRIC_NAMES, METRIC_UNITS};
+use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
+use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
+use crate::optim::nsga2::Encoding;
 use crate::optim::pareto::{hypervolume, igd};
-use crate::optim::{mopso, nsga2, Control, Front, GenerationStats, Problem};
-use crate::plot::FrontFigure;
+use crate::optim::{
+    mopso, nsga2, Algorithm, ConstraintHandling, Control, Front, GenerationStats, Problem,
+};
+use crate::output::plot::{self, FrontFigure};
+use crate::output::report::{render_all, Format, Table};
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
-use crate::report::{render_all, Format, Table};
 use anyhow::{Context, Result};
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Progress bar on stderr (hidden when stderr is no terminal or with `--quiet`) and the
@@ -110,7 +114,8 @@ fn run_algorithm(
     seed: u64,
     archive: usize,
     opt: &OptimiserArgs,
-    encoding: nsga2::Encoding,
+    encoding: Encoding,
+    constraints: ConstraintHandling,
     monitor: &mut Monitor,
 ) -> Result<Front> {
     let control = Control {
@@ -140,7 +145,7 @@ fn run_algorithm(
                 generations,
                 seed,
                 archive,
-                constraints: opt.constraints,
+                constraints,
                 ..Default::default()
             },
             &control,
@@ -170,7 +175,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         opt.generations.unwrap_or(100),
         opt.seed.unwrap_or(1),
     );
-    let algorithm = opt.algorithm.unwrap_or(Algorithm::Nsga2);
+    let algorithm = opt.algorithm.map_or(Algorithm::Nsga2, Algorithm::from);
     let mut monitor = Monitor::new(opt, generations, None)?;
     let start = Instant::now();
     // The reference front (a dense grid for the constrained problems) is built on the other
@@ -186,7 +191,9 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
                 seed,
                 100,
                 opt,
-                opt.encoding.unwrap_or(nsga2::Encoding::Real),
+                opt.encoding.map_or(Encoding::Real, Encoding::from),
+                opt.constraints
+                    .map_or(ConstraintHandling::Feasibility, Into::into),
                 &mut monitor,
             );
             (front, start.elapsed().as_secs_f64())
@@ -212,7 +219,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     }
     let r = p.reference_point();
     let summary = format!(
-        "{} with {:?}, pop {pop} × {generations} generations, seed {seed}: front size {}, hypervolume {hv:.6} (reference ({}, {})), IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
+        "{} with {}, pop {pop} × {generations} generations, seed {seed}: front size {}, hypervolume {hv:.6} (reference ({}, {})), IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
         p.name(),
         algorithm,
         objs.len(),
@@ -239,7 +246,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
             format!("{:.6}", v.iter().sum::<f64>() / v.len().max(1) as f64),
         ]);
     }
-    print_report(&summary, &[t], opt.format);
+    print_report(&summary, &[t], opt.format.into());
     Ok(())
 }
 
@@ -248,31 +255,28 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let cfg = resolve_config(&args.scenario)?;
     let opt = &args.opt;
     let o = &cfg.optimize;
-    let algorithm = opt.algorithm.unwrap_or(if o.algorithm == "mopso-cd" {
-        Algorithm::MopsoCd
-    } else {
-        Algorithm::Nsga2
-    });
-    let encoding = opt.encoding.unwrap_or(if o.encoding == "binary" {
-        nsga2::Encoding::Binary
-    } else {
-        nsga2::Encoding::Real
-    });
+    let algorithm = opt.algorithm.map_or(o.algorithm, Algorithm::from);
+    let encoding = opt.encoding.map_or(o.encoding, Encoding::from);
+    let constraints = opt.constraints.map_or(o.constraint_handling, Into::into);
     let (pop, generations, seed) = (
         opt.pop.unwrap_or(o.pop),
         opt.generations.unwrap_or(o.generations),
         opt.seed.unwrap_or(o.seed),
     );
-    let evaluator = eval::make_evaluator(args.backend)?;
-    let scen = scenarios(&cfg);
-    let mut problem = SuspensionProblem::new(&cfg, scen.clone(), evaluator.as_ref())?;
+    let evaluator = super::make_evaluator(args.backend.into())?;
+    let scen = cfg.scenario_list();
+    let mut problem = SuspensionProblem::new(
+        cfg.suspension_spec()?,
+        cfg.batch(Vec::new(), scen.clone())?,
+        evaluator.as_ref(),
+    )?;
     let best_index = problem
         .objective_names()
         .iter()
         .position(|n| *n == "a_wh")
         .map(|k| (k, "a_wh"));
     eprintln!(
-        "optimising {} over {} with {:?}: pop {pop} × {generations} generations, {} scenario(s), {} s each",
+        "optimising {} over {} with {}: pop {pop} × {generations} generations, {} scenario(s), {} s each",
         problem.objective_names().join(", "),
         problem.variable_names().join(", "),
         algorithm,
@@ -290,6 +294,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         o.archive,
         opt,
         encoding,
+        constraints,
         &mut monitor,
     )?;
     let elapsed = start.elapsed().as_secs_f64();
@@ -330,7 +335,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         );
     }
     let summary = format!(
-        "{:?} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s), {} backend calls, front of {}",
+        "{} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s), {} backend calls, front of {}",
         algorithm,
         evaluator.describe(),
         cfg.road.kind,
@@ -345,10 +350,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     }
     let mut table4 = Table::new("Table 4 view: minimum of each objective over the front, and the constraint values (max over the front)", &["metric", "unit", "front", "classical"]);
     for name in problem.objective_names() {
-        let k = METRIC_NAMES
-            .iter()
-            .position(|m| *m == name)
-            .expect("objective is a metric");
+        let k = metric_index(name).expect("objective is a metric");
         let min = front_metrics
             .iter()
             .map(|m| m.values[k])
@@ -361,10 +363,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         ]);
     }
     for (name, limit) in cfg.constraints.constraints() {
-        let k = METRIC_NAMES
-            .iter()
-            .position(|m| *m == name)
-            .expect("constraint is a metric");
+        let k = metric_index(name).expect("constraint is a metric");
         let max = front_metrics
             .iter()
             .map(|m| m.values[k])
@@ -376,18 +375,14 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             format!("{:.5}", classical_metrics.values[k]),
         ]);
     }
-    let awh = METRIC_NAMES
-        .iter()
-        .position(|m| *m == "a_wh")
-        .expect("a_wh is a metric");
+    let awh = m::A_WH;
     let best = (0..front.x.len())
         .min_by(|&a, &b| front_metrics[a].values[awh].total_cmp(&front_metrics[b].values[awh]))
         .expect("front is not empty");
     if let Some(path) = &args.plot {
-        let idx = |n: &str| METRIC_NAMES.iter().position(|m| *m == n).expect("metric");
         let fig = FrontFigure {
             title: format!(
-                "{:?} front: {} designs, class {} road at {} km/h",
+                "{} front: {} designs, class {} road at {} km/h",
                 algorithm,
                 front.x.len(),
                 cfg.road.class,
@@ -405,13 +400,13 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             classical: classical_metrics.values.to_vec(),
             best: front_metrics[best].values.to_vec(),
             pairs: vec![
-                (idx("a_wh"), idx("rms_susp")),
-                (idx("a_wh"), idx("rms_tyre")),
-                (idx("a_wh"), idx("ar_h")),
-                (idx("a_wh"), idx("max_a_seat")),
+                (m::A_WH, m::RMS_SUSP),
+                (m::A_WH, m::RMS_TYRE),
+                (m::A_WH, m::AR_H),
+                (m::A_WH, m::MAX_A_SEAT),
             ],
         };
-        crate::plot::render(&fig, path)?;
+        plot::render(&fig, path)?;
         eprintln!("wrote {}", path.display());
     }
     let reduction = 100.0 * (1.0 - front_metrics[best].values[awh] / classical_metrics.values[awh]);
@@ -421,10 +416,32 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let mut row: Vec<String> = front.x[best].iter().map(|v| format!("{v:.2}")).collect();
     row.extend([
         format!("{:.5}", front_metrics[best].values[awh]),
-        format!("{:.5}", front_metrics[best].values[0]),
+        format!("{:.5}", front_metrics[best].values[m::VDV_H]),
         format!("{reduction:.1}"),
     ]);
     table5.push(row);
-    print_report(&summary, &[table4, table5], opt.format);
+    print_report(&summary, &[table4, table5], opt.format.into());
     Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct ProblemArgs {
+    /// constr, tnk, bnh, srn, zdt1, zdt2 or zdt3.
+    pub name: String,
+    #[command(flatten)]
+    pub opt: OptimiserArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct OptimizeArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub opt: OptimiserArgs,
+    /// Backend: cpu, gpu, or auto.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendArg,
+    /// Figure of the front in key 2-D projections (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
 }

@@ -4,7 +4,7 @@
 use serde_json::{Map, Value};
 
 /// Table output format.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Format {
     Csv,
     Json,

@@ -1,30 +1,15 @@
 //! `ridepop bench`: throughput of the evaluators (designs/s) on random designs inside the
 //! SPEC §6 bounds, as a table on stdout and optionally a CSV.
 
-use crate::cli::BenchArgs;
-use crate::eval::{self, BackendChoice, Batch, Evaluator, Scenario};
-use crate::model::{param_index, Params};
+use super::args::BackendArg;
+use crate::eval::{self, Backend, Batch, Evaluator, Scenario};
+use crate::problems::suspension::random_designs;
 use crate::road::RoadSpec;
 use anyhow::{bail, Context, Result};
+use clap::Args;
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::Instant;
-
-/// `n` designs drawn uniformly inside SPEC §6's bounds of k_s, c_s, k_c, c_c (seeded).
-pub fn random_designs(n: usize, seed: u64) -> Vec<Params> {
-    use rand::{Rng, SeedableRng};
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let bounds = crate::config::OptimizeConfig::default();
-    (0..n)
-        .map(|_| {
-            let mut d = Params::default();
-            for (k, name) in bounds.variables.iter().enumerate() {
-                let i = param_index(name).expect("default variables are parameters");
-                d.set(i, rng.random_range(bounds.lower[k]..=bounds.upper[k]));
-            }
-            d
-        })
-        .collect()
-}
 
 /// One line of the bench table.
 #[derive(Clone, Debug)]
@@ -37,7 +22,7 @@ pub struct BenchRow {
     pub designs_per_s: f64,
 }
 
-pub fn bench(args: BenchArgs) -> Result<()> {
+pub fn run(args: BenchArgs) -> Result<()> {
     let road = RoadSpec::Iso8608 {
         gd_n0: 256e-6,
         n0: 0.1,
@@ -54,10 +39,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     }];
     let mut rows: Vec<BenchRow> = Vec::new();
     for &choice in &args.backend {
-        if choice == BackendChoice::Auto {
+        let choice = Backend::from(choice);
+        if choice == Backend::Auto {
             bail!("--backend for bench takes cpu and/or gpu, e.g. --backend gpu,cpu");
         }
-        let evaluator: Box<dyn Evaluator> = eval::make_evaluator(choice)?;
+        let evaluator: Box<dyn Evaluator> = super::make_evaluator(choice)?;
         let label = evaluator.describe();
         for &n in &args.designs {
             let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
@@ -73,7 +59,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             times.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (wall, kernel_s) = times[times.len() / 2];
             let row = BenchRow {
-                backend: format!("{choice:?}").to_lowercase(),
+                backend: choice.name().to_string(),
                 adapter: label.clone(),
                 designs: n,
                 wall_s: wall,
@@ -124,4 +110,26 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Backends to measure, comma-separated: cpu, gpu.
+    #[arg(long, default_value = "cpu", value_delimiter = ',')]
+    pub backend: Vec<BackendArg>,
+    /// Batch sizes, comma-separated.
+    #[arg(long, default_value = "2000", value_delimiter = ',')]
+    pub designs: Vec<usize>,
+    /// Simulated seconds per design.
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// RK4 step (s).
+    #[arg(long, default_value_t = 0.5e-3)]
+    pub dt: f64,
+    /// Timed repetitions per point (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Also write the table as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
 }

@@ -1,7 +1,56 @@
 //! ISO 2631-1 health guidance (Annex B) and comfort (Annex C), SPEC §8: exposure times to the
 //! boundaries of the health guidance caution zone, and the comfort label of a weighted RMS.
 
-use crate::config::HealthConfig;
+/// ISO 2631-1 health guidance caution zone boundaries (SPEC §8), `[health]` in a config.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HealthBoundaries {
+    /// Eq. B.1 lower and upper boundary at 8 h (m/s²). ISO 2631-1: 0.43 and 0.86.
+    pub b1_lower: f64,
+    pub b1_upper: f64,
+    /// Eq. B.2 lower and upper VDV boundary (m/s^1.75). ISO 2631-1: 8.5 and 17.
+    pub b2_lower: f64,
+    pub b2_upper: f64,
+}
+
+impl Default for HealthBoundaries {
+    fn default() -> Self {
+        Self {
+            b1_lower: 0.43,
+            b1_upper: 0.86,
+            b2_lower: 8.5,
+            b2_upper: 17.0,
+        }
+    }
+}
+
+impl HealthBoundaries {
+    /// The first boundary that is out of order, as `(field, value, what would be valid)`:
+    /// each lower boundary above 0, each upper one above its lower.
+    pub fn check(&self) -> Option<(&'static str, f64, &'static str)> {
+        if !(self.b1_lower > 0.0 && self.b1_lower.is_finite()) {
+            return Some(("b1_lower", self.b1_lower, "> 0 m/s² (ISO 2631-1: 0.43)"));
+        }
+        if !(self.b1_upper > self.b1_lower && self.b1_upper.is_finite()) {
+            return Some((
+                "b1_upper",
+                self.b1_upper,
+                "> health.b1_lower m/s² (ISO 2631-1: 0.86)",
+            ));
+        }
+        if !(self.b2_lower > 0.0 && self.b2_lower.is_finite()) {
+            return Some(("b2_lower", self.b2_lower, "> 0 m/s^1.75 (ISO 2631-1: 8.5)"));
+        }
+        if !(self.b2_upper > self.b2_lower && self.b2_upper.is_finite()) {
+            return Some((
+                "b2_upper",
+                self.b2_upper,
+                "> health.b2_lower m/s^1.75 (ISO 2631-1: 17)",
+            ));
+        }
+        None
+    }
+}
 
 /// Reference exposure of the eq. B.1 boundaries (h).
 pub const B1_REFERENCE_HOURS: f64 = 8.0;
@@ -20,7 +69,7 @@ pub struct Exposure {
 
 /// Exposure times for weighted RMS `a_w` (m/s²) and VDV `vdv` (m/s^1.75) measured over a run
 /// of `run_s` seconds. Zero vibration gives infinite times.
-pub fn exposure(a_w: f64, vdv: f64, run_s: f64, limits: &HealthConfig) -> Exposure {
+pub fn exposure(a_w: f64, vdv: f64, run_s: f64, limits: &HealthBoundaries) -> Exposure {
     let b1 = |boundary: f64| B1_REFERENCE_HOURS * (boundary / a_w).powi(2);
     let b2 = |boundary: f64| run_s * (boundary / vdv).powi(4) / 3600.0;
     Exposure {
@@ -62,7 +111,7 @@ mod tests {
 
     #[test]
     fn exposure_times_follow_annex_b_formulas() {
-        let h = HealthConfig::default();
+        let h = HealthBoundaries::default();
         // a_w = 0.43 m/s² reaches the lower B.1 boundary in exactly 8 h; the upper in 32 h.
         let e = exposure(0.43, 1.0, 600.0, &h);
         assert!((e.b1_lower_h - 8.0).abs() < 1e-12);

@@ -1,0 +1,307 @@
+//! Flags shared by several subcommands (scenario, optimiser), the command-line spellings of
+//! the library's closed sets, the list parsers, `--set`, and the config after the command
+//! line's overrides.
+
+use crate::config::Config;
+use crate::error::Error;
+use crate::eval::{speed_is_valid, Backend, MAX_SPEED_KMH};
+use crate::model::{param_index, Params, PARAM_NAMES, PARAM_UNITS};
+use crate::optim::{nsga2::Encoding, Algorithm, ConstraintHandling};
+use crate::output::report::Format;
+use crate::road::RoadKind;
+use anyhow::Result;
+use clap::Args;
+use std::path::PathBuf;
+
+/// Declares a clap value enum that mirrors a library enum variant for variant, so the library
+/// stays free of clap while `--help` lists the values with their docs.
+macro_rules! value_enum {
+    ($(#[$meta:meta])* $name:ident => $domain:ident { $($(#[$vmeta:meta])* $variant:ident),+ $(,)? }) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+        pub enum $name {
+            $($(#[$vmeta])* $variant),+
+        }
+
+        impl From<$name> for $domain {
+            fn from(v: $name) -> Self {
+                match v {
+                    $($name::$variant => $domain::$variant),+
+                }
+            }
+        }
+    };
+}
+
+value_enum! {
+    /// `--backend`.
+    BackendArg => Backend {
+        /// The multithreaded f64 CPU backend.
+        Cpu,
+        /// A GPU adapter through wgpu (fails if none is usable).
+        Gpu,
+        /// A discrete/integrated GPU if one exists, else the CPU.
+        Auto,
+    }
+}
+
+value_enum! {
+    /// `--algorithm`.
+    AlgorithmArg => Algorithm {
+        Nsga2,
+        #[value(name = "mopso-cd")]
+        MopsoCd,
+    }
+}
+
+value_enum! {
+    /// `--encoding`.
+    EncodingArg => Encoding {
+        /// Real-coded: SBX crossover and polynomial mutation.
+        Real,
+        /// Binary chromosome (the paper's 15+10+15+11 = 51 bits for k_s, c_s, k_c, c_c).
+        Binary,
+    }
+}
+
+value_enum! {
+    /// `--constraints`.
+    ConstraintsArg => ConstraintHandling {
+        /// Feasible beats infeasible, smaller violation wins (default).
+        Feasibility,
+        /// The paper's penalty f_p = f + C·violation.
+        Penalty,
+    }
+}
+
+value_enum! {
+    /// `--format`.
+    FormatArg => Format {
+        Csv,
+        Json,
+        Markdown,
+    }
+}
+
+value_enum! {
+    /// `--road`.
+    RoadArg => RoadKind {
+        Iso8608,
+        Paper,
+        Step,
+        Bump,
+        File,
+    }
+}
+
+/// Optimiser flags shared by `problem` and `optimize`.
+#[derive(Args, Debug, Clone)]
+pub struct OptimiserArgs {
+    /// Algorithm (default: the config's, nsga2).
+    #[arg(long, value_enum)]
+    pub algorithm: Option<AlgorithmArg>,
+    /// Population / swarm size.
+    #[arg(long)]
+    pub pop: Option<usize>,
+    /// Generations / iterations.
+    #[arg(long)]
+    pub generations: Option<usize>,
+    /// Seed of the optimiser's ChaCha stream.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// NSGA-II encoding: real (SBX + polynomial mutation) or binary (the paper's 51 bits).
+    #[arg(long, value_enum)]
+    pub encoding: Option<EncodingArg>,
+    /// MOPSO-CD constraint handling: feasibility first, or the paper's penalty function
+    /// (default: the config's, feasibility).
+    #[arg(long, value_enum)]
+    pub constraints: Option<ConstraintsArg>,
+    /// Stop once this many evaluations were spent (checked after each generation).
+    #[arg(long, value_name = "N")]
+    pub max_evaluations: Option<usize>,
+    /// Stop once this many seconds of wall time have passed (checked after each generation).
+    #[arg(long, value_name = "S")]
+    pub max_seconds: Option<f64>,
+    /// Write the whole optimiser state here every --checkpoint-every generations and at the end.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<PathBuf>,
+    /// Generations between checkpoints.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub checkpoint_every: usize,
+    /// Continue a run from its checkpoint (same problem, algorithm, --pop and --seed); the
+    /// result is bit-identical to an uninterrupted run.
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
+    /// Write per-generation statistics (evaluations, feasible, non-dominated, violation, hypervolume).
+    #[arg(long, value_name = "FILE.csv")]
+    pub history: Option<PathBuf>,
+    /// Output CSV of the final front.
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Format of the printed tables.
+    #[arg(long, value_enum, default_value = "markdown")]
+    pub format: FormatArg,
+}
+
+/// Flags that describe the driving scenarios and the integration; they override the config.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ScenarioArgs {
+    /// TOML config (defaults: configs/paper.toml, compiled in).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Road kind.
+    #[arg(long, value_enum)]
+    pub road: Option<RoadArg>,
+    /// Road profile CSV with header x,z (m); implies --road file.
+    #[arg(long, value_name = "FILE.csv")]
+    pub road_file: Option<PathBuf>,
+    /// ISO 8608 class letter A–H.
+    #[arg(long)]
+    pub class: Option<String>,
+    /// Road seeds: `3`, `1,2,5` or an inclusive range `0..9`.
+    #[arg(long, value_name = "LIST")]
+    pub road_seed: Option<String>,
+    /// Speeds (km/h): `80`, `50,80,120` or `start:stop:step` (inclusive), e.g. `50:120:10`.
+    #[arg(long, value_name = "LIST")]
+    pub speed: Option<String>,
+    /// Simulated duration per run (s).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// RK4 step (s).
+    #[arg(long, value_name = "S")]
+    pub dt: Option<f64>,
+    /// Linear model: k_tnl = k_snl = 0.
+    #[arg(long)]
+    pub linear: bool,
+}
+
+/// Parses a speed list: `80`, `50,80,120` or `start:stop:step` (inclusive).
+pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
+    let bad = |why: &str| {
+        Error::Invalid(format!(
+            "--speed `{text}`: {why}; expected `80`, `50,80,120` or `50:120:10` (km/h)"
+        ))
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    let num = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(&format!("`{s}` is not a number")))
+    };
+    let speeds = match parts.len() {
+        1 => text.split(',').map(num).collect::<Result<Vec<_>, _>>()?,
+        3 => {
+            let (a, b, step) = (num(parts[0])?, num(parts[1])?, num(parts[2])?);
+            if !(step > 0.0) || b < a {
+                return Err(bad("a range needs start <= stop and step > 0"));
+            }
+            let n = ((b - a) / step + 1e-9).floor() as usize;
+            (0..=n).map(|i| a + i as f64 * step).collect()
+        }
+        _ => return Err(bad("a range has three parts")),
+    };
+    if let Some(v) = speeds.iter().find(|v| !speed_is_valid(**v)) {
+        return Err(bad(&format!(
+            "{v} km/h is out of range (0, {MAX_SPEED_KMH}]"
+        )));
+    }
+    Ok(speeds)
+}
+
+/// Parses a seed list: `3`, `1,2,5` or an inclusive range `0..9`.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, Error> {
+    let bad = |why: &str| {
+        Error::Invalid(format!(
+            "--road-seed `{text}`: {why}; expected `3`, `1,2,5` or `0..9`"
+        ))
+    };
+    let num = |s: &str| {
+        s.trim()
+            .parse::<u64>()
+            .map_err(|_| bad(&format!("`{s}` is not a non-negative integer")))
+    };
+    if let Some((a, b)) = text.split_once("..") {
+        let (a, b) = (num(a)?, num(b.trim_start_matches('='))?);
+        if b < a {
+            return Err(bad("range end is below its start"));
+        }
+        if b - a > 1_000_000 {
+            return Err(bad("more than a million seeds"));
+        }
+        return Ok((a..=b).collect());
+    }
+    text.split(',').map(num).collect()
+}
+
+/// The config after the command-line overrides.
+pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
+    let mut cfg = match &args.config {
+        Some(path) => Config::load(path)?,
+        None => Config::default(),
+    };
+    if let Some(road) = args.road {
+        cfg.road.kind = road.into();
+    }
+    if let Some(file) = &args.road_file {
+        cfg.road.kind = RoadKind::File;
+        cfg.road.file = Some(file.clone());
+    }
+    if let Some(class) = &args.class {
+        cfg.road.class = class.clone();
+        cfg.road.gd_n0 = None;
+    }
+    if let Some(s) = &args.road_seed {
+        cfg.scenarios.road_seeds = parse_seeds(s)?;
+    }
+    if let Some(s) = &args.speed {
+        cfg.scenarios.speeds_kmh = parse_speeds(s)?;
+    }
+    if let Some(d) = args.duration {
+        cfg.simulation.duration = d;
+    }
+    if let Some(dt) = args.dt {
+        cfg.simulation.dt = dt;
+    }
+    if args.linear {
+        cfg.simulation.linear = true;
+    }
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!(e.to_string().replace("config key", "setting")))?;
+    Ok(cfg)
+}
+
+/// Applies `NAME=VALUE` overrides to a design.
+pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Error> {
+    let mut touched = Vec::new();
+    for s in sets {
+        let (name, value) = s.split_once('=').ok_or_else(|| {
+            Error::Invalid(format!(
+                "--set `{s}`: expected NAME=VALUE, e.g. --set k_s=11750"
+            ))
+        })?;
+        let name = name.trim();
+        let i = param_index(name).ok_or_else(|| Error::UnknownParam {
+            name: name.into(),
+            valid: PARAM_NAMES.join(", "),
+        })?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| Error::Param {
+                name: name.into(),
+                value: f64::NAN,
+                valid: format!("a number in {}, got `{}`", PARAM_UNITS[i], value.trim()),
+            })?;
+        design.set(i, v);
+        touched.push(i);
+    }
+    design.validate()?;
+    Ok(touched)
+}

@@ -1,0 +1,101 @@
+//! The command line, the only layer that knows clap or prints: it parses flags, reads the
+//! config, calls the library and renders what comes back (tables, CSVs, figures, progress,
+//! messages). One file per subcommand; shared flags in [`args`].
+
+pub mod args;
+mod bench;
+mod evaluate;
+mod optimize;
+mod progress;
+mod response;
+mod road;
+mod simulate;
+mod sweep;
+
+pub use args::{apply_sets, parse_seeds, parse_speeds, resolve_config};
+
+use crate::error::Error;
+use crate::eval::{self, Backend, Evaluator};
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "ridepop",
+    version,
+    about = "Evaluate and optimise quarter-car suspension-seat-driver designs by the thousand, on GPU or CPU"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Evaluate every design of a CSV on every speed × road seed; one metrics row each.
+    Evaluate(evaluate::EvaluateArgs),
+    /// Simulate one design and print its metrics (optionally its time series).
+    Simulate(simulate::SimulateArgs),
+    /// Export a road profile as CSV (x,z).
+    Road(road::RoadArgs),
+    /// Measure evaluator throughput (designs/s) on random designs inside the SPEC §6 bounds.
+    Bench(bench::BenchArgs),
+    /// List the GPU adapters wgpu finds.
+    Devices,
+    /// Run NSGA-II or MOPSO-CD on a test problem (constr, tnk, bnh, srn, zdt1–3).
+    Problem(optimize::ProblemArgs),
+    /// Optimise the suspension (SPEC §6); with no arguments, the paper's setting.
+    Optimize(optimize::OptimizeArgs),
+    /// Speed sweep with ISO 2631-1 health and comfort: every design × speed × seed in one batch.
+    Sweep(sweep::SweepArgs),
+    /// Frequency response from road displacement to head, upper torso, sprung mass and deflections.
+    Response(response::ResponseArgs),
+}
+
+/// The evaluator for `backend`, with `auto`'s choice said on stderr; a `gpu` request that no
+/// adapter can serve says how to use the CPU instead.
+fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
+    let selected = eval::make_evaluator(backend).map_err(|e| {
+        let hint = matches!(e, Error::NoGpu(_));
+        let err = anyhow::Error::new(e);
+        if hint {
+            err.context("--backend gpu found no GPU to run on (--backend cpu runs on the CPU)")
+        } else {
+            err
+        }
+    })?;
+    if let Some(choice) = selected.choice {
+        eprintln!("{choice}");
+    }
+    Ok(selected.evaluator)
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Evaluate(a) => evaluate::run(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Road(a) => road::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Devices => devices(),
+        Command::Problem(a) => optimize::problem(a),
+        Command::Optimize(a) => optimize::optimize(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Response(a) => response::run(a),
+    }
+}
+
+/// `ridepop devices`.
+fn devices() -> Result<()> {
+    let list = eval::gpu::list_adapters();
+    if list.is_empty() {
+        println!(
+            "no GPU adapters found (WGPU_BACKEND={})",
+            std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into())
+        );
+    }
+    for line in list {
+        println!("{line}");
+    }
+    Ok(())
+}

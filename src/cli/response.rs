@@ -1,0 +1,213 @@
+//! `ridepop response`: frequency response gains, their peaks, CSV and figure.
+
+use super::args::{apply_sets, resolve_config, FormatArg, ScenarioArgs};
+use crate::output::plot::{self, ResponseFigure, ResponseLine};
+use crate::output::report::{Format, Table};
+use crate::studies::response::{
+    linear_gains, log_frequencies, peaks, stepped_sine_gains, RESPONSE_OUTPUTS,
+};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct ResponseArgs {
+    /// TOML config (defaults: configs/paper.toml).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Override a parameter, e.g. `--set k_s=11750` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Linear model (exact transfer functions only).
+    #[arg(long)]
+    pub linear: bool,
+    /// Lowest frequency (Hz).
+    #[arg(long, default_value_t = 0.5)]
+    pub fmin: f64,
+    /// Highest frequency (Hz).
+    #[arg(long, default_value_t = 30.0)]
+    pub fmax: f64,
+    /// Frequencies, log-spaced.
+    #[arg(long, default_value_t = 80)]
+    pub points: usize,
+    /// Road sine amplitude for the nonlinear stepped-sine estimate (m).
+    #[arg(long, default_value_t = 0.05)]
+    pub amplitude: f64,
+    /// Output CSV (f, then each gain).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// Figure of the gains (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Format of the printed peak table.
+    #[arg(long, value_enum, default_value = "markdown")]
+    pub format: FormatArg,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `ridepop response`.
+pub fn run(args: ResponseArgs) -> Result<()> {
+    let scenario = ScenarioArgs {
+        config: args.config.clone(),
+        linear: args.linear,
+        ..Default::default()
+    };
+    let cfg = resolve_config(&scenario)?;
+    let mut design = cfg.base_design();
+    apply_sets(&mut design, &args.set)?;
+    if !(args.fmin > 0.0 && args.fmax > args.fmin && args.fmax.is_finite()) {
+        bail!(
+            "--fmin {} / --fmax {} are not valid: expected 0 < fmin < fmax (Hz)",
+            args.fmin,
+            args.fmax
+        );
+    }
+    if args.points < 3 {
+        bail!("--points {} is not valid: expected at least 3", args.points);
+    }
+    if !(args.amplitude > 0.0 && args.amplitude.is_finite()) {
+        bail!(
+            "--amplitude {} is not valid: expected > 0 m",
+            args.amplitude
+        );
+    }
+    let dt = cfg.simulation.dt;
+    crate::model::check_stable_dt(
+        &design,
+        dt,
+        cfg.constraints.max_tyre,
+        cfg.constraints.max_susp,
+    )?;
+    let f = log_frequencies(args.fmin, args.fmax, args.points);
+    let exact: Vec<[f64; 5]> = f.iter().map(|&x| linear_gains(&design, x)).collect();
+    let nonlinear = !cfg.simulation.linear
+        && (design.get(crate::model::p::K_TNL) != 0.0 || design.get(crate::model::p::K_SNL) != 0.0);
+    let estimate: Option<Vec<[f64; 5]>> = if nonlinear {
+        let bar = if args.quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(f.len() as u64)
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} frequencies (stepped sine) [{elapsed_precise}]",
+            )
+            .expect("valid template"),
+        );
+        let est = f
+            .par_iter()
+            .map(|&x| {
+                let g = stepped_sine_gains(&design, x, args.amplitude, dt);
+                bar.inc(1);
+                g
+            })
+            .collect();
+        bar.finish_and_clear();
+        Some(est)
+    } else {
+        None
+    };
+    let method = if nonlinear {
+        format!("nonlinear model: stepped sine in the time domain (RK4, dt = {dt} s), road amplitude {} m, fundamental by single-bin DFT; linearised model: exact", args.amplitude)
+    } else {
+        "linear model: exact complex transfer function".to_string()
+    };
+    if let Some(path) = &args.out {
+        let mut w = csv::Writer::from_path(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut header = vec!["f_hz".to_string()];
+        header.extend(RESPONSE_OUTPUTS.iter().map(|(n, _)| format!("{n}_linear")));
+        if estimate.is_some() {
+            header.extend(
+                RESPONSE_OUTPUTS
+                    .iter()
+                    .map(|(n, _)| format!("{n}_nonlinear")),
+            );
+        }
+        w.write_record(&header)?;
+        for (i, &x) in f.iter().enumerate() {
+            let mut rec = vec![format!("{x}")];
+            rec.extend(exact[i].iter().map(|v| format!("{v}")));
+            if let Some(e) = &estimate {
+                rec.extend(e[i].iter().map(|v| format!("{v}")));
+            }
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        eprintln!("wrote {} frequencies to {}", f.len(), path.display());
+    }
+    let mut t = Table::new(
+        format!(
+            "Peak frequencies (Hz) of each gain, {:.2}–{:.1} Hz; {method}",
+            args.fmin, args.fmax
+        ),
+        &["output", "unit", "linear peaks", "nonlinear peaks"],
+    );
+    for (k, (name, unit)) in RESPONSE_OUTPUTS.iter().enumerate() {
+        let fmt = |g: &[f64]| {
+            peaks(&f, g)
+                .iter()
+                .map(|p| format!("{p:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let lin: Vec<f64> = exact.iter().map(|g| g[k]).collect();
+        let non = estimate
+            .as_ref()
+            .map(|e| fmt(&e.iter().map(|g| g[k]).collect::<Vec<_>>()))
+            .unwrap_or_else(|| "–".into());
+        t.push(vec![name.to_string(), unit.to_string(), fmt(&lin), non]);
+    }
+    print!("{}", t.render(Format::from(args.format)));
+    if let Some(path) = &args.plot {
+        // One colour per output; the nonlinear estimate dashed in the same colour.
+        let series = |k: usize| -> Vec<ResponseLine> {
+            let mut v = vec![ResponseLine {
+                label: format!("{} linear", RESPONSE_OUTPUTS[k].0),
+                gains: exact.iter().map(|g| g[k]).collect(),
+                dashed: false,
+                colour: k,
+            }];
+            if let Some(e) = &estimate {
+                v.push(ResponseLine {
+                    label: format!(
+                        "{} nonlinear, {} m sine",
+                        RESPONSE_OUTPUTS[k].0, args.amplitude
+                    ),
+                    gains: e.iter().map(|g| g[k]).collect(),
+                    dashed: true,
+                    colour: k,
+                });
+            }
+            v
+        };
+        let fig = ResponseFigure {
+            title: format!(
+                "Frequency response, road displacement to body ({})",
+                if nonlinear {
+                    "linear exact vs nonlinear stepped sine"
+                } else {
+                    "linear model"
+                }
+            ),
+            f: f.clone(),
+            panels: vec![
+                (
+                    "acceleration gain ((m/s²)/m)".into(),
+                    [0, 1, 2].iter().flat_map(|&k| series(k)).collect(),
+                ),
+                (
+                    "deflection gain (m/m)".into(),
+                    [3, 4].iter().flat_map(|&k| series(k)).collect(),
+                ),
+            ],
+        };
+        plot::render(&fig, path)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}

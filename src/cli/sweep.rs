@@ -1,0 +1,200 @@
+//! `ridepop sweep`: a speed sweep with ISO 2631-1 health and comfort, its table, CSV and figure.
+
+use super::args::{apply_sets, resolve_config, BackendArg, FormatArg, ScenarioArgs};
+use super::progress::spinner;
+use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
+use crate::model::Params;
+use crate::output::plot::{self, SweepFigure, SweepSeries};
+use crate::output::report::{Format, Table};
+use crate::output::table::DesignTable;
+use crate::studies::sweep::{sweep, sweep_cells, sweep_header, SweepSpec};
+use anyhow::{Context, Result};
+use clap::Args;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Designs CSV (parameter columns; others carried through). Without it, one design: the
+    /// config's, changed by --set.
+    #[arg(long, value_name = "FILE.csv")]
+    pub designs: Option<PathBuf>,
+    /// Override a parameter of the base design, e.g. `--set k_s=11750` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Backend: cpu, gpu, or auto.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: BackendArg,
+    /// Output CSV (one row per design × speed).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+    /// Figure of a_wh and vdv_h against speed (.png or .svg).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Format of the printed table.
+    #[arg(long, value_enum, default_value = "markdown")]
+    pub format: FormatArg,
+    /// No progress display.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn hours(h: f64) -> String {
+    if h.is_infinite() {
+        "∞".into()
+    } else {
+        format!("{h:.1}")
+    }
+}
+
+/// `ridepop sweep`.
+pub fn run(args: SweepArgs) -> Result<()> {
+    let mut scenario = args.scenario.clone();
+    // A sweep is about speed and road spread: its defaults are the paper's Table 6 speeds
+    // and ten road seeds, not the config's single scenario.
+    scenario.speed.get_or_insert_with(|| "50:120:10".into());
+    scenario.road_seed.get_or_insert_with(|| "0..9".into());
+    let cfg = resolve_config(&scenario)?;
+    let mut base = cfg.base_design();
+    let touched = apply_sets(&mut base, &args.set)?;
+    let mut table = match &args.designs {
+        Some(path) => DesignTable::read(path, &base)?,
+        None => DesignTable::from_designs(&touched, vec![base]),
+    };
+    if cfg.simulation.linear {
+        table.designs = table.designs.into_iter().map(Params::linearised).collect();
+    }
+    let (speeds, seeds) = (&cfg.scenarios.speeds_kmh, &cfg.scenarios.road_seeds);
+    let evaluator = super::make_evaluator(args.backend.into())?;
+    let runs = table.designs.len() * speeds.len() * seeds.len();
+    let bar = spinner(
+        args.quiet,
+        format!(
+            "sweeping {runs} runs ({} designs × {} speeds × {} seeds) on {}",
+            table.designs.len(),
+            speeds.len(),
+            seeds.len(),
+            evaluator.describe()
+        ),
+    );
+    let start = Instant::now();
+    let rows = sweep(
+        SweepSpec {
+            designs: table.designs.clone(),
+            speeds_kmh: speeds,
+            road_seeds: seeds,
+            road: &cfg.road_spec()?,
+            dx: cfg.road.dx,
+            settings: cfg.run_settings(),
+            health: cfg.health,
+        },
+        evaluator.as_ref(),
+    )
+    .map_err(|e| match (e, &args.designs) {
+        // Design d (1-based) is on CSV row d + 1, below the header.
+        (crate::error::Error::Design { row, inner }, Some(path)) => {
+            anyhow::anyhow!("{}: row {}: {inner}", path.display(), row + 1)
+        }
+        (e, _) => anyhow::anyhow!(e.without_design()),
+    })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "{runs} runs in {:.2} s on {}",
+        start.elapsed().as_secs_f64(),
+        evaluator.describe()
+    );
+    if let Some(path) = &args.out {
+        let mut w = csv::Writer::from_path(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut header = table.header.clone();
+        header.extend(sweep_header());
+        w.write_record(&header)?;
+        for r in &rows {
+            let mut rec = table.cells[r.design].clone();
+            rec.extend(sweep_cells(r));
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        eprintln!("wrote {} rows to {}", rows.len(), path.display());
+    }
+    let label = |d: usize| {
+        let cells: Vec<String> = table
+            .header
+            .iter()
+            .zip(&table.cells[d])
+            .map(|(h, c)| format!("{h}={c}"))
+            .collect();
+        if cells.is_empty() {
+            "paper design".to_string()
+        } else {
+            cells.join(" ")
+        }
+    };
+    let duration = cfg.run_settings().steps_duration();
+    let mut t = Table::new(
+        format!(
+            "Speed sweep (Table 6 view): {} road, {} seeds × {duration} s; exposure zones from ISO 2631-1 eq. B.1 (NHR below {} m/s²·8 h^½, LHR above {})",
+            cfg.road.kind,
+            seeds.len(),
+            cfg.health.b1_lower,
+            cfg.health.b1_upper
+        ),
+        &["design", "speed_kmh", "a_wh_mean", "a_wh_std", "vdv_h_mean", "NHR_h", "PHR_h", "LHR_h", "B2_lower_h", "comfort"],
+    );
+    for r in &rows {
+        let e = r.exposure;
+        t.push(vec![
+            label(r.design),
+            format!("{}", r.speed_kmh),
+            format!("{:.4}", r.mean[m::A_WH]),
+            format!("{:.4}", r.std[1]),
+            format!("{:.4}", r.mean[m::VDV_H]),
+            format!("0–{}", hours(e.b1_lower_h)),
+            format!("{}–{}", hours(e.b1_lower_h), hours(e.b1_upper_h)),
+            format!("> {}", hours(e.b1_upper_h)),
+            hours(e.b2_lower_h),
+            r.comfort.clone(),
+        ]);
+    }
+    print!("{}", t.render(Format::from(args.format)));
+    if let Some(path) = &args.plot {
+        let metrics = [m::A_WH, m::VDV_H];
+        let designs = (0..table.designs.len())
+            .map(|d| {
+                let mine: Vec<_> = rows.iter().filter(|r| r.design == d).collect();
+                let speeds = mine.iter().map(|r| r.speed_kmh).collect();
+                let per_metric = metrics
+                    .iter()
+                    .map(|&k| {
+                        (
+                            mine.iter().map(|r| r.mean[k]).collect(),
+                            mine.iter().map(|r| r.std[k]).collect(),
+                        )
+                    })
+                    .collect();
+                SweepSeries {
+                    label: label(d),
+                    speeds,
+                    metrics: per_metric,
+                }
+            })
+            .collect();
+        let fig = SweepFigure {
+            title: format!(
+                "Speed sweep on {} road: mean ± 1 std over {} road seeds, {duration} s each",
+                cfg.road.kind,
+                seeds.len()
+            ),
+            metrics: metrics
+                .iter()
+                .map(|&k| (METRIC_NAMES[k].to_string(), METRIC_UNITS[k].to_string()))
+                .collect(),
+            designs,
+        };
+        plot::render(&fig, path)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}

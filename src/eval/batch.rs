@@ -1,0 +1,211 @@
+//! The validated [`Batch`] of designs × scenarios every backend takes: designs checked for
+//! physical values and RK4 stability, one road profile per distinct seed, W_k at fs = 1/dt.
+//! Its fields are private so nothing can change a batch after it was validated.
+
+use super::{RunSettings, Scenario};
+use crate::error::{Error, Result};
+use crate::model::{self, Params};
+use crate::road::{RoadProfile, RoadSpec};
+use crate::weighting::WkFilter;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// A validated batch: every design × every scenario, the road profiles they drive on, and
+/// the W_k coefficients at `fs = 1/dt`. Results come back design-major:
+/// row `d·scenarios.len() + s`.
+#[derive(Clone, Debug)]
+pub struct Batch {
+    designs: Vec<Params>,
+    scenarios: Vec<Scenario>,
+    /// One profile per distinct road seed, all on the same grid step; shared by batches made
+    /// with [`Batch::with_designs`].
+    roads: Arc<Vec<RoadProfile>>,
+    /// For each scenario, the index of its profile in `roads`.
+    scenario_road: Vec<usize>,
+    settings: RunSettings,
+    /// Number of samples (and RK4 steps) N = round(T/dt).
+    steps: usize,
+    filter: WkFilter,
+}
+
+impl Batch {
+    /// Builds roads for every seed and validates everything a run could trip on: each
+    /// design's parameters and RK4 stability at `dt` (errors name the design row), speeds,
+    /// dt, duration and road length.
+    pub fn new(
+        designs: Vec<Params>,
+        scenarios: Vec<Scenario>,
+        road: &RoadSpec,
+        dx: f64,
+        settings: RunSettings,
+    ) -> Result<Self> {
+        let RunSettings {
+            dt,
+            duration,
+            limits,
+        } = settings;
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "dt = {dt} s is not valid: expected > 0 s (default 0.0005)"
+            )));
+        }
+        if !(duration > 0.0 && duration.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "duration = {duration} s is not valid: expected > 0 s"
+            )));
+        }
+        for (name, v) in limits.constraints() {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(Error::Invalid(format!(
+                    "constraint limit {name} = {v} is not valid: expected > 0"
+                )));
+            }
+        }
+        if scenarios.is_empty() {
+            return Err(Error::Invalid(
+                "no scenarios: give at least one speed and one road seed".into(),
+            ));
+        }
+        for s in &scenarios {
+            if !super::speed_is_valid(s.speed_kmh) {
+                return Err(Error::Invalid(format!(
+                    "speed {} km/h is not valid: expected 0 < speed <= {} km/h",
+                    s.speed_kmh,
+                    super::MAX_SPEED_KMH
+                )));
+            }
+        }
+        let steps = (duration / dt).round() as usize;
+        if steps == 0 {
+            return Err(Error::Invalid(format!(
+                "duration {duration} s is shorter than one step of {dt} s"
+            )));
+        }
+        validate_designs(&designs, &settings)?;
+
+        let max_speed = scenarios.iter().map(|s| s.speed_kmh).fold(0.0, f64::max) / 3.6;
+        let needed = max_speed * steps as f64 * dt;
+        let mut seeds: Vec<u64> = Vec::new();
+        let mut roads = Vec::new();
+        let mut scenario_road = Vec::with_capacity(scenarios.len());
+        for s in &scenarios {
+            // Deterministic roads are the same for every seed: build them once.
+            let key = if road.is_random() { s.road_seed } else { 0 };
+            let idx = match seeds.iter().position(|&k| k == key) {
+                Some(i) => i,
+                None => {
+                    let profile = RoadProfile::generate(road, key, needed, dx)?;
+                    if profile.length() < needed {
+                        return Err(Error::Road(format!(
+                            "the road is {:.3} m long but a run of {duration} s at {:.1} km/h drives {needed:.3} m: use a longer road file or a shorter --duration",
+                            profile.length(),
+                            max_speed * 3.6
+                        )));
+                    }
+                    seeds.push(key);
+                    roads.push(profile);
+                    roads.len() - 1
+                }
+            };
+            scenario_road.push(idx);
+        }
+        let dx_used = roads[0].dx;
+        if roads.iter().any(|r| r.dx != dx_used) {
+            return Err(Error::Road(
+                "all road profiles of a batch must share one grid step".into(),
+            ));
+        }
+        Ok(Self {
+            designs,
+            scenarios,
+            roads: Arc::new(roads),
+            scenario_road,
+            settings,
+            steps,
+            filter: WkFilter::new(1.0 / dt),
+        })
+    }
+
+    /// The same scenarios, roads and settings with other designs, validated like
+    /// [`Batch::new`]'s: an optimiser builds its roads once, not once per generation.
+    pub fn with_designs(&self, designs: Vec<Params>) -> Result<Self> {
+        validate_designs(&designs, &self.settings)?;
+        Ok(Self {
+            designs,
+            scenarios: self.scenarios.clone(),
+            roads: Arc::clone(&self.roads),
+            scenario_road: self.scenario_road.clone(),
+            settings: self.settings,
+            steps: self.steps,
+            filter: self.filter,
+        })
+    }
+
+    /// The designs, in row order.
+    pub fn designs(&self) -> &[Params] {
+        &self.designs
+    }
+
+    /// The scenarios each design runs, in column order.
+    pub fn scenarios(&self) -> &[Scenario] {
+        &self.scenarios
+    }
+
+    /// The distinct road profiles (one per road seed of a random road).
+    pub fn roads(&self) -> &[RoadProfile] {
+        &self.roads
+    }
+
+    /// The road profile scenario `s` drives on.
+    pub fn road_of(&self, s: usize) -> &RoadProfile {
+        &self.roads[self.scenario_road[s]]
+    }
+
+    /// For each scenario, the index of its profile in [`Batch::roads`].
+    pub fn scenario_roads(&self) -> &[usize] {
+        &self.scenario_road
+    }
+
+    /// Integration settings and constraint limits.
+    pub fn settings(&self) -> &RunSettings {
+        &self.settings
+    }
+
+    /// Number of samples (and RK4 steps) per run, N = round(T/dt).
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The W_k coefficients at fs = 1/dt.
+    pub fn filter(&self) -> &WkFilter {
+        &self.filter
+    }
+
+    /// Number of runs (designs × scenarios).
+    pub fn len(&self) -> usize {
+        self.designs.len() * self.scenarios.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Road advance per half step in grid units: `v·dt / (2·dx)`. Road reads happen at half
+    /// steps m = 2n, 2n+1, 2n+2, at grid position `m · half_step_advance`.
+    pub fn half_step_advance(&self, scenario: usize) -> f64 {
+        let road = self.road_of(scenario);
+        self.scenarios[scenario].speed_kmh / 3.6 * self.settings.dt / (2.0 * road.dx)
+    }
+}
+
+/// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
+fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
+    let limits = settings.limits;
+    designs.par_iter().enumerate().try_for_each(|(i, d)| {
+        {
+            d.validate()?;
+            model::check_stable_dt(d, settings.dt, limits.max_tyre, limits.max_susp)
+        }
+        .map_err(|e| e.in_design(i))
+    })
+}
