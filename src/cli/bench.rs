@@ -3,6 +3,8 @@
 
 use super::args::BackendArg;
 use crate::eval::{self, Backend, Batch, Evaluator, Scenario};
+use crate::optim::nsga2::survival;
+use crate::optim::Evaluation;
 use crate::problems::suspension::random_designs;
 use crate::road::RoadSpec;
 use anyhow::{bail, Context, Result};
@@ -23,6 +25,9 @@ pub struct BenchRow {
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
+    if !args.survival.is_empty() {
+        return bench_survival(&args);
+    }
     let road = RoadSpec::Iso8608 {
         gd_n0: 256e-6,
         n0: 0.1,
@@ -102,6 +107,11 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             speedup
         ));
     }
+    write_table(&lines, args)
+}
+
+/// Prints the CSV lines and writes them to `--out` when given.
+fn write_table(lines: &[String], args: &BenchArgs) -> Result<()> {
     let text = lines.join("\n") + "\n";
     print!("{text}");
     if let Some(path) = &args.out {
@@ -132,4 +142,52 @@ pub struct BenchArgs {
     /// Also write the table as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
+    /// Instead of the evaluators, time NSGA-II survival selection (non-dominated sort, crowding,
+    /// truncation to half) of this many random candidates, comma-separated, e.g. 10000,40000.
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub survival: Vec<usize>,
+    /// Objectives of the --survival candidates (uniform in the unit cube).
+    #[arg(long, default_value_t = 7, value_name = "M")]
+    pub objectives: usize,
+}
+
+/// `--survival`: median wall time of [`survival`] over `--repeat` runs per size.
+fn bench_survival(args: &BenchArgs) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    if args.objectives < 2 {
+        bail!(
+            "--objectives {} is not valid: expected at least 2",
+            args.objectives
+        );
+    }
+    let mut lines = vec!["candidates,objectives,survivors,fronts_used,wall_s".to_string()];
+    for &n in &args.survival {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let pop: Vec<Evaluation> = (0..n)
+            .map(|_| {
+                let o = (0..args.objectives).map(|_| rng.random::<f64>()).collect();
+                Evaluation::new(o, 0.0)
+            })
+            .collect();
+        let mut times = Vec::new();
+        let mut fronts_used = 0;
+        for _ in 0..args.repeat.max(1) {
+            let t = Instant::now();
+            let kept = survival(&pop, n / 2);
+            times.push(t.elapsed().as_secs_f64());
+            fronts_used = kept.rank.last().map_or(0, |r| r + 1);
+        }
+        times.sort_by(f64::total_cmp);
+        let wall = times[times.len() / 2];
+        eprintln!(
+            "survival {n:>8} candidates × {} objectives  {wall:>9.4} s  ({fronts_used} fronts)",
+            args.objectives
+        );
+        lines.push(format!(
+            "{n},{},{},{fronts_used},{wall:.6}",
+            args.objectives,
+            n / 2
+        ));
+    }
+    write_table(&lines, args)
 }

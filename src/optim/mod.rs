@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod mopso;
 pub mod nsga2;
 pub mod pareto;
+pub mod sorting;
 
 use crate::error::Result;
 

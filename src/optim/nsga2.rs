@@ -5,7 +5,8 @@
 //! call per generation.
 
 use super::checkpoint::{self, EvaluationBits, RngState};
-use super::pareto::{crowding_distance, feasible_front, non_dominated_sort};
+use super::pareto::{crowding_distance, feasible_front};
+use super::sorting::sort_fronts;
 use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -219,6 +220,7 @@ pub fn run(
         // Offspring identical to a parent or an earlier child are redrawn (up to 100 tries),
         // as pymoo's NSGA-II does: duplicates waste evaluations and crowd the front.
         let mut tries = 0;
+        let mut seen: std::collections::HashSet<Vec<u64>> = xs.iter().map(|x| bit_key(x)).collect();
         while child_x.len() < s.pop {
             let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
             let pair: Vec<(Vec<f64>, Option<Vec<bool>>)> = match s.encoding {
@@ -256,8 +258,10 @@ pub fn run(
                 }
             };
             for (x, c) in pair {
-                let duplicate = xs.contains(&x) || child_x.contains(&x);
+                let key = bit_key(&x);
+                let duplicate = seen.contains(&key);
                 if child_x.len() < s.pop && (!duplicate || tries >= 100) {
+                    seen.insert(key);
                     child_x.push(x);
                     child_c.extend(c);
                 } else if duplicate {
@@ -275,30 +279,11 @@ pub fn run(
         all_e.extend(child_e);
         let mut all_c = std::mem::take(&mut chroms);
         all_c.extend(child_c);
-        // Survivors keep the rank and crowding distance of the combined sort (Deb's code
-        // and pymoo do the same): the tournament needs no second sort.
-        let mut chosen = Vec::with_capacity(s.pop);
-        let (mut next_rank, mut next_crowd) =
-            (Vec::with_capacity(s.pop), Vec::with_capacity(s.pop));
-        for (r, front) in non_dominated_sort(&all_e).into_iter().enumerate() {
-            let d = crowding_distance(&all_e, &front);
-            if chosen.len() + front.len() <= s.pop {
-                chosen.extend(&front);
-                next_rank.extend(std::iter::repeat_n(r, front.len()));
-                next_crowd.extend(d);
-            } else {
-                let mut order: Vec<usize> = (0..front.len()).collect();
-                order.sort_by(|&a, &b| d[b].total_cmp(&d[a]));
-                for i in order.into_iter().take(s.pop - chosen.len()) {
-                    chosen.push(front[i]);
-                    next_rank.push(r);
-                    next_crowd.push(d[i]);
-                }
-            }
-            if chosen.len() == s.pop {
-                break;
-            }
-        }
+        let Survivors {
+            chosen,
+            rank: next_rank,
+            crowd: next_crowd,
+        } = survival(&all_e, s.pop);
         xs = chosen.iter().map(|&i| all_x[i].clone()).collect();
         evals = chosen.iter().map(|&i| all_e[i].clone()).collect();
         if s.encoding == Encoding::Binary {
@@ -340,10 +325,59 @@ pub fn run(
     })
 }
 
+/// The members that survive an NSGA-II generation, with their tournament keys.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Survivors {
+    /// Indices into the candidates, best fronts first.
+    pub chosen: Vec<usize>,
+    /// Front index of each survivor in the candidates' sort (0 best).
+    pub rank: Vec<usize>,
+    /// Crowding distance of each survivor within its front.
+    pub crowd: Vec<f64>,
+}
+
+/// (μ+λ) survival: `n` of `candidates`, best fronts first, the last front that does not fit
+/// cut by crowding distance (largest first). Survivors keep the rank and crowding distance of
+/// the combined sort (Deb's code and pymoo do the same), so the tournament needs no second
+/// sort. O(N·M) memory; the sort is [`sort_fronts`].
+pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
+    let mut out = Survivors {
+        chosen: Vec::with_capacity(n),
+        rank: Vec::with_capacity(n),
+        crowd: Vec::with_capacity(n),
+    };
+    for (r, front) in sort_fronts(candidates).into_iter().enumerate() {
+        if out.chosen.len() == n {
+            break;
+        }
+        let d = crowding_distance(candidates, &front);
+        if out.chosen.len() + front.len() <= n {
+            out.chosen.extend(&front);
+            out.rank.extend(std::iter::repeat_n(r, front.len()));
+            out.crowd.extend(d);
+        } else {
+            let mut order: Vec<usize> = (0..front.len()).collect();
+            order.sort_by(|&a, &b| d[b].total_cmp(&d[a]));
+            for i in order.into_iter().take(n - out.chosen.len()) {
+                out.chosen.push(front[i]);
+                out.rank.push(r);
+                out.crowd.push(d[i]);
+            }
+        }
+    }
+    out
+}
+
+/// A variable vector as bit patterns, for duplicate detection by hashing: equal keys exactly
+/// when the vectors are `==` (adding 0.0 turns -0.0 into 0.0).
+fn bit_key(x: &[f64]) -> Vec<u64> {
+    x.iter().map(|v| (v + 0.0).to_bits()).collect()
+}
+
 fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
     let mut rank = vec![0; evals.len()];
     let mut crowd = vec![0.0; evals.len()];
-    for (r, front) in non_dominated_sort(evals).iter().enumerate() {
+    for (r, front) in sort_fronts(evals).iter().enumerate() {
         let d = crowding_distance(evals, front);
         for (k, &i) in front.iter().enumerate() {
             rank[i] = r;

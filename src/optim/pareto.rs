@@ -62,7 +62,8 @@ pub fn constrained_compare(a: &Evaluation, b: &Evaluation) -> i8 {
 }
 
 /// Fast non-dominated sort (Deb et al. 2002) under constraint-domination: the fronts, best
-/// first, as indices into `pop`.
+/// first, as indices into `pop`. O(N²) time and memory: the oracle that
+/// [`super::sorting::sort_fronts`], which the optimisers use, is tested against.
 pub fn non_dominated_sort(pop: &[Evaluation]) -> Vec<Vec<usize>> {
     let n = pop.len();
     let mut dominated_by_me: Vec<Vec<usize>> = vec![Vec::new(); n];
@@ -127,16 +128,15 @@ pub fn crowding_distance(pop: &[Evaluation], front: &[usize]) -> Vec<f64> {
     dist
 }
 
-/// Indices of the feasible, finite, non-dominated members of `pop`.
+/// Indices of the feasible, finite, non-dominated members of `pop`, ascending.
 pub fn feasible_front(pop: &[Evaluation]) -> Vec<usize> {
     let ok: Vec<usize> = (0..pop.len()).filter(|&i| pop[i].is_feasible()).collect();
-    ok.iter()
-        .copied()
-        .filter(|&i| {
-            !ok.iter()
-                .any(|&j| j != i && dominates(&pop[j].objectives, &pop[i].objectives))
-        })
-        .collect()
+    let mut front = super::sorting::objective_fronts(pop, ok)
+        .into_iter()
+        .next()
+        .unwrap_or_default();
+    front.sort_unstable();
+    front
 }
 
 /// Hypervolume of `points` (minimisation) dominated up to `reference`. Exact for 1–3

@@ -1,0 +1,330 @@
+//! Non-dominated sorting that scales: O(N·M) memory and, under Deb's constraint-domination,
+//! the same fronts as the pairwise fast non-dominated sort ([`super::pareto::non_dominated_sort`],
+//! kept as the test oracle).
+//!
+//! - Feasible solutions are ranked by their objectives, infeasible ones after them by
+//!   violation (equal violations share a front), as constraint-domination orders them.
+//! - Two objectives: a sweep in lexicographic order with a binary search over the fronts'
+//!   last members, O(N log N) (Jensen 2003).
+//! - More objectives: in lexicographic order no solution can dominate one before it, so each
+//!   solution joins the first front none of whose members dominates it, found by binary
+//!   search as in ENS-BS (Zhang, Tian, Cheng & Jin 2015). The dominators of each solution are
+//!   found word-parallel as bit sets (intersections of per-objective prefixes), in batches and
+//!   in parallel: O(M·N²/64) word operations whatever the front structure. ENS's member-by-
+//!   member test degrades to O(M·N²) comparisons when a few fronts hold everything, which is
+//!   what random many-objective populations look like (40 000 points in 7 objectives make 3
+//!   fronts).
+//! - Identical objective vectors never dominate each other and so share a front.
+
+use super::Evaluation;
+use std::cmp::Ordering;
+
+/// The fronts of `pop` under constraint-domination, best first, as indices into `pop`, each
+/// front in ascending index order.
+pub fn sort_fronts(pop: &[Evaluation]) -> Vec<Vec<usize>> {
+    let (feasible, infeasible): (Vec<usize>, Vec<usize>) =
+        (0..pop.len()).partition(|&i| pop[i].is_feasible());
+    let mut fronts = objective_fronts(pop, feasible);
+    fronts.extend(violation_fronts(pop, infeasible));
+    for f in &mut fronts {
+        f.sort_unstable();
+    }
+    fronts
+}
+
+/// The front index (rank) of every member of `pop`, 0 best, from [`sort_fronts`].
+pub fn ranks(fronts: &[Vec<usize>], n: usize) -> Vec<usize> {
+    let mut rank = vec![0; n];
+    for (r, front) in fronts.iter().enumerate() {
+        for &i in front {
+            rank[i] = r;
+        }
+    }
+    rank
+}
+
+/// Fronts of infeasible solutions: ascending violation, equal violations together.
+fn violation_fronts(pop: &[Evaluation], mut idx: Vec<usize>) -> Vec<Vec<usize>> {
+    idx.sort_by(|&a, &b| pop[a].violation.total_cmp(&pop[b].violation));
+    let mut fronts: Vec<Vec<usize>> = Vec::new();
+    let mut last = f64::NAN;
+    for i in idx {
+        let v = pop[i].violation;
+        // total_cmp keeps NaN after +∞; equal bit patterns (∞ with ∞) share a front.
+        if fronts.is_empty() || v.total_cmp(&last) != Ordering::Equal {
+            fronts.push(Vec::new());
+            last = v;
+        }
+        fronts.last_mut().expect("pushed above").push(i);
+    }
+    fronts
+}
+
+fn lexicographic(a: &[f64], b: &[f64]) -> Ordering {
+    for (x, y) in a.iter().zip(b) {
+        // + 0.0 makes -0.0 equal to 0.0, as `<=` in dominance has it.
+        match (x + 0.0).total_cmp(&(y + 0.0)) {
+            Ordering::Equal => continue,
+            other => return other,
+        }
+    }
+    Ordering::Equal
+}
+
+/// Non-dominated fronts of `idx` by plain Pareto dominance of the objectives.
+pub fn objective_fronts(pop: &[Evaluation], mut idx: Vec<usize>) -> Vec<Vec<usize>> {
+    if idx.is_empty() {
+        return Vec::new();
+    }
+    let m = pop[idx[0]].objectives.len();
+    idx.sort_by(|&a, &b| lexicographic(&pop[a].objectives, &pop[b].objectives));
+    if m <= 2 {
+        sweep_2d(pop, &idx)
+    } else {
+        bitset_fronts(pop, &idx, m)
+    }
+}
+
+/// Two objectives, `idx` in lexicographic order: front k dominates p iff its last member q
+/// (the smallest f2 so far) has q.f2 < p.f2, or q.f2 == p.f2 with q.f1 < p.f1.
+fn sweep_2d(pop: &[Evaluation], idx: &[usize]) -> Vec<Vec<usize>> {
+    let mut fronts: Vec<Vec<usize>> = Vec::new();
+    let mut last: Vec<[f64; 2]> = Vec::new();
+    let at = |i: usize| {
+        let o = &pop[i].objectives;
+        [o[0], if o.len() > 1 { o[1] } else { 0.0 }]
+    };
+    for &i in idx {
+        let p = at(i);
+        let dominated_by = |q: &[f64; 2]| q[1] < p[1] || (q[1] == p[1] && q[0] < p[0]);
+        // First front whose last member does not dominate p.
+        let k = last.partition_point(dominated_by);
+        if k == fronts.len() {
+            fronts.push(vec![i]);
+            last.push(p);
+        } else {
+            fronts[k].push(i);
+            last[k] = p;
+        }
+    }
+    fronts
+}
+
+/// Bits per word of the dominator sets.
+const WORD: usize = 64;
+
+/// Dominator sets of `b` consecutive solutions (in lexicographic order) at a time: `b·N/64`
+/// words, so memory stays O(N) however large N grows.
+fn batch_size(n: usize) -> usize {
+    (n / 32).clamp(256, 4096)
+}
+
+/// Word-parallel sort for three or more objectives, `idx` in lexicographic order. Solutions
+/// are relabelled by their lexicographic position, so "q precedes p" is "bit q < bit p".
+/// For each solution p, `D(p)` = ⋂ₖ {q : q_k ≤ p_k} over objectives k ≥ 1, restricted to the
+/// solutions before p's group of identical vectors (only they can dominate p); each
+/// {q : q_k ≤ p_k} is a prefix of objective k's order, built by one sweep per batch. Then, in
+/// lexicographic order, p joins the first front with no member in `D(p)` (binary search, as
+/// in ENS-BS: a dominator in front k+1 implies one in front k). O(M·N²/64) word operations,
+/// in parallel over batches; identical vectors share a front.
+fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>> {
+    use rayon::prelude::*;
+    let n = idx.len();
+    let obj = |pos: usize, k: usize| pop[idx[pos]].objectives[k] + 0.0;
+    // First lexicographic position of each solution's group of identical vectors.
+    let mut same_start = vec![0usize; n];
+    for pos in 1..n {
+        let same = pop[idx[pos]].objectives == pop[idx[pos - 1]].objectives;
+        same_start[pos] = if same { same_start[pos - 1] } else { pos };
+    }
+    // Per objective k ≥ 1: positions sorted by objective k, and for each position the index
+    // in that order of the last solution with an equal value (so q_k ≤ p_k ⟺ at[q] ≤ end[p]).
+    let orders: Vec<(Vec<u32>, Vec<u32>)> = (1..m)
+        .into_par_iter()
+        .map(|k| {
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            order.sort_by(|&a, &b| obj(a as usize, k).total_cmp(&obj(b as usize, k)));
+            let mut end = vec![0u32; n];
+            let mut t = n;
+            while t > 0 {
+                let last = t - 1;
+                let v = obj(order[last] as usize, k);
+                let mut first = last;
+                while first > 0 && obj(order[first - 1] as usize, k).total_cmp(&v).is_eq() {
+                    first -= 1;
+                }
+                for &p in &order[first..=last] {
+                    end[p as usize] = last as u32;
+                }
+                t = first;
+            }
+            (order, end)
+        })
+        .collect();
+    let b = batch_size(n);
+    let batches: Vec<(usize, usize)> = (0..n).step_by(b).map(|s| (s, (s + b).min(n))).collect();
+    let group = rayon::current_num_threads().max(1);
+    let mut fronts: Vec<Vec<usize>> = Vec::new();
+    // Each front's members as a bit set over lexicographic positions.
+    let mut members: Vec<Vec<u64>> = Vec::new();
+    let words_all = n.div_ceil(WORD);
+    for chunk in batches.chunks(group) {
+        let dominators: Vec<Vec<Vec<u64>>> = chunk
+            .par_iter()
+            .map(|&(s, e)| batch_dominators(s, e, &same_start, &orders))
+            .collect();
+        for (&(s, e), dom) in chunk.iter().zip(dominators) {
+            for pos in s..e {
+                let d = &dom[pos - s];
+                let hits = |f: &Vec<u64>| d.iter().zip(f).any(|(a, b)| a & b != 0);
+                // First front none of whose members is in D(pos).
+                let (mut lo, mut hi) = (0, fronts.len());
+                while lo < hi {
+                    let mid = (lo + hi) / 2;
+                    if hits(&members[mid]) {
+                        lo = mid + 1;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                if lo == fronts.len() {
+                    fronts.push(Vec::new());
+                    members.push(vec![0; words_all]);
+                }
+                fronts[lo].push(idx[pos]);
+                members[lo][pos / WORD] |= 1 << (pos % WORD);
+            }
+        }
+    }
+    fronts
+}
+
+/// `D(p)` for the lexicographic positions `s..e`: one bit set per position, each as long as
+/// needed to cover the positions before its group of identical vectors.
+fn batch_dominators(
+    s: usize,
+    e: usize,
+    same_start: &[usize],
+    orders: &[(Vec<u32>, Vec<u32>)],
+) -> Vec<Vec<u64>> {
+    // Bits below same_start[p]: full words, then a partial one.
+    let mut dom: Vec<Vec<u64>> = (s..e)
+        .map(|p| {
+            let limit = same_start[p];
+            let mut d = vec![u64::MAX; limit.div_ceil(WORD)];
+            if !limit.is_multiple_of(WORD) {
+                *d.last_mut().expect("limit > 0") = (1u64 << (limit % WORD)) - 1;
+            }
+            d
+        })
+        .collect();
+    let words = e.div_ceil(WORD);
+    let mut prefix = vec![0u64; words];
+    let mut batch: Vec<(u32, usize)> = Vec::with_capacity(e - s);
+    for (order, end) in orders {
+        prefix.iter_mut().for_each(|w| *w = 0);
+        batch.clear();
+        batch.extend((s..e).filter(|&p| same_start[p] > 0).map(|p| (end[p], p)));
+        batch.sort_unstable();
+        let mut t = 0usize;
+        for &(end_p, p) in &batch {
+            // Grow the prefix of objective k's order to its position end[p].
+            while t <= end_p as usize {
+                let q = order[t] as usize;
+                if q < e {
+                    prefix[q / WORD] |= 1 << (q % WORD);
+                }
+                t += 1;
+            }
+            for (a, w) in dom[p - s].iter_mut().zip(&prefix) {
+                *a &= *w;
+            }
+        }
+    }
+    dom
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optim::pareto::non_dominated_sort;
+    use proptest::prelude::*;
+
+    fn ev(obj: Vec<f64>, violation: f64) -> Evaluation {
+        Evaluation {
+            objectives: obj,
+            violation,
+        }
+    }
+
+    /// Both sorts give every member the same rank.
+    fn same_ranks(pop: &[Evaluation]) -> Result<(), TestCaseError> {
+        let fast = sort_fronts(pop);
+        let oracle = non_dominated_sort(pop);
+        prop_assert_eq!(fast.len(), oracle.len());
+        prop_assert_eq!(ranks(&fast, pop.len()), ranks(&oracle, pop.len()));
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        /// Coarse integer objectives give many ties and duplicate vectors; violation 0 on
+        /// about half, with repeated violation values among the rest.
+        #[test]
+        fn agrees_with_the_pairwise_sort(
+            m in 2usize..=8,
+            rows in proptest::collection::vec((proptest::collection::vec(0u8..5, 8), 0u8..6), 1..120),
+        ) {
+            let pop: Vec<Evaluation> = rows
+                .iter()
+                .map(|(o, v)| {
+                    let violation = if *v < 3 { 0.0 } else { (*v - 2) as f64 * 0.5 };
+                    ev(o[..m].iter().map(|&x| x as f64).collect(), violation)
+                })
+                .collect();
+            same_ranks(&pop)?;
+        }
+
+        #[test]
+        fn agrees_on_continuous_points(
+            m in 2usize..=8,
+            rows in proptest::collection::vec(proptest::collection::vec(-1.0f64..1.0, 8), 1..200),
+        ) {
+            let pop: Vec<Evaluation> = rows.iter().map(|o| ev(o[..m].to_vec(), 0.0)).collect();
+            same_ranks(&pop)?;
+        }
+    }
+
+    /// Populations larger than a batch of dominator sets, with ties and duplicates.
+    #[test]
+    fn agrees_across_batches() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for (n, m, levels) in [(3000, 3, 12u32), (2500, 5, 4), (1200, 7, 1000)] {
+            let pop: Vec<Evaluation> = (0..n)
+                .map(|_| {
+                    let o = (0..m).map(|_| rng.random_range(0..levels) as f64).collect();
+                    let v = if rng.random_bool(0.8) {
+                        0.0
+                    } else {
+                        rng.random_range(1..4) as f64
+                    };
+                    ev(o, v)
+                })
+                .collect();
+            assert!(n > batch_size(n));
+            same_ranks(&pop).unwrap();
+        }
+    }
+
+    #[test]
+    fn infinite_violations_share_the_last_front() {
+        let pop = vec![
+            ev(vec![1.0, 1.0], f64::INFINITY),
+            ev(vec![0.0, 0.0], 0.5),
+            ev(vec![2.0, 2.0], f64::INFINITY),
+            ev(vec![5.0, 5.0], 0.0),
+        ];
+        assert_eq!(sort_fronts(&pop), vec![vec![3], vec![1], vec![0, 2]]);
+    }
+}
