@@ -109,6 +109,9 @@ pub struct OptimiserArgs {
     /// Seed of the optimiser's ChaCha stream.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// MOPSO-CD archive capacity (default: the config's, 100).
+    #[arg(long, value_name = "N")]
+    pub archive: Option<usize>,
     /// NSGA-II encoding: real (SBX + polynomial mutation) or binary (the paper's 51 bits).
     #[arg(long, value_enum)]
     pub encoding: Option<EncodingArg>,

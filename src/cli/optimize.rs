@@ -189,7 +189,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
                 pop,
                 generations,
                 seed,
-                100,
+                opt.archive.unwrap_or(100),
                 opt,
                 opt.encoding.map_or(Encoding::Real, Encoding::from),
                 opt.constraints
@@ -291,7 +291,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         pop,
         generations,
         seed,
-        o.archive,
+        opt.archive.unwrap_or(o.archive),
         opt,
         encoding,
         constraints,

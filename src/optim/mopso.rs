@@ -12,7 +12,8 @@
 //! the paper's penalty function is asked for.
 
 use super::checkpoint::{self, EvaluationBits, RngState};
-use super::pareto::{constrained_dominates, crowding_distance, dominates};
+use super::pareto::{constrained_dominates, crowding_distance};
+use super::sorting::objective_fronts;
 use super::{
     check_resume, ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem,
 };
@@ -20,6 +21,7 @@ use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
 
 #[derive(Clone, Debug)]
 pub struct MopsoSettings {
@@ -81,58 +83,67 @@ struct Archive {
 }
 
 impl Archive {
-    /// Offers a solution; keeps the archive feasible, non-dominated and within capacity.
-    fn offer(
+    /// Offers a whole swarm at once: feasible newcomers whose objective vectors are new join,
+    /// the archive keeps its non-dominated members (one sort of the union, not a test of each
+    /// newcomer against every member), and while it is over capacity a random member of its
+    /// most crowded 10 % is dropped, as MOPSO-CD does, in rounds of at most that 10 % with the
+    /// crowding recomputed between rounds. Sub-quadratic for any archive and swarm size.
+    fn update(
         &mut self,
-        x: &[f64],
-        cmp: &Evaluation,
-        raw: &Evaluation,
+        x: &[Vec<f64>],
+        cmp: &[Evaluation],
+        raw: &[Evaluation],
         capacity: usize,
         rng: &mut ChaCha8Rng,
     ) {
-        if !cmp.is_feasible() {
-            return;
+        let key = |e: &Evaluation| -> Vec<u64> {
+            e.objectives.iter().map(|v| (v + 0.0).to_bits()).collect()
+        };
+        let mut seen: HashSet<Vec<u64>> = self.cmp.iter().map(key).collect();
+        let before = self.cmp.len();
+        for i in 0..x.len() {
+            if cmp[i].is_feasible() && seen.insert(key(&cmp[i])) {
+                self.x.push(x[i].clone());
+                self.cmp.push(cmp[i].clone());
+                self.raw.push(raw[i].clone());
+            }
         }
-        if self
-            .cmp
-            .iter()
-            .any(|a| dominates(&a.objectives, &cmp.objectives) || a.objectives == cmp.objectives)
-        {
-            return;
+        if self.cmp.len() > before {
+            let all: Vec<usize> = (0..self.cmp.len()).collect();
+            let mut keep = objective_fronts(&self.cmp, all)
+                .into_iter()
+                .next()
+                .unwrap_or_default();
+            keep.sort_unstable();
+            self.retain(&keep);
         }
-        let keep: Vec<bool> = self
-            .cmp
-            .iter()
-            .map(|a| !dominates(&cmp.objectives, &a.objectives))
-            .collect();
-        let mut i = 0;
-        self.x.retain(|_| {
-            i += 1;
-            keep[i - 1]
-        });
-        let mut i = 0;
-        self.cmp.retain(|_| {
-            i += 1;
-            keep[i - 1]
-        });
-        let mut i = 0;
-        self.raw.retain(|_| {
-            i += 1;
-            keep[i - 1]
-        });
-        if self.x.len() >= capacity {
-            // Replace a random member of the most crowded 10 %.
+        while self.cmp.len() > capacity {
             let order = self.by_crowding();
             let bottom = (order.len() / 10).max(1);
-            let victim = order[order.len() - 1 - rng.random_range(0..bottom)];
-            self.x[victim] = x.to_vec();
-            self.cmp[victim] = cmp.clone();
-            self.raw[victim] = raw.clone();
-        } else {
-            self.x.push(x.to_vec());
-            self.cmp.push(cmp.clone());
-            self.raw.push(raw.clone());
+            let excess = (self.cmp.len() - capacity).min(bottom);
+            let mut pool = order[order.len() - bottom..].to_vec();
+            // `excess` distinct victims, uniformly from the pool (partial Fisher–Yates).
+            for k in 0..excess {
+                let j = rng.random_range(k..pool.len());
+                pool.swap(k, j);
+            }
+            let mut victim = vec![false; self.cmp.len()];
+            for &v in &pool[..excess] {
+                victim[v] = true;
+            }
+            let keep: Vec<usize> = (0..self.cmp.len()).filter(|&i| !victim[i]).collect();
+            self.retain(&keep);
         }
+    }
+
+    /// Keeps the members at `keep` (ascending indices).
+    fn retain(&mut self, keep: &[usize]) {
+        self.x = keep
+            .iter()
+            .map(|&i| std::mem::take(&mut self.x[i]))
+            .collect();
+        self.cmp = keep.iter().map(|&i| self.cmp[i].clone()).collect();
+        self.raw = keep.iter().map(|&i| self.raw[i].clone()).collect();
     }
 
     /// Archive indices, least crowded (largest distance) first.
@@ -229,9 +240,7 @@ pub fn run(
                     cmp: Vec::new(),
                     raw: Vec::new(),
                 };
-                for i in 0..s.pop {
-                    archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
-                }
+                archive.update(&x, &cur, &raw, s.archive, &mut rng);
                 let mut best = Vec::new();
                 let mut stats = archive_stats(&archive, 0, s.pop, &mut best);
                 stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
@@ -283,8 +292,8 @@ pub fn run(
         let raw = problem.evaluate(&x)?;
         used += s.pop;
         let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
+        archive.update(&x, &cur, &raw, s.archive, &mut rng);
         for i in 0..s.pop {
-            archive.offer(&x[i], &cur[i], &raw[i], s.archive, &mut rng);
             let replace = if constrained_dominates(&cur[i], &pbest[i]) {
                 true
             } else if constrained_dominates(&pbest[i], &cur[i]) {

@@ -1,0 +1,225 @@
+#!/usr/bin/env python3
+"""ridepop's optimisers side by side with pymoo's, in one run on one machine.
+
+Sections (run all, or name some):
+  zdt1      NSGA-II on ZDT1, pop 1 000 / 4 000 / 16 000 x 10 generations: wall time, RSS
+  survival  NSGA-II survival (sort + crowding + truncation to half) of random candidates
+  nsga3     NSGA-III IGD and time on DTLZ1/DTLZ2 at the issue's settings, several seeds
+  mopso     MOPSO-CD median hypervolume against pymoo NSGA-II's on CONSTR/TNK/BNH/SRN
+
+Usage: python3 benches/pymoo_compare.py [--ridepop target/release/ridepop] [--seeds 1-11]
+       [--quick] [section ...]
+Needs: pip install pymoo (numpy comes with it). Build ridepop first: cargo build --release.
+Both sides' fronts are scored with pymoo's own IGD/HV indicators against the same reference
+sets, so the numbers compare like for like. Ratios are ridepop / pymoo.
+"""
+
+import argparse
+import csv
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def ridepop_run(exe, args):
+    """Runs ridepop; returns (wall seconds, peak RSS in MB). The RSS comes from GNU time
+    when it is installed (a fork of this Python would otherwise count its own pages)."""
+    with tempfile.NamedTemporaryFile("r") as rss_file:
+        wrap = ["/usr/bin/time", "-f", "%M", "-o", rss_file.name] if os.path.exists("/usr/bin/time") else []
+        t = time.perf_counter()
+        subprocess.run(wrap + [exe] + args + ["--quiet"], check=True, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - t
+        text = rss_file.read().strip()
+    return wall, (float(text.splitlines()[-1]) / 1024.0 if text else float("nan"))
+
+
+def read_front(path, m):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return np.array([[float(r[f"f{k + 1}"]) for k in range(m)] for r in rows]).reshape(-1, m)
+
+
+def section_zdt1(exe, quick):
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.optimize import minimize
+    from pymoo.problems import get_problem
+
+    print("\n## NSGA-II on ZDT1, 10 generations (wall s; ridepop = whole process)")
+    print("| pop | ridepop s | ridepop RSS MB | pymoo s | pymoo / ridepop |")
+    print("|---|---|---|---|---|")
+    pops = [1000, 4000] if quick else [1000, 4000, 16000]
+    for pop in pops:
+        wall, rss = ridepop_run(
+            exe, ["problem", "zdt1", "--algorithm", "nsga2", "--pop", str(pop), "--generations", "10"]
+        )
+        t = time.perf_counter()
+        minimize(get_problem("zdt1"), NSGA2(pop_size=pop), ("n_gen", 10), seed=1, verbose=False)
+        py = time.perf_counter() - t
+        print(f"| {pop} | {wall:.3f} | {rss:.0f} | {py:.2f} | {py / wall:.0f}x |", flush=True)
+
+
+def section_survival(exe, quick):
+    from pymoo.algorithms.moo.nsga2 import RankAndCrowding
+    from pymoo.core.population import Population
+    from pymoo.core.problem import Problem
+
+    sizes = [10000, 40000] if quick else [10000, 40000, 160000]
+    out = subprocess.run(
+        [exe, "bench", "--survival", ",".join(map(str, sizes)), "--objectives", "7", "--repeat", "3"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    ours = {int(r["candidates"]): float(r["wall_s"]) for r in csv.DictReader(out.splitlines())}
+    print("\n## NSGA-II survival of N random candidates, 7 objectives, to N/2 (s)")
+    print("| candidates | ridepop s | pymoo s | pymoo / ridepop |")
+    print("|---|---|---|---|")
+    for n in sizes:
+        if n > 40000:
+            print(f"| {n} | {ours[n]:.4f} | not run (quadratic) | |", flush=True)
+            continue
+        rng = np.random.default_rng(7)
+        F = rng.random((n, 7))
+        pop = Population.new("F", F, "CV", np.zeros((n, 1)), "G", np.zeros((n, 0)), "H", np.zeros((n, 0)))
+        t = time.perf_counter()
+        RankAndCrowding().do(Problem(n_var=1, n_obj=7), pop, n_survive=n // 2)
+        py = time.perf_counter() - t
+        print(f"| {n} | {ours[n]:.4f} | {py:.3f} | {py / ours[n]:.0f}x |", flush=True)
+
+
+NSGA3_CASES = [
+    # problem, M, pop, generations, partitions (the issue's settings, as in Deb & Jain 2014)
+    ("dtlz1", 3, 92, 400, 12),
+    ("dtlz2", 3, 92, 250, 12),
+    ("dtlz2", 5, 212, 350, 6),
+    ("dtlz2", 7, 212, 500, 4),
+]
+
+
+def section_nsga3(exe, seeds, quick):
+    from pymoo.algorithms.moo.nsga3 import NSGA3
+    from pymoo.indicators.igd import IGD
+    from pymoo.optimize import minimize
+    from pymoo.problems import get_problem
+    from pymoo.util.ref_dirs import get_reference_directions
+
+    print("\n## NSGA-III: median IGD over seeds against pymoo's Pareto front at the same directions")
+    print("| problem | M | pop × gen | P | ridepop IGD | pymoo IGD | ridepop s | pymoo s | pymoo / ridepop time |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    cases = NSGA3_CASES[:2] if quick else NSGA3_CASES
+    for name, m, pop, gens, parts in cases:
+        ref = get_reference_directions("das-dennis", m, n_partitions=parts)
+        problem = get_problem(name, n_obj=m)
+        indicator = IGD(problem.pareto_front(ref))
+        ours, theirs, t_ours, t_theirs = [], [], [], []
+        with tempfile.TemporaryDirectory() as d:
+            for seed in seeds:
+                out = os.path.join(d, "front.csv")
+                wall, _ = ridepop_run(exe, [
+                    "problem", name, "--objectives", str(m), "--algorithm", "nsga3",
+                    "--pop", str(pop), "--generations", str(gens), "--partitions", str(parts),
+                    "--seed", str(seed), "--out", out,
+                ])
+                ours.append(indicator(read_front(out, m)))
+                t_ours.append(wall)
+                t = time.perf_counter()
+                res = minimize(problem, NSGA3(ref_dirs=ref, pop_size=pop), ("n_gen", gens), seed=seed, verbose=False)
+                t_theirs.append(time.perf_counter() - t)
+                theirs.append(indicator(res.F))
+        mo, mt = statistics.median(ours), statistics.median(theirs)
+        to, tt = statistics.median(t_ours), statistics.median(t_theirs)
+        print(f"| {name.upper()} | {m} | {pop} × {gens} | {parts} | {mo:.5f} | {mt:.5f} | {to:.3f} | {tt:.2f} | {tt / to:.0f}x |", flush=True)
+
+
+def constrained_problems():
+    """CONSTR, TNK, BNH, SRN as ridepop defines them (src/problems/mod.rs), for pymoo."""
+    from pymoo.core.problem import ElementwiseProblem
+
+    def make(name, xl, xu, f, g, ref):
+        class P(ElementwiseProblem):
+            def __init__(self):
+                super().__init__(n_var=2, n_obj=2, n_ieq_constr=2, xl=np.array(xl), xu=np.array(xu))
+
+            def _evaluate(self, x, out, *args, **kwargs):
+                out["F"] = f(x)
+                out["G"] = g(x)
+
+        P.__name__ = name
+        return name, P(), np.array(ref)
+
+    return [
+        make("constr", [0.1, 0.0], [1.0, 5.0],
+             lambda x: [x[0], (1 + x[1]) / x[0]],
+             lambda x: [6 - (9 * x[0] + x[1]), 1 - (9 * x[0] - x[1])], [1.1, 10.0]),
+        make("tnk", [0.0, 0.0], [np.pi, np.pi],
+             lambda x: [x[0], x[1]],
+             lambda x: [-(x[0] ** 2 + x[1] ** 2 - 1 - 0.1 * np.cos(16 * np.arctan2(x[0], x[1]))),
+                        (x[0] - 0.5) ** 2 + (x[1] - 0.5) ** 2 - 0.5], [1.2, 1.2]),
+        make("bnh", [0.0, 0.0], [5.0, 3.0],
+             lambda x: [4 * x[0] ** 2 + 4 * x[1] ** 2, (x[0] - 5) ** 2 + (x[1] - 5) ** 2],
+             lambda x: [(x[0] - 5) ** 2 + x[1] ** 2 - 25, 7.7 - ((x[0] - 8) ** 2 + (x[1] + 3) ** 2)],
+             [150.0, 55.0]),
+        make("srn", [-20.0, -20.0], [20.0, 20.0],
+             lambda x: [2 + (x[0] - 2) ** 2 + (x[1] - 1) ** 2, 9 * x[0] - (x[1] - 1) ** 2],
+             lambda x: [x[0] ** 2 + x[1] ** 2 - 225, x[0] - 3 * x[1] + 10], [250.0, 20.0]),
+    ]
+
+
+def section_mopso(exe, seeds):
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.indicators.hv import HV
+    from pymoo.optimize import minimize
+
+    print("\n## MOPSO-CD (pop 100, archive 100, 100 iterations) against pymoo NSGA-II (100 × 100): median hypervolume")
+    print("| problem | ridepop MOPSO-CD | ridepop NSGA-II | pymoo NSGA-II | MOPSO-CD / pymoo | NSGA-II / pymoo |")
+    print("|---|---|---|---|---|---|")
+    for name, problem, ref in constrained_problems():
+        hv = HV(ref_point=ref)
+        scores = {"mopso-cd": [], "nsga2": []}
+        theirs = []
+        with tempfile.TemporaryDirectory() as d:
+            for seed in seeds:
+                for alg in scores:
+                    out = os.path.join(d, "front.csv")
+                    ridepop_run(exe, ["problem", name, "--algorithm", alg, "--seed", str(seed), "--out", out])
+                    front = read_front(out, 2)
+                    scores[alg].append(hv(front) if len(front) else 0.0)
+                res = minimize(problem, NSGA2(pop_size=100), ("n_gen", 100), seed=seed, verbose=False)
+                theirs.append(hv(res.F) if res.F is not None else 0.0)
+        mo, mn, mt = (statistics.median(v) for v in (scores["mopso-cd"], scores["nsga2"], theirs))
+        print(f"| {name.upper()} | {mo:.5f} | {mn:.5f} | {mt:.5f} | {mo / mt:.4f} | {mn / mt:.4f} |", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--ridepop", default="target/release/ridepop")
+    ap.add_argument("--seeds", default="1-11", help="seed range a-b (inclusive) or a comma list")
+    ap.add_argument("--quick", action="store_true", help="skip the largest cases")
+    ap.add_argument("sections", nargs="*", default=["zdt1", "survival", "nsga3", "mopso"])
+    a = ap.parse_args()
+    if "-" in a.seeds:
+        lo, hi = map(int, a.seeds.split("-"))
+        seeds = list(range(lo, hi + 1))
+    else:
+        seeds = [int(s) for s in a.seeds.split(",")]
+    import pymoo
+
+    print(f"pymoo {pymoo.__version__}, numpy {np.__version__}, {os.cpu_count()} cores, seeds {a.seeds}")
+    for s in a.sections:
+        if s == "zdt1":
+            section_zdt1(a.ridepop, a.quick)
+        elif s == "survival":
+            section_survival(a.ridepop, a.quick)
+        elif s == "nsga3":
+            section_nsga3(a.ridepop, seeds, a.quick)
+        elif s == "mopso":
+            section_mopso(a.ridepop, seeds)
+        else:
+            sys.exit(f"unknown section `{s}`: expected zdt1, survival, nsga3 or mopso")
+
+
+if __name__ == "__main__":
+    main()
