@@ -112,7 +112,9 @@ def section_nsga3(exe, seeds, quick):
     cases = NSGA3_CASES[:2] if quick else NSGA3_CASES
     for name, m, pop, gens, parts in cases:
         ref = get_reference_directions("das-dennis", m, n_partitions=parts)
-        problem = get_problem(name, n_obj=m)
+        # pymoo's defaults have 7 (DTLZ1) and 10 (DTLZ2) variables whatever M is; Deb & Jain's
+        # settings, and ridepop's, are M + 4 and M + 9.
+        problem = get_problem(name, n_var=m + (4 if name == "dtlz1" else 9), n_obj=m)
         indicator = IGD(problem.pareto_front(ref))
         ours, theirs, t_ours, t_theirs = [], [], [], []
         with tempfile.TemporaryDirectory() as d:
@@ -126,7 +128,9 @@ def section_nsga3(exe, seeds, quick):
                 ours.append(indicator(read_front(out, m)))
                 t_ours.append(wall)
                 t = time.perf_counter()
-                res = minimize(problem, NSGA3(ref_dirs=ref, pop_size=pop), ("n_gen", gens), seed=seed, verbose=False)
+                # n_gen counts the initial population in pymoo: gens + 1 gives the same
+                # number of offspring generations as ridepop's --generations.
+                res = minimize(problem, NSGA3(ref_dirs=ref, pop_size=pop), ("n_gen", gens + 1), seed=seed, verbose=False)
                 t_theirs.append(time.perf_counter() - t)
                 theirs.append(indicator(res.F))
         mo, mt = statistics.median(ours), statistics.median(theirs)

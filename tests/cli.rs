@@ -383,3 +383,97 @@ fn simulate_states_an_unstable_dt_once() {
     assert_eq!(err.matches("unstable").count(), 1, "{err}");
     assert!(err.contains("--dt 1.0e-3"), "{err}");
 }
+
+#[test]
+fn nsga3_on_dtlz2_writes_every_objective_and_names_its_directions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.csv");
+    ridepop()
+        .args([
+            "problem",
+            "dtlz2",
+            "--objectives",
+            "5",
+            "--algorithm",
+            "nsga3",
+            "--pop",
+            "40",
+            "--generations",
+            "10",
+            "--partitions",
+            "3",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("NSGA-III, 35 reference directions (--partitions 3)")
+                .and(predicate::str::contains("| f5 |")),
+        );
+    let text = fs::read_to_string(&out).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let expected: Vec<String> = (1..=14)
+        .map(|i| format!("x{i}"))
+        .chain((1..=5).map(|k| format!("f{k}")))
+        .collect();
+    assert_eq!(header, expected);
+}
+
+#[test]
+fn objectives_and_partitions_are_checked() {
+    ridepop()
+        .args(["problem", "zdt1", "--objectives", "3"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--objectives 3").and(predicate::str::contains("dtlz")));
+    ridepop()
+        .args(["problem", "dtlz1", "--objectives", "1"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("expected 2 to"));
+    ridepop()
+        .args([
+            "problem",
+            "dtlz2",
+            "--algorithm",
+            "nsga3",
+            "--partitions",
+            "0",
+        ])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("P1,P2"));
+    ridepop()
+        .args([
+            "problem",
+            "dtlz2",
+            "--objectives",
+            "20",
+            "--algorithm",
+            "nsga3",
+            "--partitions",
+            "30",
+        ])
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("reference directions").and(predicate::str::contains("limit")),
+        );
+}
+
+#[test]
+fn a_misspelt_algorithm_in_a_config_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(&dir, "c.toml", "[optimize]\nalgorithm = \"nsga-2\"\n");
+    ridepop()
+        .args(["optimize", "--config"])
+        .arg(&cfg)
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("optimize.algorithm")
+                .and(predicate::str::contains("nsga3"))
+                .and(predicate::str::contains("line 2")),
+        );
+}

@@ -4,7 +4,7 @@
 
 use ridepop::error::Result;
 use ridepop::optim::pareto::igd;
-use ridepop::optim::{mopso, nsga2, Control, Evaluation, Front, Problem};
+use ridepop::optim::{mopso, nsga2, nsga3, Control, Evaluation, Front, Problem};
 use ridepop::problems::TestProblem;
 
 fn nsga(p: &mut dyn Problem, pop: usize, generations: usize, seed: u64) -> Front {
@@ -211,6 +211,18 @@ fn resume_matches(algorithm: &str, p: TestProblem) {
                 |_| {},
             )
             .unwrap(),
+            "nsga3" => nsga3::run(
+                &mut prob,
+                &nsga3::Nsga3Settings {
+                    pop,
+                    generations,
+                    seed,
+                    ..Default::default()
+                },
+                control,
+                |_| {},
+            )
+            .unwrap(),
             _ => mopso::run(
                 &mut prob,
                 &mopso::MopsoSettings {
@@ -276,6 +288,93 @@ fn resume_matches(algorithm: &str, p: TestProblem) {
 fn resume_from_checkpoint_is_bit_identical() {
     resume_matches("nsga2", TestProblem::Srn);
     resume_matches("mopso-cd", TestProblem::Tnk);
+    resume_matches("nsga3", TestProblem::Dtlz2(3));
+    resume_matches("nsga3", TestProblem::Constr);
+}
+
+fn nsga3_front(p: TestProblem, pop: usize, generations: usize, seed: u64) -> Front {
+    nsga3::run(
+        &mut p.clone(),
+        &nsga3::Nsga3Settings {
+            pop,
+            generations,
+            seed,
+            ..Default::default()
+        },
+        &Control::default(),
+        |_| {},
+    )
+    .unwrap()
+}
+
+/// Deb & Jain's settings (pop 92, 12 partitions): the front lands on the analytic one.
+#[test]
+fn nsga3_reaches_the_dtlz_fronts() {
+    for (p, generations, limit) in [
+        (TestProblem::Dtlz1(3), 400, 0.03),
+        (TestProblem::Dtlz2(3), 250, 0.06),
+    ] {
+        let front = nsga3_front(p, 92, generations, 1);
+        let d = igd(&front.objectives(), &p.reference_front());
+        assert!(d < limit, "{p:?}: IGD {d}");
+        // Every member is close to the analytic surface (g ≈ 0).
+        for f in front.objectives() {
+            let level = match p {
+                TestProblem::Dtlz1(_) => f.iter().sum::<f64>() / 0.5,
+                _ => f.iter().map(|v| v * v).sum::<f64>().sqrt(),
+            };
+            assert!((level - 1.0).abs() < 0.02, "{p:?}: {f:?}");
+        }
+    }
+}
+
+/// On a many-objective problem NSGA-III spreads its front over the reference directions
+/// better than NSGA-II's crowding does, at the same budget.
+#[test]
+fn nsga3_beats_nsga2_on_dtlz2_with_five_objectives() {
+    let p = TestProblem::Dtlz2(5);
+    let reference = p.reference_front();
+    let three = igd(&nsga3_front(p, 212, 150, 2).objectives(), &reference);
+    let two = igd(&nsga(&mut p.clone(), 212, 150, 2).objectives(), &reference);
+    assert!(three < two, "NSGA-III {three} vs NSGA-II {two}");
+}
+
+#[test]
+fn nsga3_handles_constraints_and_returns_feasible_fronts() {
+    for p in [TestProblem::Constr, TestProblem::Tnk, TestProblem::Srn] {
+        let front = nsga3_front(p, 100, 100, 1);
+        assert!(front.x.len() > 10, "{p:?}");
+        assert!(front.evaluations.iter().all(Evaluation::is_feasible));
+        let d = igd(&front.objectives(), &p.reference_front());
+        let scale = match p {
+            TestProblem::Srn => 100.0,
+            TestProblem::Constr => 5.0,
+            _ => 1.0,
+        };
+        assert!(d < 0.05 * scale, "{p:?}: IGD {d}");
+    }
+}
+
+/// Large populations go through without quadratic memory (a 20 000-member NSGA-II
+/// generation on 7 objectives, a 5 000-particle swarm with a 5 000 archive).
+#[test]
+fn large_populations_and_archives_run() {
+    let p = TestProblem::Dtlz2(7);
+    let front = nsga(&mut p.clone(), 20_000, 2, 1);
+    assert!(front.x.len() > 1000);
+    let swarm = mopso::run(
+        &mut TestProblem::Zdt1,
+        &mopso::MopsoSettings {
+            pop: 5000,
+            archive: 5000,
+            generations: 3,
+            ..Default::default()
+        },
+        &Control::default(),
+        |_| {},
+    )
+    .unwrap();
+    assert!(!swarm.x.is_empty() && swarm.x.len() <= 5000);
 }
 
 #[test]

@@ -6,7 +6,7 @@ use crate::config::Config;
 use crate::error::Error;
 use crate::eval::{speed_is_valid, Backend, MAX_SPEED_KMH};
 use crate::model::{param_index, Params, PARAM_NAMES, PARAM_UNITS};
-use crate::optim::{nsga2::Encoding, Algorithm, ConstraintHandling};
+use crate::optim::{directions::Partitions, nsga2::Encoding, Algorithm, ConstraintHandling};
 use crate::output::report::Format;
 use crate::road::RoadKind;
 use anyhow::Result;
@@ -51,6 +51,7 @@ value_enum! {
         Nsga2,
         #[value(name = "mopso-cd")]
         MopsoCd,
+        Nsga3,
     }
 }
 
@@ -109,6 +110,10 @@ pub struct OptimiserArgs {
     /// Seed of the optimiser's ChaCha stream.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// NSGA-III reference directions: `P` partitions (Das–Dennis), or `P1,P2` for Deb & Jain's
+    /// two layers (default: the most directions that fit --pop).
+    #[arg(long, value_name = "P[,P2]", value_parser = parse_partitions)]
+    pub partitions: Option<Partitions>,
     /// MOPSO-CD archive capacity (default: the config's, 100).
     #[arg(long, value_name = "N")]
     pub archive: Option<usize>,
@@ -214,6 +219,21 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
         )));
     }
     Ok(speeds)
+}
+
+/// Parses `--partitions`: `12` or `3,2`.
+pub fn parse_partitions(text: &str) -> Result<Partitions, String> {
+    let num = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|&p| p >= 1)
+            .ok_or_else(|| format!("`{text}` is not valid: expected P or P1,P2 with integers >= 1"))
+    };
+    match text.split_once(',') {
+        Some((a, b)) => Ok(Partitions::Two(num(a)?, num(b)?)),
+        None => Ok(Partitions::One(num(text)?)),
+    }
 }
 
 /// Parses a seed list: `3`, `1,2,5` or an inclusive range `0..9`.

@@ -4,10 +4,12 @@
 
 use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
 use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
+use crate::optim::directions::Partitions;
 use crate::optim::nsga2::Encoding;
 use crate::optim::pareto::{hypervolume, igd};
 use crate::optim::{
-    mopso, nsga2, Algorithm, ConstraintHandling, Control, Front, GenerationStats, Problem,
+    directions, mopso, nsga2, nsga3, Algorithm, ConstraintHandling, Control, Front,
+    GenerationStats, Problem,
 };
 use crate::output::plot::{self, FrontFigure};
 use crate::output::report::{render_all, Format, Table};
@@ -116,6 +118,7 @@ fn run_algorithm(
     opt: &OptimiserArgs,
     encoding: Encoding,
     constraints: ConstraintHandling,
+    partitions: Option<Partitions>,
     monitor: &mut Monitor,
 ) -> Result<Front> {
     let control = Control {
@@ -124,6 +127,7 @@ fn run_algorithm(
         checkpoint: opt.checkpoint.clone(),
         checkpoint_every: opt.checkpoint_every,
         resume: opt.resume.clone(),
+        track_hypervolume: opt.history.is_some(),
     };
     let front = match algorithm {
         Algorithm::Nsga2 => nsga2::run(
@@ -151,8 +155,28 @@ fn run_algorithm(
             &control,
             |s| monitor.update(s),
         )?,
+        Algorithm::Nsga3 => nsga3::run(
+            problem,
+            &nsga3::Nsga3Settings {
+                pop,
+                generations,
+                seed,
+                partitions,
+                ..Default::default()
+            },
+            &control,
+            |s| monitor.update(s),
+        )?,
     };
     Ok(front)
+}
+
+fn nsga3_settings(pop: usize, partitions: Option<Partitions>) -> nsga3::Nsga3Settings {
+    nsga3::Nsga3Settings {
+        pop,
+        partitions,
+        ..Default::default()
+    }
 }
 
 /// Prints the summary line and the tables: all on stdout as markdown; for CSV and JSON the
@@ -168,7 +192,8 @@ fn print_report(summary: &str, tables: &[Table], format: Format) {
 
 /// `ridepop problem NAME`.
 pub fn problem(args: ProblemArgs) -> Result<()> {
-    let mut p = TestProblem::from_name(&args.name)?;
+    let mut p = TestProblem::from_name(&args.name, args.objectives)?;
+    let m = p.objectives();
     let opt = &args.opt;
     let (pop, generations, seed) = (
         opt.pop.unwrap_or(100),
@@ -194,6 +219,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
                 opt.encoding.map_or(Encoding::Real, Encoding::from),
                 opt.constraints
                     .map_or(ConstraintHandling::Feasibility, Into::into),
+                opt.partitions,
                 &mut monitor,
             );
             (front, start.elapsed().as_secs_f64())
@@ -210,7 +236,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
             .with_context(|| format!("cannot create {}", path.display()))?;
         let n = front.x.first().map_or(2, Vec::len);
         let mut header: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
-        header.extend(["f1".to_string(), "f2".to_string()]);
+        header.extend((1..=m).map(|k| format!("f{k}")));
         w.write_record(&header)?;
         for (x, e) in front.x.iter().zip(&front.evaluations) {
             w.write_record(x.iter().chain(&e.objectives).map(|v| format!("{v}")))?;
@@ -218,13 +244,27 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         w.flush()?;
     }
     let r = p.reference_point();
+    let hv_text = if hv.is_nan() {
+        format!("hypervolume – (exact for at most 3 objectives, here {m})")
+    } else {
+        let r: Vec<String> = r.iter().map(|v| v.to_string()).collect();
+        format!("hypervolume {hv:.6} (reference ({}))", r.join(", "))
+    };
+    let directions = match algorithm {
+        Algorithm::Nsga3 => {
+            let parts = nsga3::partitions_for(&p, &nsga3_settings(pop, opt.partitions));
+            format!(
+                ", {} reference directions (--partitions {parts})",
+                directions::count(m, parts)
+            )
+        }
+        _ => String::new(),
+    };
     let summary = format!(
-        "{} with {}, pop {pop} × {generations} generations, seed {seed}: front size {}, hypervolume {hv:.6} (reference ({}, {})), IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
+        "{} with {}{directions}, pop {pop} × {generations} generations, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
         p.name(),
         algorithm,
         objs.len(),
-        r[0],
-        r[1],
         front.evaluations_used,
         elapsed
     );
@@ -232,7 +272,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         format!("Table 2 view: {} objectives over the final front", p.name()),
         &["objective", "min", "max", "mean"],
     );
-    for k in 0..2 {
+    for k in 0..m {
         let v: Vec<f64> = objs.iter().map(|o| o[k]).collect();
         let (lo, hi) = v
             .iter()
@@ -295,6 +335,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         opt,
         encoding,
         constraints,
+        opt.partitions,
         &mut monitor,
     )?;
     let elapsed = start.elapsed().as_secs_f64();
@@ -426,8 +467,11 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
 
 #[derive(Args, Debug)]
 pub struct ProblemArgs {
-    /// constr, tnk, bnh, srn, zdt1, zdt2 or zdt3.
+    /// constr, tnk, bnh, srn, zdt1, zdt2, zdt3, dtlz1 or dtlz2.
     pub name: String,
+    /// Objectives of dtlz1/dtlz2 (default 3; M + 4 and M + 9 variables).
+    #[arg(long, value_name = "M")]
+    pub objectives: Option<usize>,
     #[command(flatten)]
     pub opt: OptimiserArgs,
 }

@@ -1,10 +1,12 @@
 //! Multi-objective optimisation over batch evaluation: the [`Problem`] interface (a whole
 //! population per call, so one backend call per generation), the optimisers' shared result
-//! and per-generation statistics, and the two algorithms.
+//! and per-generation statistics, and the algorithms (NSGA-II, NSGA-III, MOPSO-CD).
 
 pub mod checkpoint;
+pub mod directions;
 pub mod mopso;
 pub mod nsga2;
+pub mod nsga3;
 pub mod pareto;
 pub mod sorting;
 
@@ -67,9 +69,21 @@ pub struct Control {
     pub checkpoint_every: usize,
     /// Continue the run saved in this checkpoint.
     pub resume: Option<std::path::PathBuf>,
+    /// Compute each generation's hypervolume for [`GenerationStats`] (exact, up to 3
+    /// objectives; `--history` asks for it). Off, a generation does no O(N²) work for it.
+    pub track_hypervolume: bool,
 }
 
 impl Control {
+    /// The hypervolume reference point the statistics should use, if tracking is on.
+    pub fn hypervolume_reference(&self, problem: &dyn Problem) -> Option<Vec<f64>> {
+        if self.track_hypervolume {
+            problem.reference_point()
+        } else {
+            None
+        }
+    }
+
     /// Whether a limit other than the generation count has been reached.
     pub fn should_stop(&self, evaluations: usize, started: std::time::Instant) -> bool {
         self.max_evaluations.is_some_and(|m| evaluations >= m)
@@ -190,6 +204,9 @@ pub enum Algorithm {
     /// MOPSO-CD (Raquel & Naval 2005).
     #[serde(rename = "mopso-cd")]
     MopsoCd,
+    /// NSGA-III (Deb & Jain 2014).
+    #[serde(rename = "nsga3")]
+    Nsga3,
 }
 
 impl Algorithm {
@@ -198,6 +215,7 @@ impl Algorithm {
         match self {
             Self::Nsga2 => "nsga2",
             Self::MopsoCd => "mopso-cd",
+            Self::Nsga3 => "nsga3",
         }
     }
 }
@@ -208,6 +226,7 @@ impl std::fmt::Display for Algorithm {
         f.write_str(match self {
             Self::Nsga2 => "NSGA-II",
             Self::MopsoCd => "MOPSO-CD",
+            Self::Nsga3 => "NSGA-III",
         })
     }
 }

@@ -192,7 +192,7 @@ pub fn run(
     let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();
-    let reference = problem.reference_point();
+    let reference = control.hypervolume_reference(problem);
     let name = problem.name();
     let archive_stats = |archive: &Archive, t: usize, used: usize, best: &mut Vec<f64>| {
         let all: Vec<usize> = (0..archive.raw.len())

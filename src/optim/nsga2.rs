@@ -94,7 +94,7 @@ pub fn run(
     let (lo, hi) = problem.bounds();
     let n = lo.len();
     let bits = problem.bits();
-    let reference = problem.reference_point();
+    let reference = control.hypervolume_reference(problem);
     let encoding_name = format!("{:?}", s.encoding).to_lowercase();
     let decode = |chrom: &[bool]| -> Vec<f64> {
         let mut x = Vec::with_capacity(n);
@@ -370,7 +370,7 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
 
 /// A variable vector as bit patterns, for duplicate detection by hashing: equal keys exactly
 /// when the vectors are `==` (adding 0.0 turns -0.0 into 0.0).
-fn bit_key(x: &[f64]) -> Vec<u64> {
+pub(super) fn bit_key(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| (v + 0.0).to_bits()).collect()
 }
 
@@ -388,7 +388,7 @@ fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
 }
 
 /// Simulated binary crossover (Deb & Agrawal 1995) with bounds, as in Deb's NSGA-II code.
-fn sbx(
+pub(super) fn sbx(
     p1: &[f64],
     p2: &[f64],
     lo: &[f64],
@@ -430,7 +430,7 @@ fn sbx(
 }
 
 /// Polynomial mutation (Deb & Goyal 1996), bounded variant.
-fn polynomial_mutation(
+pub(super) fn polynomial_mutation(
     x: &mut [f64],
     lo: &[f64],
     hi: &[f64],

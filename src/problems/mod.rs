@@ -1,6 +1,7 @@
-//! The optimisation problems: the paper's constrained test problems (CONSTR, TNK, BNH, SRN)
-//! and ZDT1–ZDT3, each with a reference front built here, and the suspension problem of
-//! SPEC §6 that evaluates a population in one backend call.
+//! The optimisation problems: the paper's constrained test problems (CONSTR, TNK, BNH, SRN),
+//! ZDT1–ZDT3 and the scalable DTLZ1/DTLZ2 (any number of objectives), each with a reference
+//! front built here, and the suspension problem of SPEC §6 that evaluates a population in one
+//! backend call.
 
 pub mod suspension;
 
@@ -9,7 +10,7 @@ use crate::optim::pareto::non_dominated_2d;
 use crate::optim::{Evaluation, Problem};
 use std::f64::consts::PI;
 
-/// A two-objective test problem with known bounds, constraints and front.
+/// A test problem with known bounds, constraints and front.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TestProblem {
     Constr,
@@ -19,49 +20,99 @@ pub enum TestProblem {
     Zdt1,
     Zdt2,
     Zdt3,
+    /// DTLZ1 with M objectives and M + 4 variables: linear front Σ f = 1/2.
+    Dtlz1(usize),
+    /// DTLZ2 with M objectives and M + 9 variables: spherical front Σ f² = 1.
+    Dtlz2(usize),
 }
 
-pub const TEST_PROBLEMS: [&str; 7] = ["constr", "tnk", "bnh", "srn", "zdt1", "zdt2", "zdt3"];
+pub const TEST_PROBLEMS: [&str; 9] = [
+    "constr", "tnk", "bnh", "srn", "zdt1", "zdt2", "zdt3", "dtlz1", "dtlz2",
+];
+
+/// The most objectives a DTLZ problem may have here.
+pub const MAX_DTLZ_OBJECTIVES: usize = 30;
 
 impl TestProblem {
-    pub fn from_name(name: &str) -> Result<Self> {
-        Ok(match name.to_ascii_lowercase().as_str() {
-            "constr" => Self::Constr,
-            "tnk" => Self::Tnk,
-            "bnh" => Self::Bnh,
-            "srn" => Self::Srn,
-            "zdt1" => Self::Zdt1,
-            "zdt2" => Self::Zdt2,
-            "zdt3" => Self::Zdt3,
-            other => {
+    /// The problem called `name`; `objectives` is for the scalable DTLZ problems (default 3)
+    /// and must be 2 or absent for the others.
+    pub fn from_name(name: &str, objectives: Option<usize>) -> Result<Self> {
+        let scalable = |make: fn(usize) -> Self| -> Result<Self> {
+            let m = objectives.unwrap_or(3);
+            if !(2..=MAX_DTLZ_OBJECTIVES).contains(&m) {
                 return Err(Error::Invalid(format!(
-                    "unknown problem `{other}`: expected one of {}",
-                    TEST_PROBLEMS.join(", ")
-                )))
+                    "--objectives {m} is not valid for {name}: expected 2 to {MAX_DTLZ_OBJECTIVES}"
+                )));
             }
-        })
+            Ok(make(m))
+        };
+        let fixed = |p: Self| -> Result<Self> {
+            match objectives {
+                Some(m) if m != 2 => Err(Error::Invalid(format!(
+                    "--objectives {m} is not valid for {name}, which has 2 objectives; dtlz1 and dtlz2 take any number"
+                ))),
+                _ => Ok(p),
+            }
+        };
+        match name.to_ascii_lowercase().as_str() {
+            "constr" => fixed(Self::Constr),
+            "tnk" => fixed(Self::Tnk),
+            "bnh" => fixed(Self::Bnh),
+            "srn" => fixed(Self::Srn),
+            "zdt1" => fixed(Self::Zdt1),
+            "zdt2" => fixed(Self::Zdt2),
+            "zdt3" => fixed(Self::Zdt3),
+            "dtlz1" => scalable(Self::Dtlz1),
+            "dtlz2" => scalable(Self::Dtlz2),
+            other => Err(Error::Invalid(format!(
+                "unknown problem `{other}`: expected one of {}",
+                TEST_PROBLEMS.join(", ")
+            ))),
+        }
+    }
+
+    /// Number of objectives.
+    pub fn objectives(self) -> usize {
+        match self {
+            Self::Dtlz1(m) | Self::Dtlz2(m) => m,
+            _ => 2,
+        }
     }
 
     fn n_var(self) -> usize {
         match self {
             Self::Zdt1 | Self::Zdt2 | Self::Zdt3 => 30,
+            Self::Dtlz1(m) => m + 4,
+            Self::Dtlz2(m) => m + 9,
             _ => 2,
         }
     }
 
-    /// Hypervolume reference point (issue #4's fixed points).
-    pub fn reference_point(self) -> [f64; 2] {
+    /// Hypervolume reference point (issue #4's fixed points; for DTLZ just beyond the front's
+    /// nadir, 1/2 and 1).
+    pub fn reference_point(self) -> Vec<f64> {
         match self {
-            Self::Bnh => [150.0, 55.0],
-            Self::Tnk => [1.2, 1.2],
-            Self::Srn => [250.0, 20.0],
-            Self::Constr => [1.1, 10.0],
-            _ => [1.1, 1.1],
+            Self::Bnh => vec![150.0, 55.0],
+            Self::Tnk => vec![1.2, 1.2],
+            Self::Srn => vec![250.0, 20.0],
+            Self::Constr => vec![1.1, 10.0],
+            Self::Dtlz1(m) => vec![0.6; m],
+            Self::Dtlz2(m) => vec![1.1; m],
+            _ => vec![1.1, 1.1],
         }
     }
 
     /// Objectives and constraints `g_i ≤ 0` at `x`.
-    pub fn eval(self, x: &[f64]) -> ([f64; 2], Vec<f64>) {
+    pub fn eval(self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        if let Self::Dtlz1(m) | Self::Dtlz2(m) = self {
+            return (dtlz(self, m, x), Vec::new());
+        }
+        let ([a, b], g) = self.eval2(x);
+        (vec![a, b], g)
+    }
+
+    /// The two-objective problems.
+    fn eval2(self, x: &[f64]) -> ([f64; 2], Vec<f64>) {
         match self {
             Self::Constr => (
                 [x[0], (1.0 + x[1]) / x[0]],
@@ -102,6 +153,7 @@ impl TestProblem {
                 };
                 ([x[0], g * h], Vec::new())
             }
+            Self::Dtlz1(_) | Self::Dtlz2(_) => unreachable!("eval handles DTLZ"),
         }
     }
 
@@ -109,6 +161,9 @@ impl TestProblem {
     /// space filtered to its feasible non-dominated points, which also captures fronts that
     /// lie on a constraint boundary (as part of SRN's does on g2).
     pub fn reference_front(self) -> Vec<Vec<f64>> {
+        if let Self::Dtlz1(m) | Self::Dtlz2(m) = self {
+            return dtlz_front(self, m);
+        }
         if let Some(front) = self.analytic_front() {
             return front;
         }
@@ -136,7 +191,7 @@ impl TestProblem {
             _ => return None,
         };
         Some(
-            non_dominated_2d(xs.iter().map(|x| self.eval(x).0).collect())
+            non_dominated_2d(xs.iter().map(|x| self.eval2(x).0).collect())
                 .into_iter()
                 .map(|p| p.to_vec())
                 .collect(),
@@ -151,7 +206,7 @@ impl TestProblem {
                 (0..=2000)
                     .map(|i| {
                         x[0] = i as f64 / 2000.0;
-                        self.eval(&x).0
+                        self.eval2(&x).0
                     })
                     .collect()
             }
@@ -170,7 +225,7 @@ impl TestProblem {
                             lo[0] + (hi[0] - lo[0]) * i as f64 / n as f64,
                             lo[1] + (hi[1] - lo[1]) * j as f64 / n as f64,
                         ];
-                        let (f, g) = self.eval(&x);
+                        let (f, g) = self.eval2(&x);
                         if g.iter().all(|v| *v <= 0.0) {
                             feasible.push(f);
                         }
@@ -203,30 +258,91 @@ impl TestProblem {
             Self::Tnk => (vec![0.0, 0.0], vec![PI, PI]),
             Self::Bnh => (vec![0.0, 0.0], vec![5.0, 3.0]),
             Self::Srn => (vec![-20.0, -20.0], vec![20.0, 20.0]),
-            _ => (vec![0.0; 30], vec![1.0; 30]),
+            _ => (vec![0.0; self.n_var()], vec![1.0; self.n_var()]),
         }
     }
 }
 
+/// DTLZ1 and DTLZ2 (Deb, Thiele, Laumanns & Zitzler 2002) with k = n − M + 1 distance
+/// variables: f_j = (1 + g)·h_j(x_1 … x_{M−1}).
+fn dtlz(p: TestProblem, m: usize, x: &[f64]) -> Vec<f64> {
+    use std::f64::consts::FRAC_PI_2;
+    let tail = &x[m - 1..];
+    let linear = matches!(p, TestProblem::Dtlz1(_));
+    let g = if linear {
+        100.0
+            * (tail.len() as f64
+                + tail
+                    .iter()
+                    .map(|v| (v - 0.5).powi(2) - (20.0 * PI * (v - 0.5)).cos())
+                    .sum::<f64>())
+    } else {
+        tail.iter().map(|v| (v - 0.5).powi(2)).sum()
+    };
+    (0..m)
+        .map(|j| {
+            // Objective j uses x_1 … x_{M−1−j} whole and x_{M−j} complemented (j ≥ 1).
+            let whole = m - 1 - j;
+            let mut f = if linear { 0.5 * (1.0 + g) } else { 1.0 + g };
+            for &v in &x[..whole] {
+                f *= if linear { v } else { (v * FRAC_PI_2).cos() };
+            }
+            if j > 0 {
+                let v = x[whole];
+                f *= if linear {
+                    1.0 - v
+                } else {
+                    (v * FRAC_PI_2).sin()
+                };
+            }
+            f
+        })
+        .collect()
+}
+
+/// The analytic DTLZ front at a Das–Dennis lattice of at most 5 000 points: the simplex
+/// Σ f = 1/2 (DTLZ1) or the unit sphere's positive orthant (DTLZ2).
+fn dtlz_front(p: TestProblem, m: usize) -> Vec<Vec<f64>> {
+    use crate::optim::directions::{das_dennis, lattice_size};
+    let mut parts = 1;
+    while lattice_size(m, parts + 1) <= 5000 {
+        parts += 1;
+    }
+    das_dennis(m, parts)
+        .into_iter()
+        .map(|d| match p {
+            TestProblem::Dtlz1(_) => d.into_iter().map(|v| 0.5 * v).collect(),
+            _ => {
+                let norm = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+                d.into_iter().map(|v| v / norm).collect()
+            }
+        })
+        .collect()
+}
+
 impl Problem for TestProblem {
     fn name(&self) -> String {
-        format!("{self:?}").to_uppercase()
+        match self {
+            Self::Dtlz1(m) => format!("DTLZ1 ({m} objectives)"),
+            Self::Dtlz2(m) => format!("DTLZ2 ({m} objectives)"),
+            other => format!("{other:?}").to_uppercase(),
+        }
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         TestProblem::bounds(*self)
     }
     fn objective_count(&self) -> usize {
-        2
+        self.objectives()
     }
     fn reference_point(&self) -> Option<Vec<f64>> {
-        Some(TestProblem::reference_point(*self).to_vec())
+        Some(TestProblem::reference_point(*self))
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         Ok(xs
             .iter()
             .map(|x| {
                 let (f, g) = self.eval(x);
-                Evaluation::new(f.to_vec(), g.iter().map(|v| v.max(0.0)).sum())
+                Evaluation::new(f, g.iter().map(|v| v.max(0.0)).sum())
             })
             .collect())
     }
@@ -247,6 +363,57 @@ mod tests {
             let scale = if p == TestProblem::Bnh { 100.0 } else { 5.0 };
             assert!(a < 2e-3 * scale && b < 2e-3 * scale, "{p:?}: {a} {b}");
         }
+    }
+
+    #[test]
+    fn dtlz_optima_lie_on_their_analytic_fronts() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for m in [2, 3, 5, 7] {
+            for p in [TestProblem::Dtlz1(m), TestProblem::Dtlz2(m)] {
+                let n = p.n_var();
+                assert_eq!(
+                    n,
+                    if matches!(p, TestProblem::Dtlz1(_)) {
+                        m + 4
+                    } else {
+                        m + 9
+                    }
+                );
+                for _ in 0..50 {
+                    // Distance variables at 0.5 make g = 0: the point is Pareto-optimal.
+                    let mut x: Vec<f64> = (0..n).map(|_| rng.random()).collect();
+                    x[m - 1..].iter_mut().for_each(|v| *v = 0.5);
+                    let (f, g) = p.eval(&x);
+                    assert!(g.is_empty() && f.len() == m);
+                    let on_front = match p {
+                        TestProblem::Dtlz1(_) => f.iter().sum::<f64>() - 0.5,
+                        _ => f.iter().map(|v| v * v).sum::<f64>() - 1.0,
+                    };
+                    assert!(on_front.abs() < 1e-12, "{p:?} {f:?}");
+                }
+                // Away from 0.5, g > 0 lifts the point off the front.
+                let (f, _) = p.eval(&vec![0.3; n]);
+                let level = match p {
+                    TestProblem::Dtlz1(_) => f.iter().sum::<f64>() / 0.5,
+                    _ => f.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                };
+                assert!(level > 1.0 + 1e-6, "{p:?}");
+                for q in p.reference_front() {
+                    let on = match p {
+                        TestProblem::Dtlz1(_) => q.iter().sum::<f64>() - 0.5,
+                        _ => q.iter().map(|v| v * v).sum::<f64>() - 1.0,
+                    };
+                    assert!(on.abs() < 1e-12);
+                }
+            }
+        }
+        assert!(TestProblem::from_name("dtlz2", Some(1)).is_err());
+        assert!(TestProblem::from_name("zdt1", Some(3)).is_err());
+        assert_eq!(
+            TestProblem::from_name("DTLZ1", None).unwrap(),
+            TestProblem::Dtlz1(3)
+        );
     }
 
     #[test]
