@@ -339,6 +339,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         &mut monitor,
     )?;
     let elapsed = start.elapsed().as_secs_f64();
+    let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
     // Every metric of the front and of the classical design, in one more backend call.
     let classical = cfg.base_design();
@@ -376,12 +377,13 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         );
     }
     let summary = format!(
-        "{} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s), {} backend calls, front of {}",
+        "{} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s; evaluation {eval_seconds:.2} s, selection and variation {:.2} s), {} backend calls, front of {}",
         algorithm,
         evaluator.describe(),
         cfg.road.kind,
         front.evaluations_used,
         front.evaluations_used as f64 * s as f64 / elapsed,
+        (elapsed - eval_seconds).max(0.0),
         problem.calls,
         front.x.len()
     );

@@ -5,7 +5,7 @@
 //! call per generation.
 
 use super::checkpoint::{self, EvaluationBits, RngState};
-use super::pareto::{crowding_distance, feasible_front};
+use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
 use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::{Error, Result};
@@ -155,15 +155,15 @@ pub fn run(
                 };
                 let evals = problem.evaluate(&xs)?;
                 let used = xs.len();
+                let (rank, crowd) = rank_and_crowding(&evals);
                 on_generation(&GenerationStats::of(
                     0,
                     used,
                     &evals,
-                    &feasible_front(&evals),
+                    &first_feasible(&rank, &evals),
                     reference.as_deref(),
                     &mut best,
                 ));
-                let (rank, crowd) = rank_and_crowding(&evals);
                 (rng, 0, used, xs, chroms, evals, rank, crowd)
             }
         };
@@ -290,11 +290,7 @@ pub fn run(
             chroms = chosen.iter().map(|&i| all_c[i].clone()).collect();
         }
         (rank, crowd) = (next_rank, next_crowd);
-        // Rank 0 under constraint-domination is the feasible front whenever any member is
-        // feasible: no second O(N²) pass for the statistics.
-        let front: Vec<usize> = (0..s.pop)
-            .filter(|&i| rank[i] == 0 && evals[i].is_feasible())
-            .collect();
+        let front = first_feasible(&rank, &evals);
         on_generation(&GenerationStats::of(
             generation,
             used,
@@ -317,7 +313,7 @@ pub fn run(
             )?;
         }
     }
-    let front = feasible_front(&evals);
+    let front = first_feasible(&rank, &evals);
     Ok(Front {
         x: front.iter().map(|&i| xs[i].clone()).collect(),
         evaluations: front.iter().map(|&i| evals[i].clone()).collect(),
@@ -372,6 +368,17 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
 /// when the vectors are `==` (adding 0.0 turns -0.0 into 0.0).
 pub(super) fn bit_key(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| (v + 0.0).to_bits()).collect()
+}
+
+/// The feasible non-dominated members of the population from their ranks: rank 0 under
+/// constraint-domination is the feasible front whenever any member is feasible, and a
+/// survivor of rank 0 in the candidates' sort is non-dominated among the survivors (a
+/// survivor of higher rank is dominated by a surviving member of front 0, which survives
+/// whole unless it alone fills the population). No second sort.
+fn first_feasible(rank: &[usize], evals: &[Evaluation]) -> Vec<usize> {
+    (0..evals.len())
+        .filter(|&i| rank[i] == 0 && evals[i].is_feasible())
+        .collect()
 }
 
 fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {

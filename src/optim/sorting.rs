@@ -165,8 +165,10 @@ fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>>
     let batches: Vec<(usize, usize)> = (0..n).step_by(b).map(|s| (s, (s + b).min(n))).collect();
     let group = rayon::current_num_threads().max(1);
     let mut fronts: Vec<Vec<usize>> = Vec::new();
-    // Each front's members as a bit set over lexicographic positions.
+    // Each front's members as a bit set over lexicographic positions, and the word of its
+    // first member (members arrive in increasing position, so no earlier word has a bit).
     let mut members: Vec<Vec<u64>> = Vec::new();
+    let mut first_word: Vec<usize> = Vec::new();
     let words_all = n.div_ceil(WORD);
     for chunk in batches.chunks(group) {
         let dominators: Vec<Vec<Vec<u64>>> = chunk
@@ -176,12 +178,18 @@ fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>>
         for (&(s, e), dom) in chunk.iter().zip(dominators) {
             for pos in s..e {
                 let d = &dom[pos - s];
-                let hits = |f: &Vec<u64>| d.iter().zip(f).any(|(a, b)| a & b != 0);
+                let hits = |k: usize| {
+                    let from = first_word[k].min(d.len());
+                    d[from..]
+                        .iter()
+                        .zip(&members[k][from..])
+                        .any(|(a, b)| a & b != 0)
+                };
                 // First front none of whose members is in D(pos).
                 let (mut lo, mut hi) = (0, fronts.len());
                 while lo < hi {
                     let mid = (lo + hi) / 2;
-                    if hits(&members[mid]) {
+                    if hits(mid) {
                         lo = mid + 1;
                     } else {
                         hi = mid;
@@ -190,6 +198,7 @@ fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>>
                 if lo == fronts.len() {
                     fronts.push(Vec::new());
                     members.push(vec![0; words_all]);
+                    first_word.push(pos / WORD);
                 }
                 fronts[lo].push(idx[pos]);
                 members[lo][pos / WORD] |= 1 << (pos % WORD);

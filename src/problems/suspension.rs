@@ -116,6 +116,8 @@ pub struct SuspensionProblem<'a> {
     template: Batch,
     /// Backend calls made (one per population).
     pub calls: usize,
+    /// Wall time spent inside those calls (s): the evaluation share of a run.
+    pub eval_seconds: f64,
 }
 
 impl<'a> SuspensionProblem<'a> {
@@ -136,6 +138,7 @@ impl<'a> SuspensionProblem<'a> {
             spec,
             template,
             calls: 0,
+            eval_seconds: 0.0,
         })
     }
 
@@ -174,9 +177,12 @@ impl<'a> SuspensionProblem<'a> {
 
     /// Metric rows of designs over every scenario (one backend call).
     pub fn metrics(&mut self, designs: Vec<Params>) -> Result<Vec<Metrics>> {
+        let started = std::time::Instant::now();
         let batch = self.template.with_designs(designs)?;
         self.calls += 1;
-        self.evaluator.evaluate(&batch)
+        let rows = self.evaluator.evaluate(&batch);
+        self.eval_seconds += started.elapsed().as_secs_f64();
+        rows
     }
 
     /// Mean (or worst) of the metrics of one design over the scenarios.
