@@ -5,7 +5,7 @@
 //! ones; unknown keys and out-of-range values are refused with the key's name and what would
 //! be valid. Only the CLI reads a `Config`: nothing below it sees one.
 
-use crate::error::{Error, Result};
+use crate::error::{number, Error, Result};
 use crate::eval::{speed_is_valid, Batch, RunSettings, Scenario, MAX_SPEED_KMH};
 use crate::metrics::{metric_index, Limits, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
@@ -200,10 +200,39 @@ fn describe_toml_error(text: &str, e: &toml::de::Error) -> Error {
     Error::Invalid(located.unwrap_or_else(|| format!("invalid config: {e}")))
 }
 
-fn bad(key: &str, value: impl std::fmt::Display, valid: &str) -> Error {
+/// A config value as an error message shows it (numbers through [`number`]).
+trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        number(*self)
+    }
+}
+
+impl Shown for &str {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for &String {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for String {
+    fn shown(&self) -> String {
+        self.clone()
+    }
+}
+
+fn bad(key: &str, value: impl Shown, valid: &str) -> Error {
     Error::Config {
         key: key.into(),
-        value: value.to_string(),
+        value: value.shown(),
         valid: valid.into(),
     }
 }
@@ -272,10 +301,12 @@ impl Config {
                 "a non-empty list of seeds",
             ));
         }
-        for (name, v) in self.constraints.constraints() {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(bad(&format!("constraints.{name}"), v, "> 0"));
-            }
+        if let Some((name, v, max)) = self.constraints.check() {
+            return Err(bad(
+                &format!("constraints.{name}"),
+                v,
+                &format!("> 0 and at most {max}"),
+            ));
         }
         if let Some((field, value, valid)) = self.health.check() {
             return Err(bad(&format!("health.{field}"), value, valid));

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 /// Everything the library can refuse or fail at.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("parameter `{name}` = {value} is not valid: expected {valid}")]
+    #[error("parameter `{name}` = {} is not valid: expected {valid}", number(*.value))]
     Param {
         name: String,
         value: f64,
@@ -16,7 +16,7 @@ pub enum Error {
     #[error("unknown parameter `{name}`: valid names are {valid}")]
     UnknownParam { name: String, valid: String },
 
-    #[error("dt = {dt} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", suggest = max_stable * 0.9)]
+    #[error("dt = {} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", number(*.dt), suggest = max_stable * 0.9)]
     UnstableDt { dt: f64, max_stable: f64 },
 
     /// A design of a batch was refused; `row` is 1-based. The inner error is part of the
@@ -74,3 +74,14 @@ impl Error {
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// A number as a person reads it in a message: plain where that is short (`0.0005`,
+/// `23500`), in exponent form where plain would be long (`1e150`, `5e-324`).
+pub fn number(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}

@@ -23,6 +23,7 @@
 
 // Layers, top to bottom; each uses only the ones below it (tests/layers.rs checks the rule):
 // cli → config → studies / optim / problems / output → eval → model / road / weighting / metrics.
+pub mod atomic;
 pub mod cli;
 pub mod config;
 pub mod error;

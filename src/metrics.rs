@@ -91,7 +91,7 @@ pub const METRIC_UNITS: [&str; METRIC_COUNT] = [
 
 /// Constraint limits of SPEC §5 (paper values as defaults).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Limits {
     /// Largest allowed |a_seat| (m/s²). Paper: 4.5.
     pub max_a_seat: f64,
@@ -119,6 +119,20 @@ impl Limits {
             ("max_susp", self.max_susp),
             ("max_tyre", self.max_tyre),
         ]
+    }
+
+    /// The largest value each limit may take: beyond these no seat, suspension or tyre is
+    /// described, and the stability check linearises the springs at the limits.
+    pub const MAX: [(&'static str, f64); 3] =
+        [("max_a_seat", 1e3), ("max_susp", 10.0), ("max_tyre", 10.0)];
+
+    /// The first limit outside (0, [`Limits::MAX`]], as `(name, value, largest)`.
+    pub fn check(&self) -> Option<(&'static str, f64, f64)> {
+        self.constraints()
+            .into_iter()
+            .zip(Self::MAX)
+            .find(|((_, v), (_, max))| !(*v > 0.0 && v <= max))
+            .map(|((name, v), (_, max))| (name, v, max))
     }
 
     /// The limit on metric `name`, if it is constrained.

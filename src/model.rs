@@ -11,7 +11,7 @@
 //! deflections of ~1e-5 m would otherwise be the difference of two ~5e-2 m road heights.
 //! The WGSL twin of [`derivatives`] and [`rk4_step`] lives in `shaders/simulate.wgsl`.
 
-use crate::error::Error;
+use crate::error::{number, Error};
 use nalgebra::SMatrix;
 
 /// Number of bodies (degrees of freedom).
@@ -32,6 +32,46 @@ pub const PARAM_UNITS: [&str; PARAM_COUNT] = [
     "kg", "kg", "kg", "kg", "kg", "kg", "kg", "kg", "N/m", "N/m²", "N/m", "N/m³", "N·s/m", "N/m",
     "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m", "N/m", "N·s/m",
 ];
+
+/// The physical range of each parameter, `(lowest, highest)`, in [`PARAM_NAMES`] order and
+/// its unit. Values outside are refused: no road vehicle, seat or person has them, and past
+/// them the stability check's eigenvalues lose all precision. Masses from 1 g (a cushion
+/// layer) to 100 t; stiffnesses up to 10⁹ N/m (a steel bump stop is ~10⁸); dampings up to
+/// 10⁷ N·s/m; the tyre must have stiffness (k_t ≥ 1 N/m) and its quadratic term hardens
+/// (k_tnl ≥ 0) as SPEC §1's model does; the cubic spring k_snl up to 10¹² N/m³ (the paper's is
+/// 2.35·10⁶). A test holds the paper's design inside every range.
+pub const PARAM_RANGES: [(f64, f64); PARAM_COUNT] = {
+    const MASS: (f64, f64) = (1e-3, 1e5);
+    const STIFF: (f64, f64) = (0.0, 1e9);
+    const DAMP: (f64, f64) = (0.0, 1e7);
+    [
+        MASS,
+        MASS,
+        MASS,
+        MASS,
+        MASS,
+        MASS,
+        MASS,
+        MASS,        // m_us … m_h
+        (1.0, 1e9),  // k_t
+        (0.0, 1e10), // k_tnl
+        STIFF,       // k_s
+        (0.0, 1e12), // k_snl
+        DAMP,        // c_s
+        STIFF,
+        DAMP,
+        STIFF,
+        DAMP,
+        STIFF,
+        DAMP,
+        STIFF,
+        DAMP,
+        STIFF,
+        DAMP,
+        STIFF,
+        DAMP, // k_f … c_h
+    ]
+};
 
 /// The seed paper's values (SPEC §1), in [`PARAM_NAMES`] order.
 pub const PAPER_VALUES: [f64; PARAM_COUNT] = [
@@ -161,32 +201,21 @@ impl Params {
         self
     }
 
-    /// Refuses non-physical values: masses must be positive and finite, stiffness and
-    /// damping finite and non-negative. `k_tnl` may have either sign (it is a softening or
-    /// hardening coefficient) but must be finite.
+    /// Refuses values outside [`PARAM_RANGES`] (NaN and infinities included), naming the
+    /// parameter and its range.
     pub fn validate(&self) -> Result<(), Error> {
         for (i, &v) in self.values.iter().enumerate() {
-            let name = PARAM_NAMES[i];
-            if !v.is_finite() {
+            let (lo, hi) = PARAM_RANGES[i];
+            if !(v >= lo && v <= hi) {
                 return Err(Error::Param {
-                    name: name.into(),
+                    name: PARAM_NAMES[i].into(),
                     value: v,
-                    valid: "a finite number".into(),
-                });
-            }
-            let is_mass = MASS_INDEX.contains(&i);
-            if is_mass && v <= 0.0 {
-                return Err(Error::Param {
-                    name: name.into(),
-                    value: v,
-                    valid: "> 0 kg".into(),
-                });
-            }
-            if !is_mass && i != p::K_TNL && v < 0.0 {
-                return Err(Error::Param {
-                    name: name.into(),
-                    value: v,
-                    valid: format!(">= 0 {}", PARAM_UNITS[i]),
+                    valid: format!(
+                        "{} to {} {} (the physical range of this parameter)",
+                        number(lo),
+                        number(hi),
+                        PARAM_UNITS[i]
+                    ),
                 });
             }
         }
@@ -325,15 +354,31 @@ pub fn linear_matrices(
     (m, c, k)
 }
 
-/// Largest `|R(λ·dt)|` over the eigenvalues λ of the linearised system, where
-/// `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24` is RK4's amplification factor. RK4 is stable when it is
-/// at most 1 for every mode that does not grow physically (Re λ ≤ 0). The nonlinear springs are linearised at the constraint limits (`max_tyre`,
-/// `max_susp`, m) as well as at rest, so a design that stays inside its limits stays stable.
-pub fn rk4_amplification(params: &Params, dt: f64, max_tyre: f64, max_susp: f64) -> f64 {
-    let mut worst: f64 = 0.0;
+/// Iterations the eigenvalue solver may take before a design is refused: far more than any
+/// physical design needs (the paper's converges in well under 100), so the check ends in
+/// bounded time whatever the input.
+const MAX_EIGEN_ITERATIONS: usize = 2_000;
+
+/// The eigenvalues λ that bound RK4's step: those of the system linearised at rest and at the
+/// constraint limits (`max_tyre`, `max_susp`, m), so a design that stays inside its limits stays
+/// stable, without the physically growing modes (Re λ > 0, a softening spring past its limit),
+/// which no dt can fix and which a diverging run reports as NaN. Computed once per design.
+pub fn stability_eigenvalues(
+    params: &Params,
+    max_tyre: f64,
+    max_susp: f64,
+) -> Result<Vec<nalgebra::Complex<f64>>, Error> {
+    let refuse = |why: &str| {
+        Error::Invalid(format!(
+            "the RK4 stability check cannot judge this design ({why}): its parameters are outside what the model integrates"
+        ))
+    };
+    let mut out = Vec::with_capacity(3 * 2 * DOF);
     for (d_t, d_s) in [(0.0, 0.0), (-max_tyre, max_susp), (max_tyre, max_susp)] {
         let (m, c, k) = linear_matrices(params, d_t, d_s);
-        let m_inv = m.try_inverse().expect("masses were validated positive");
+        let m_inv = m
+            .try_inverse()
+            .ok_or_else(|| refuse("the mass matrix is singular"))?;
         let mut a = SMatrix::<f64, 16, 16>::zeros();
         for i in 0..DOF {
             a[(i, DOF + i)] = 1.0;
@@ -346,25 +391,43 @@ pub fn rk4_amplification(params: &Params, dt: f64, max_tyre: f64, max_susp: f64)
                 a[(DOF + i, DOF + j)] = mc[(i, j)];
             }
         }
-        // A mode with Re λ > 0 grows physically (a softening spring past its limit); no dt
-        // can fix that, and a run that diverges is reported as NaN, so only decaying and
-        // oscillating modes bound dt.
-        for lambda in a.complex_eigenvalues().iter().filter(|l| l.re <= 0.0) {
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(refuse("the linearised system overflows"));
+        }
+        let schur = nalgebra::linalg::Schur::try_new(a, f64::EPSILON, MAX_EIGEN_ITERATIONS)
+            .ok_or_else(|| refuse("the eigenvalue iteration did not converge"))?;
+        for lambda in schur.complex_eigenvalues().iter() {
+            if !(lambda.re.is_finite() && lambda.im.is_finite()) {
+                return Err(refuse("an eigenvalue is not finite"));
+            }
+            if lambda.re <= 0.0 {
+                out.push(*lambda);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Largest `|R(λ·dt)|` over `eigenvalues`, where `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24` is RK4's
+/// amplification factor: RK4 is stable when it is at most 1.
+pub fn rk4_amplification(eigenvalues: &[nalgebra::Complex<f64>], dt: f64) -> f64 {
+    eigenvalues
+        .iter()
+        .map(|lambda| {
             let z = lambda * dt;
             let r = nalgebra::Complex::new(1.0, 0.0)
                 + z
                 + z * z / 2.0
                 + z * z * z / 6.0
                 + z * z * z * z / 24.0;
-            worst = worst.max(r.norm());
-        }
-    }
-    worst
+            r.norm()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Refuses a time step RK4 cannot integrate stably for this design: one whose amplification
-/// factor exceeds 1 for some mode (see [`rk4_amplification`]). The error names the largest
-/// stable dt found by bisection.
+/// factor exceeds 1 for some mode (see [`stability_eigenvalues`]). The error names the largest
+/// stable dt found by bisection. Bounded in time for any finite input.
 pub fn check_stable_dt(
     params: &Params,
     dt: f64,
@@ -373,13 +436,14 @@ pub fn check_stable_dt(
 ) -> Result<(), Error> {
     // A hair above 1 tolerates the eigen solver's rounding on modes right at the boundary.
     const TOLERANCE: f64 = 1.0 + 1e-9;
-    if rk4_amplification(params, dt, max_tyre, max_susp) <= TOLERANCE {
+    let eigenvalues = stability_eigenvalues(params, max_tyre, max_susp)?;
+    if rk4_amplification(&eigenvalues, dt) <= TOLERANCE {
         return Ok(());
     }
     let (mut lo, mut hi) = (0.0, dt);
     for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        if rk4_amplification(params, mid, max_tyre, max_susp) <= TOLERANCE {
+        if rk4_amplification(&eigenvalues, mid) <= TOLERANCE {
             lo = mid;
         } else {
             hi = mid;
@@ -415,11 +479,59 @@ mod tests {
     }
 
     #[test]
+    fn the_paper_design_is_inside_every_range() {
+        Params::default().validate().unwrap();
+        for (i, (lo, hi)) in PARAM_RANGES.iter().enumerate() {
+            assert!(
+                lo <= &PAPER_VALUES[i] && &PAPER_VALUES[i] <= hi,
+                "{}",
+                PARAM_NAMES[i]
+            );
+        }
+    }
+
+    /// Values that once made the eigenvalue solver run without end are refused quickly.
+    #[test]
+    fn extreme_values_are_refused_in_bounded_time() {
+        let started = std::time::Instant::now();
+        for (i, v) in [
+            (p::K_S, 1e150),
+            (p::M_C, 1e-100),
+            (p::M_C, 5e-324),
+            (p::K_S, 1e308),
+            (p::M_C, 1e308),
+            (p::K_T, 0.0),
+            (p::K_TNL, -1.0),
+        ] {
+            let mut d = Params::default();
+            d.set(i, v);
+            let msg = d.validate().unwrap_err().to_string();
+            assert!(
+                msg.contains(PARAM_NAMES[i]) && msg.contains("physical range"),
+                "{msg}"
+            );
+        }
+        // At the edges of the ranges the check still ends and says something definite.
+        for i in 0..PARAM_COUNT {
+            for v in [PARAM_RANGES[i].0, PARAM_RANGES[i].1] {
+                let mut d = Params::default();
+                d.set(i, v);
+                let _ = check_stable_dt(&d, 0.5e-3, 1e308, 1e308);
+                let _ = check_stable_dt(&d, 0.5e-3, 0.058, 0.125);
+            }
+        }
+        assert!(started.elapsed().as_secs_f64() < 30.0);
+    }
+
+    #[test]
     fn negative_mass_is_refused_by_name() {
         let mut d = Params::default();
         d.set(p::M_C, -1.0);
         let msg = d.validate().unwrap_err().to_string();
-        assert!(msg.contains("m_c") && msg.contains("> 0"), "{msg}");
+        assert!(
+            msg.contains("m_c") && msg.contains("0.001 to 100000 kg"),
+            "{msg}"
+        );
     }
 
     #[test]

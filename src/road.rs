@@ -26,6 +26,10 @@ pub fn iso8608_class_gd(letter: &str) -> Result<f64> {
     }
 }
 
+/// The most samples one road profile may have (8 bytes each): 2.5·10⁷ is 125 km at the
+/// default 5 mm grid.
+pub const MAX_ROAD_SAMPLES: usize = 25_000_000;
+
 /// The kinds of road, as users name them in `--road` and `road.kind`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -208,7 +212,17 @@ impl RoadProfile {
             )));
         }
         // Two points past the end so that interpolation at exactly x = length is in range.
-        let n = (length / dx).ceil() as usize + 2;
+        let samples = (length / dx).ceil() + 2.0;
+        if samples > MAX_ROAD_SAMPLES as f64 {
+            return Err(Error::Road(format!(
+                "{} m at dx = {} m is {samples:.3e} road samples, more than the limit of {} ({} MB): use a larger dx or a shorter road (a run drives speed × duration)",
+                crate::error::number(length),
+                crate::error::number(dx),
+                crate::error::number(MAX_ROAD_SAMPLES as f64),
+                MAX_ROAD_SAMPLES * 8 / 1_000_000
+            )));
+        }
+        let n = samples as usize;
         let z = match spec {
             RoadSpec::Iso8608 { .. } | RoadSpec::Paper { .. } => {
                 let (phi, sigma) = spec.ar1(dx).expect("random road");
@@ -332,23 +346,22 @@ impl RoadProfile {
 
     /// Writes the profile as CSV `x,z` (m).
     pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let mut w = csv::Writer::from_path(path).map_err(|e| Error::File {
-            path: path.into(),
-            message: e.to_string(),
-        })?;
         let io = |e: csv::Error| Error::File {
             path: path.into(),
-            message: e.to_string(),
+            message: format!("cannot write it: {e}"),
         };
+        let mut w = csv::Writer::from_writer(crate::atomic::AtomicFile::create(path)?);
         w.write_record(["x", "z"]).map_err(io)?;
         for (k, z) in self.z.iter().enumerate() {
             w.write_record([format!("{}", k as f64 * self.dx), format!("{z}")])
                 .map_err(io)?;
         }
-        w.flush().map_err(|e| Error::File {
-            path: path.into(),
-            message: e.to_string(),
-        })
+        w.into_inner()
+            .map_err(|e| Error::File {
+                path: path.into(),
+                message: format!("cannot write it: {}", e.error()),
+            })?
+            .commit()
     }
 }
 

@@ -120,8 +120,21 @@ fn unknown_parameter_column_lists_valid_names() {
 
 #[test]
 fn out_of_range_value_names_bound() {
-    evaluate_fails("m_c\n-1\n", &[], &["row 2", "m_c", "> 0"]);
-    evaluate_fails("k_s\n-5\n", &[], &["k_s", ">= 0"]);
+    evaluate_fails(
+        "m_c\n-1\n",
+        &[],
+        &["row 2", "column `m_c`", "0.001 to 100000 kg"],
+    );
+    evaluate_fails("k_s\n-5\n", &[], &["column `k_s`", "0 to 1e9 N/m"]);
+    // Values no vehicle has, once accepted silently or hanging the stability check.
+    evaluate_fails(
+        "k_s\n1e150\n",
+        &[],
+        &["column `k_s`", "k_s` = 1e150", "physical range"],
+    );
+    evaluate_fails("m_c\n1e-100\n", &[], &["column `m_c`", "physical range"]);
+    evaluate_fails("k_t\n0\n", &[], &["column `k_t`", "1 to 1e9 N/m"]);
+    evaluate_fails("k_tnl\n-1\n", &[], &["column `k_tnl`"]);
 }
 
 #[test]

@@ -259,8 +259,10 @@ fn chunked_batches_and_2d_grids_give_the_same_rows() {
 #[test]
 fn blown_up_design_is_nan_and_infeasible_on_both_backends() {
     let Some(gpu) = gpu() else { return };
+    // A hard cubic spring passes the stability check (linearised inside the travel limit)
+    // but a 0.5 m step drives it far past that limit, where RK4 at 0.5 ms diverges.
     let mut bad = Params::default();
-    bad.set(p::K_TNL, -5e6);
+    bad.set(p::K_SNL, 1e8);
     let designs = vec![Params::default(), bad, Params::default()];
     let settings = RunSettings {
         duration: 3.0,
@@ -273,7 +275,7 @@ fn blown_up_design_is_nan_and_infeasible_on_both_backends() {
             road_seed: 0,
         }],
         &RoadSpec::Step {
-            height: 0.1,
+            height: 0.5,
             x0: 20.0,
         },
         0.005,

@@ -182,7 +182,7 @@ impl Problem for Counting {
         Problem::bounds(&self.0)
     }
     fn objective_count(&self) -> usize {
-        2
+        self.0.objectives()
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         self.1 += 1;

@@ -232,11 +232,11 @@ const GOLDEN_Z1000: &str = "4.072134455651e-3";
 #[test]
 fn blown_up_design_is_nan_and_infeasible_without_touching_others() {
     let good = Params::default();
-    // A strongly softening tyre (k_tnl < 0) loses all stiffness beyond 38 mm of compression,
-    // which the 0.1 m step exceeds: the wheel sinks without bound.
+    // A hard cubic spring passes the stability check (linearised inside the travel limit),
+    // but a 0.5 m step drives it far past the limit, where RK4 at 0.5 ms diverges.
     let mut bad = Params::default();
-    bad.set(model::p::K_TNL, -5e6);
-    let batch = step_batch(vec![good, bad, good], 0.1, 3.0);
+    bad.set(model::p::K_SNL, 1e8);
+    let batch = step_batch(vec![good, bad, good], 0.5, 3.0);
     let rows = CpuEvaluator::new().evaluate(&batch).unwrap();
     assert!(rows[1].values.iter().all(|v| v.is_nan()) && !rows[1].feasible);
     assert_eq!(rows[0], rows[2]);

@@ -186,6 +186,9 @@ pub struct ScenarioArgs {
     pub linear: bool,
 }
 
+/// The most speeds one list may give.
+pub const MAX_SPEEDS: usize = 10_000;
+
 /// Parses a speed list: `80`, `50,80,120` or `start:stop:step` (inclusive).
 pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
     let bad = |why: &str| {
@@ -208,17 +211,53 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
             if !(step > 0.0) || b < a {
                 return Err(bad("a range needs start <= stop and step > 0"));
             }
-            let n = ((b - a) / step + 1e-9).floor() as usize;
-            (0..=n).map(|i| a + i as f64 * step).collect()
+            let n = ((b - a) / step + 1e-9).floor();
+            if n >= MAX_SPEEDS as f64 {
+                return Err(bad(&format!(
+                    "the range has {:.3e} speeds, more than the limit of {MAX_SPEEDS}",
+                    n + 1.0
+                )));
+            }
+            (0..=n as usize).map(|i| a + i as f64 * step).collect()
         }
         _ => return Err(bad("a range has three parts")),
     };
+    if speeds.len() > MAX_SPEEDS {
+        return Err(bad(&format!("more than {MAX_SPEEDS} speeds")));
+    }
+    let mut seen: Vec<u64> = speeds.iter().map(|v| (v + 0.0).to_bits()).collect();
+    seen.sort_unstable();
+    if seen.windows(2).any(|w| w[0] == w[1]) {
+        return Err(bad("a speed is listed twice (its rows would repeat)"));
+    }
     if let Some(v) = speeds.iter().find(|v| !speed_is_valid(**v)) {
         return Err(bad(&format!(
             "{v} km/h is out of range (0, {MAX_SPEED_KMH}]"
         )));
     }
     Ok(speeds)
+}
+
+/// Checks every output path before any work (its folder exists and is writable, it is no
+/// input file), so a long run cannot fail at its end for a bad `--out`.
+pub fn check_outputs(
+    outputs: &[(&str, Option<&PathBuf>)],
+    inputs: &[Option<&PathBuf>],
+) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = inputs.iter().flatten().map(|p| p.as_path()).collect();
+    for (flag, path) in outputs {
+        if let Some(path) = path {
+            crate::atomic::check_writable(flag, path, &inputs)?;
+        }
+    }
+    Ok(())
+}
+
+/// The input files a scenario's flags name.
+impl ScenarioArgs {
+    pub fn inputs(&self) -> [Option<&PathBuf>; 2] {
+        [self.config.as_ref(), self.road_file.as_ref()]
+    }
 }
 
 /// Parses `--partitions`: `12` or `3,2`.

@@ -2,14 +2,14 @@
 //! SPEC §6 bounds, as a table on stdout and optionally a CSV.
 
 use super::args::BackendArg;
+use super::emit;
 use crate::eval::{self, Backend, Batch, Evaluator, Scenario};
 use crate::optim::nsga2::survival;
 use crate::optim::Evaluation;
 use crate::problems::suspension::random_designs;
 use crate::road::RoadSpec;
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -25,6 +25,7 @@ pub struct BenchRow {
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
+    super::args::check_outputs(&[("--out", args.out.as_ref())], &[])?;
     if !args.survival.is_empty() {
         return bench_survival(&args);
     }
@@ -51,6 +52,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let evaluator: Box<dyn Evaluator> = super::make_evaluator(choice)?;
         let label = evaluator.describe();
         for &n in &args.designs {
+            if n == 0 || n > crate::eval::MAX_BATCH_RUNS {
+                bail!(
+                    "--designs {n} is not valid: expected 1 to {} designs per batch",
+                    crate::eval::MAX_BATCH_RUNS
+                );
+            }
             let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
             evaluator.evaluate(&batch)?; // warm-up: pipelines, caches, thread pool
                                          // (wall, kernel) per run; the reported pair is the median run's.
@@ -113,11 +120,9 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
 /// Prints the CSV lines and writes them to `--out` when given.
 fn write_table(lines: &[String], args: &BenchArgs) -> Result<()> {
     let text = lines.join("\n") + "\n";
-    print!("{text}");
+    emit(&text)?;
     if let Some(path) = &args.out {
-        std::fs::File::create(path)
-            .and_then(|mut f| f.write_all(text.as_bytes()))
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        crate::atomic::write_file(path, text.as_bytes())?;
     }
     Ok(())
 }
@@ -162,6 +167,12 @@ fn bench_survival(args: &BenchArgs) -> Result<()> {
     }
     let mut lines = vec!["candidates,objectives,survivors,fronts_used,wall_s".to_string()];
     for &n in &args.survival {
+        if !(2..=crate::optim::MAX_POPULATION).contains(&n) {
+            bail!(
+                "--survival {n} is not valid: expected 2 to {} candidates",
+                crate::optim::MAX_POPULATION
+            );
+        }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let pop: Vec<Evaluation> = (0..n)
             .map(|_| {

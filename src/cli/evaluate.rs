@@ -2,6 +2,7 @@
 
 use super::args::{resolve_config, BackendArg, ScenarioArgs};
 use super::progress::spinner;
+use crate::atomic::AtomicFile;
 use crate::error::Error;
 use crate::model::Params;
 use crate::output::table::{self, DesignTable};
@@ -28,6 +29,11 @@ pub struct EvaluateArgs {
 }
 
 pub fn run(args: EvaluateArgs) -> Result<()> {
+    let [config, road_file] = args.scenario.inputs();
+    super::args::check_outputs(
+        &[("--out", args.out.as_ref())],
+        &[Some(&args.designs), config, road_file],
+    )?;
     let cfg = resolve_config(&args.scenario)?;
     let mut table = DesignTable::read(&args.designs, &cfg.base_design())?;
     if cfg.simulation.linear {
@@ -56,9 +62,10 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     bar.finish_and_clear();
     match &args.out {
         Some(path) => {
-            let f = std::fs::File::create(path)
-                .with_context(|| format!("cannot create {}", path.display()))?;
-            table::write_metrics(std::io::BufWriter::new(f), &table, &scen, &rows)?;
+            let mut f = AtomicFile::create(path)?;
+            table::write_metrics(&mut f, &table, &scen, &rows)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            f.commit()?;
             let feasible = rows.iter().filter(|m| m.feasible).count();
             eprintln!(
                 "wrote {} rows ({} feasible) to {}",
@@ -67,7 +74,8 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
                 path.display()
             );
         }
-        None => table::write_metrics(std::io::stdout().lock(), &table, &scen, &rows)?,
+        None => table::write_metrics(std::io::stdout().lock(), &table, &scen, &rows)
+            .context("cannot write to standard output")?,
     }
     Ok(())
 }

@@ -16,7 +16,7 @@ pub use args::{apply_sets, parse_seeds, parse_speeds, resolve_config};
 
 use crate::error::Error;
 use crate::eval::{self, Backend, Evaluator};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
@@ -50,6 +50,16 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Frequency response from road displacement to head, upper torso, sprung mass and deflections.
     Response(response::ResponseArgs),
+}
+
+/// Writes `text` to standard output. A failure (a full disk behind `>`) is an error that
+/// says so, not a panic; a closed pipe (`| head`) ends the process quietly through SIGPIPE.
+pub(crate) fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .context("cannot write to standard output")
 }
 
 /// The evaluator for `backend`, with `auto`'s choice said on stderr; a `gpu` request that no
@@ -89,13 +99,13 @@ pub fn run(cli: Cli) -> Result<()> {
 fn devices() -> Result<()> {
     let list = eval::gpu::list_adapters();
     if list.is_empty() {
-        println!(
-            "no GPU adapters found (WGPU_BACKEND={})",
+        emit(&format!(
+            "no GPU adapters found (WGPU_BACKEND={})\n",
             std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into())
-        );
+        ))?;
     }
     for line in list {
-        println!("{line}");
+        emit(&format!("{line}\n"))?;
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! for test problems, Tables 4 and 5 for the suspension).
 
 use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
+use super::emit;
 use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
 use crate::optim::directions::Partitions;
 use crate::optim::nsga2::Encoding;
@@ -13,9 +14,10 @@ use crate::optim::{
 };
 use crate::output::plot::{self, FrontFigure};
 use crate::output::report::{render_all, Format, Table};
+use crate::output::table::CsvOut;
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
@@ -26,7 +28,10 @@ use std::time::Instant;
 /// optional history log.
 struct Monitor {
     bar: ProgressBar,
-    history: Option<std::io::BufWriter<std::fs::File>>,
+    history: Option<crate::atomic::AtomicFile>,
+    history_path: Option<PathBuf>,
+    /// The first failed history write, reported when the run ends.
+    history_error: Option<anyhow::Error>,
     start: Instant,
     /// Which objective the bar reports as "best" (a_wh for the suspension).
     best_index: Option<(usize, &'static str)>,
@@ -49,10 +54,7 @@ impl Monitor {
         );
         let history = match &opt.history {
             Some(path) => {
-                let mut f = std::io::BufWriter::new(
-                    std::fs::File::create(path)
-                        .with_context(|| format!("cannot create {}", path.display()))?,
-                );
+                let mut f = crate::atomic::AtomicFile::create(path)?;
                 writeln!(f, "generation,evaluations,feasible,non_dominated,min_violation,mean_violation,hypervolume,best_objectives")?;
                 Some(f)
             }
@@ -61,6 +63,8 @@ impl Monitor {
         Ok(Self {
             bar,
             history,
+            history_path: opt.history.clone(),
+            history_error: None,
             start: Instant::now(),
             best_index,
         })
@@ -84,7 +88,7 @@ impl Monitor {
                 .map(|v| format!("{v}"))
                 .collect::<Vec<_>>()
                 .join(";");
-            let _ = writeln!(
+            let written = writeln!(
                 h,
                 "{},{},{},{},{},{},{},{}",
                 s.generation,
@@ -96,13 +100,20 @@ impl Monitor {
                 s.hypervolume.map(|v| v.to_string()).unwrap_or_default(),
                 best
             );
+            if let (Err(e), None) = (written, &self.history_error) {
+                let path = self.history_path.clone().unwrap_or_default();
+                self.history_error = Some(anyhow::anyhow!("cannot write {}: {e}", path.display()));
+            }
         }
     }
 
     fn finish(mut self) -> Result<()> {
         self.bar.finish_and_clear();
-        if let Some(h) = self.history.as_mut() {
-            h.flush()?;
+        if let Some(e) = self.history_error.take() {
+            return Err(e);
+        }
+        if let Some(h) = self.history.take() {
+            h.commit()?;
         }
         Ok(())
     }
@@ -171,6 +182,24 @@ fn run_algorithm(
     Ok(front)
 }
 
+/// `--out`, `--history`, `--plot` and `--checkpoint` are checked before generation 0
+/// (`--checkpoint` may be the `--resume` file: a resumed run carries on writing it).
+fn check_optimiser_outputs(
+    opt: &OptimiserArgs,
+    plot: Option<&PathBuf>,
+    inputs: &[Option<&PathBuf>],
+) -> Result<()> {
+    super::args::check_outputs(
+        &[
+            ("--out", opt.out.as_ref()),
+            ("--history", opt.history.as_ref()),
+            ("--plot", plot),
+            ("--checkpoint", opt.checkpoint.as_ref()),
+        ],
+        inputs,
+    )
+}
+
 fn nsga3_settings(pop: usize, partitions: Option<Partitions>) -> nsga3::Nsga3Settings {
     nsga3::Nsga3Settings {
         pop,
@@ -181,17 +210,18 @@ fn nsga3_settings(pop: usize, partitions: Option<Partitions>) -> nsga3::Nsga3Set
 
 /// Prints the summary line and the tables: all on stdout as markdown; for CSV and JSON the
 /// summary goes to stderr so stdout parses.
-fn print_report(summary: &str, tables: &[Table], format: Format) {
+fn print_report(summary: &str, tables: &[Table], format: Format) -> Result<()> {
     if format == Format::Markdown {
-        println!("{summary}\n");
+        emit(&format!("{summary}\n\n"))?;
     } else {
         eprintln!("{summary}");
     }
-    print!("{}", render_all(tables, format));
+    emit(&render_all(tables, format))
 }
 
 /// `ridepop problem NAME`.
 pub fn problem(args: ProblemArgs) -> Result<()> {
+    check_optimiser_outputs(&args.opt, None, &[])?;
     let mut p = TestProblem::from_name(&args.name, args.objectives)?;
     let m = p.objectives();
     let opt = &args.opt;
@@ -232,16 +262,15 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let hv = hypervolume(&objs, &p.reference_point()).unwrap_or(f64::NAN);
     let igd_value = igd(&objs, &reference);
     if let Some(path) = &opt.out {
-        let mut w = csv::Writer::from_path(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut w = CsvOut::create(path)?;
         let n = front.x.first().map_or(2, Vec::len);
         let mut header: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
         header.extend((1..=m).map(|k| format!("f{k}")));
-        w.write_record(&header)?;
+        w.record(&header)?;
         for (x, e) in front.x.iter().zip(&front.evaluations) {
-            w.write_record(x.iter().chain(&e.objectives).map(|v| format!("{v}")))?;
+            w.record(x.iter().chain(&e.objectives).map(|v| format!("{v}")))?;
         }
-        w.flush()?;
+        w.commit()?;
     }
     let r = p.reference_point();
     let hv_text = if hv.is_nan() {
@@ -286,12 +315,13 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
             format!("{:.6}", v.iter().sum::<f64>() / v.len().max(1) as f64),
         ]);
     }
-    print_report(&summary, &[t], opt.format.into());
+    print_report(&summary, &[t], opt.format.into())?;
     Ok(())
 }
 
 /// `ridepop optimize`.
 pub fn optimize(args: OptimizeArgs) -> Result<()> {
+    check_optimiser_outputs(&args.opt, args.plot.as_ref(), &args.scenario.inputs())?;
     let cfg = resolve_config(&args.scenario)?;
     let opt = &args.opt;
     let o = &cfg.optimize;
@@ -310,6 +340,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         cfg.batch(Vec::new(), scen.clone())?,
         evaluator.as_ref(),
     )?;
+    problem.check_bounds()?;
     let best_index = problem
         .objective_names()
         .iter()
@@ -341,6 +372,12 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
+    if let Some(reason) = &problem.first_refusal {
+        eprintln!(
+            "note: {} designs were refused during the run and scored infeasible; the first: {reason}",
+            problem.refused
+        );
+    }
     // Every metric of the front and of the classical design, in one more backend call.
     let classical = cfg.base_design();
     let mut designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
@@ -356,20 +393,19 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let classical_metrics = classical_metrics[0];
     let names = problem.variable_names();
     if let Some(path) = &opt.out {
-        let mut w = csv::Writer::from_path(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut w = CsvOut::create(path)?;
         let mut header: Vec<String> = names.iter().map(|s| s.to_string()).collect();
         header.extend(METRIC_NAMES.iter().map(|s| s.to_string()));
         header.extend(["violation".to_string(), "feasible".to_string()]);
-        w.write_record(&header)?;
+        w.record(&header)?;
         for (x, m) in front.x.iter().zip(front_metrics) {
             let mut rec: Vec<String> = x.iter().map(|v| format!("{v}")).collect();
             rec.extend(m.values.iter().map(|v| format!("{v}")));
             rec.push(format!("{}", m.violation));
             rec.push(m.feasible.to_string());
-            w.write_record(&rec)?;
+            w.record(&rec)?;
         }
-        w.flush()?;
+        w.commit()?;
         eprintln!(
             "wrote {} front members to {}",
             front.x.len(),
@@ -388,7 +424,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         front.x.len()
     );
     if front.x.is_empty() {
-        println!("{summary}\nno feasible design was found: relax the constraint limits or widen the bounds");
+        emit(&format!("{summary}\nno feasible design was found: relax the constraint limits or widen the bounds\n"))?;
         return Ok(());
     }
     let mut table4 = Table::new("Table 4 view: minimum of each objective over the front, and the constraint values (max over the front)", &["metric", "unit", "front", "classical"]);
@@ -463,7 +499,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         format!("{reduction:.1}"),
     ]);
     table5.push(row);
-    print_report(&summary, &[table4, table5], opt.format.into());
+    print_report(&summary, &[table4, table5], opt.format.into())?;
     Ok(())
 }
 

@@ -1,12 +1,14 @@
 //! `ridepop response`: frequency response gains, their peaks, CSV and figure.
 
 use super::args::{apply_sets, resolve_config, FormatArg, ScenarioArgs};
+use super::emit;
 use crate::output::plot::{self, ResponseFigure, ResponseLine};
 use crate::output::report::{Format, Table};
+use crate::output::table::CsvOut;
 use crate::studies::response::{
     linear_gains, log_frequencies, peaks, stepped_sine_gains, RESPONSE_OUTPUTS,
 };
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -56,6 +58,10 @@ pub fn run(args: ResponseArgs) -> Result<()> {
         linear: args.linear,
         ..Default::default()
     };
+    super::args::check_outputs(
+        &[("--out", args.out.as_ref()), ("--plot", args.plot.as_ref())],
+        &[args.config.as_ref()],
+    )?;
     let cfg = resolve_config(&scenario)?;
     let mut design = cfg.base_design();
     apply_sets(&mut design, &args.set)?;
@@ -117,8 +123,7 @@ pub fn run(args: ResponseArgs) -> Result<()> {
         "linear model: exact complex transfer function".to_string()
     };
     if let Some(path) = &args.out {
-        let mut w = csv::Writer::from_path(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut w = CsvOut::create(path)?;
         let mut header = vec!["f_hz".to_string()];
         header.extend(RESPONSE_OUTPUTS.iter().map(|(n, _)| format!("{n}_linear")));
         if estimate.is_some() {
@@ -128,16 +133,16 @@ pub fn run(args: ResponseArgs) -> Result<()> {
                     .map(|(n, _)| format!("{n}_nonlinear")),
             );
         }
-        w.write_record(&header)?;
+        w.record(&header)?;
         for (i, &x) in f.iter().enumerate() {
             let mut rec = vec![format!("{x}")];
             rec.extend(exact[i].iter().map(|v| format!("{v}")));
             if let Some(e) = &estimate {
                 rec.extend(e[i].iter().map(|v| format!("{v}")));
             }
-            w.write_record(&rec)?;
+            w.record(&rec)?;
         }
-        w.flush()?;
+        w.commit()?;
         eprintln!("wrote {} frequencies to {}", f.len(), path.display());
     }
     let mut t = Table::new(
@@ -162,7 +167,7 @@ pub fn run(args: ResponseArgs) -> Result<()> {
             .unwrap_or_else(|| "–".into());
         t.push(vec![name.to_string(), unit.to_string(), fmt(&lin), non]);
     }
-    print!("{}", t.render(Format::from(args.format)));
+    emit(&t.render(Format::from(args.format)))?;
     if let Some(path) = &args.plot {
         // One colour per output; the nonlinear estimate dashed in the same colour.
         let series = |k: usize| -> Vec<ResponseLine> {

@@ -22,6 +22,7 @@ pub struct RoadArgs {
 }
 
 pub fn run(args: RoadArgs) -> Result<()> {
+    super::args::check_outputs(&[("--out", Some(&args.out))], &args.scenario.inputs())?;
     let mut cfg = resolve_config(&args.scenario)?;
     if let Some(dx) = args.dx {
         cfg.road.dx = dx;

@@ -1,6 +1,7 @@
 //! `ridepop simulate`: one design's metrics table, time series and time-response figure.
 
 use super::args::{apply_sets, resolve_config, BackendArg, FormatArg, ScenarioArgs};
+use super::emit;
 use crate::config::Config;
 use crate::error::Error;
 use crate::eval::{self, Backend, Batch, Evaluator, SeriesRow};
@@ -8,7 +9,8 @@ use crate::metrics::{Limits, Metrics, METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::output::plot::{self, TimeFigure};
 use crate::output::report::{Format, Table};
-use anyhow::{bail, Context, Result};
+use crate::output::table::CsvOut;
+use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -64,6 +66,13 @@ fn aligned_text(t: &Table) -> String {
 }
 
 pub fn run(args: SimulateArgs) -> Result<()> {
+    super::args::check_outputs(
+        &[
+            ("--series", args.series.as_ref()),
+            ("--plot", args.plot.as_ref()),
+        ],
+        &args.scenario.inputs(),
+    )?;
     let cfg = resolve_config(&args.scenario)?;
     let mut design = cfg.base_design();
     apply_sets(&mut design, &args.set)?;
@@ -90,8 +99,8 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         );
         let table = metrics_table(&title, &rows[s], &cfg.constraints);
         match args.format {
-            None => print!("{title}:\n{}", aligned_text(&table)),
-            Some(format) => print!("{}", table.render(Format::from(format))),
+            None => emit(&format!("{title}:\n{}", aligned_text(&table)))?,
+            Some(format) => emit(&table.render(Format::from(format)))?,
         }
     }
     if let Some(path) = &args.plot {
@@ -219,29 +228,27 @@ fn plot_time_responses(
 }
 
 fn write_series(batch: &Batch, path: &std::path::Path) -> Result<()> {
-    let f =
-        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
+    let mut w = CsvOut::create(path)?;
     let mut header = vec!["t".to_string(), "road".to_string()];
     let bodies = ["us", "s", "f", "c", "tp", "lt", "ut", "h"];
     header.extend(bodies.iter().map(|b| format!("x_{b}")));
     header.extend(bodies.iter().map(|b| format!("a_{b}")));
     header.push("a_wh".into());
-    w.write_record(&header)?;
+    w.record(&header)?;
     let mut err = None;
     let mut cb = |row: &SeriesRow| {
         let mut rec = vec![format!("{}", row.t), format!("{}", row.road)];
         rec.extend(row.x.iter().map(|v| format!("{v}")));
         rec.extend(row.a.iter().map(|v| format!("{v}")));
         rec.push(format!("{}", row.a_wh));
-        if let Err(e) = w.write_record(&rec) {
+        if let Err(e) = w.record(&rec) {
             err.get_or_insert(e);
         }
     };
     eval::simulate_reference(batch, 0, 0, Some(&mut cb));
     if let Some(e) = err {
-        bail!("cannot write {}: {e}", path.display());
+        return Err(e.into());
     }
-    w.flush()?;
+    w.commit()?;
     Ok(())
 }

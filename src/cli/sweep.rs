@@ -1,14 +1,16 @@
 //! `ridepop sweep`: a speed sweep with ISO 2631-1 health and comfort, its table, CSV and figure.
 
 use super::args::{apply_sets, resolve_config, BackendArg, FormatArg, ScenarioArgs};
+use super::emit;
 use super::progress::spinner;
 use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
+use crate::output::table::CsvOut;
 use crate::output::table::DesignTable;
 use crate::studies::sweep::{sweep, sweep_cells, sweep_header, SweepSpec};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -56,6 +58,11 @@ pub fn run(args: SweepArgs) -> Result<()> {
     // and ten road seeds, not the config's single scenario.
     scenario.speed.get_or_insert_with(|| "50:120:10".into());
     scenario.road_seed.get_or_insert_with(|| "0..9".into());
+    let [config, road_file] = args.scenario.inputs();
+    super::args::check_outputs(
+        &[("--out", args.out.as_ref()), ("--plot", args.plot.as_ref())],
+        &[args.designs.as_ref(), config, road_file],
+    )?;
     let cfg = resolve_config(&scenario)?;
     let mut base = cfg.base_design();
     let touched = apply_sets(&mut base, &args.set)?;
@@ -106,17 +113,16 @@ pub fn run(args: SweepArgs) -> Result<()> {
         evaluator.describe()
     );
     if let Some(path) = &args.out {
-        let mut w = csv::Writer::from_path(path)
-            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut w = CsvOut::create(path)?;
         let mut header = table.header.clone();
         header.extend(sweep_header());
-        w.write_record(&header)?;
+        w.record(&header)?;
         for r in &rows {
             let mut rec = table.cells[r.design].clone();
             rec.extend(sweep_cells(r));
-            w.write_record(&rec)?;
+            w.record(&rec)?;
         }
-        w.flush()?;
+        w.commit()?;
         eprintln!("wrote {} rows to {}", rows.len(), path.display());
     }
     let label = |d: usize| {
@@ -158,7 +164,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
             r.comfort.clone(),
         ]);
     }
-    print!("{}", t.render(Format::from(args.format)));
+    emit(&t.render(Format::from(args.format)))?;
     if let Some(path) = &args.plot {
         let metrics = [m::A_WH, m::VDV_H];
         let designs = (0..table.designs.len())

@@ -3,7 +3,7 @@
 //! Its fields are private so nothing can change a batch after it was validated.
 
 use super::{RunSettings, Scenario};
-use crate::error::{Error, Result};
+use crate::error::{number, Error, Result};
 use crate::model::{self, Params};
 use crate::road::{RoadProfile, RoadSpec};
 use crate::weighting::WkFilter;
@@ -54,12 +54,10 @@ impl Batch {
                 "duration = {duration} s is not valid: expected > 0 s"
             )));
         }
-        for (name, v) in limits.constraints() {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(Error::Invalid(format!(
-                    "constraint limit {name} = {v} is not valid: expected > 0"
-                )));
-            }
+        if let Some((name, v, max)) = limits.check() {
+            return Err(Error::Invalid(format!(
+                "constraint limit {name} = {v} is not valid: expected > 0 and at most {max}"
+            )));
         }
         if scenarios.is_empty() {
             return Err(Error::Invalid(
@@ -75,7 +73,25 @@ impl Batch {
                 )));
             }
         }
-        let steps = (duration / dt).round() as usize;
+        let steps_f = (duration / dt).round();
+        if steps_f > MAX_STEPS_PER_RUN as f64 {
+            return Err(Error::Invalid(format!(
+                "duration {} s at dt {} s is {steps_f:.3e} RK4 steps per run, more than the limit of {}: use a larger --dt (the default 0.0005 s is stable for the paper's design) or a shorter --duration",
+                number(duration),
+                number(dt),
+                number(MAX_STEPS_PER_RUN as f64)
+            )));
+        }
+        let runs = designs.len() as f64 * scenarios.len() as f64;
+        if runs > MAX_BATCH_RUNS as f64 {
+            return Err(Error::Invalid(format!(
+                "{} designs × {} scenarios is {runs:.3e} runs in one batch, more than the limit of {}: split the designs into several files (or shards) and evaluate each",
+                designs.len(),
+                scenarios.len(),
+                number(MAX_BATCH_RUNS as f64)
+            )));
+        }
+        let steps = steps_f as usize;
         if steps == 0 {
             return Err(Error::Invalid(format!(
                 "duration {duration} s is shorter than one step of {dt} s"
@@ -181,6 +197,32 @@ impl Batch {
         &self.filter
     }
 
+    /// Like [`Batch::with_designs`], but a refused design is left out instead of failing the
+    /// batch: returns the batch of the accepted designs and, for every design given, `None`
+    /// if it is in the batch or the reason it was refused.
+    pub fn with_accepted_designs(&self, designs: Vec<Params>) -> (Self, Vec<Option<Error>>) {
+        let verdicts: Vec<Option<Error>> = designs
+            .par_iter()
+            .map(|d| validate_design(d, &self.settings).err())
+            .collect();
+        let accepted = designs
+            .into_iter()
+            .zip(&verdicts)
+            .filter(|(_, v)| v.is_none())
+            .map(|(d, _)| d)
+            .collect();
+        let batch = Self {
+            designs: accepted,
+            scenarios: self.scenarios.clone(),
+            roads: Arc::clone(&self.roads),
+            scenario_road: self.scenario_road.clone(),
+            settings: self.settings,
+            steps: self.steps,
+            filter: self.filter,
+        };
+        (batch, verdicts)
+    }
+
     /// Number of runs (designs × scenarios).
     pub fn len(&self) -> usize {
         self.designs.len() * self.scenarios.len()
@@ -198,14 +240,28 @@ impl Batch {
     }
 }
 
+/// The most RK4 steps one run may take: 10⁸ is 50 000 s at the default dt.
+pub const MAX_STEPS_PER_RUN: usize = 100_000_000;
+
+/// The most runs (designs × scenarios) one batch may hold: each keeps a metrics row and its
+/// share of the backend's buffers (about 200 bytes).
+pub const MAX_BATCH_RUNS: usize = 50_000_000;
+
 /// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
 fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
-    let limits = settings.limits;
-    designs.par_iter().enumerate().try_for_each(|(i, d)| {
-        {
-            d.validate()?;
-            model::check_stable_dt(d, settings.dt, limits.max_tyre, limits.max_susp)
-        }
-        .map_err(|e| e.in_design(i))
-    })
+    designs
+        .par_iter()
+        .enumerate()
+        .try_for_each(|(i, d)| validate_design(d, settings).map_err(|e| e.in_design(i)))
+}
+
+/// One design's parameters and RK4 stability at `settings.dt`.
+pub fn validate_design(d: &Params, settings: &RunSettings) -> Result<()> {
+    d.validate()?;
+    model::check_stable_dt(
+        d,
+        settings.dt,
+        settings.limits.max_tyre,
+        settings.limits.max_susp,
+    )
 }

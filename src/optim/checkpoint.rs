@@ -85,17 +85,62 @@ impl RngState {
 /// Writes a checkpoint atomically (temporary file, then rename), so an interrupted write
 /// never leaves a torn file behind.
 pub fn save<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let io = |e: std::io::Error| Error::File {
-        path: path.into(),
-        message: format!("cannot write checkpoint: {e}"),
-    };
     let text = serde_json::to_string(value).map_err(|e| Error::File {
         path: path.into(),
         message: format!("cannot encode checkpoint: {e}"),
     })?;
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    crate::atomic::write_file(path, text.as_bytes())
+}
+
+/// Refuses a checkpoint whose field does not have the shape this run needs (a truncated or
+/// hand-edited file), naming the field.
+pub fn expect(path: &Path, field: &str, ok: bool, want: impl std::fmt::Display) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::File {
+            path: path.into(),
+            message: format!("corrupt checkpoint: field `{field}` should hold {want}"),
+        })
+    }
+}
+
+/// `rows` rows of `width` finite values each.
+pub fn expect_matrix(
+    path: &Path,
+    field: &str,
+    m: &[Vec<u64>],
+    rows: usize,
+    width: usize,
+) -> Result<()> {
+    let ok = m.len() == rows
+        && m.iter()
+            .all(|r| r.len() == width && r.iter().all(|&b| f64::from_bits(b).is_finite()));
+    expect(
+        path,
+        field,
+        ok,
+        format!("{rows} rows of {width} finite numbers"),
+    )
+}
+
+/// `n` evaluations of `m` objectives each, with a violation that is not NaN.
+pub fn expect_evals(
+    path: &Path,
+    field: &str,
+    e: &[EvaluationBits],
+    n: usize,
+    m: usize,
+) -> Result<()> {
+    let ok = e.len() == n
+        && e.iter()
+            .all(|e| e.objectives.len() == m && !f64::from_bits(e.violation).is_nan());
+    expect(
+        path,
+        field,
+        ok,
+        format!("{n} evaluations of {m} objectives"),
+    )
 }
 
 pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T> {

@@ -103,6 +103,20 @@ impl Control {
     }
 }
 
+/// The largest population, swarm or archive an optimiser takes (each member holds its
+/// variables, objectives and bookkeeping, and survival sorts twice as many).
+pub const MAX_POPULATION: usize = 2_000_000;
+
+/// Refuses a population, swarm or archive size of 0 or above [`MAX_POPULATION`].
+pub(crate) fn check_size(what: &str, n: usize) -> Result<()> {
+    if n == 0 || n > MAX_POPULATION {
+        return Err(crate::error::Error::Invalid(format!(
+            "{what} {n} is not valid: expected 1 to {MAX_POPULATION}"
+        )));
+    }
+    Ok(())
+}
+
 /// Checks that a checkpoint belongs to this run.
 pub(crate) fn check_resume(
     kind: &str,

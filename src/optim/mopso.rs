@@ -17,7 +17,7 @@ use super::sorting::objective_fronts;
 use super::{
     check_resume, ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem,
 };
-use crate::error::{Error, Result};
+use crate::error::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -184,11 +184,8 @@ pub fn run(
     control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
-    if s.pop == 0 || s.archive == 0 {
-        return Err(Error::Invalid(
-            "--pop and the archive size must be at least 1".into(),
-        ));
-    }
+    super::check_size("--pop", s.pop)?;
+    super::check_size("--archive", s.archive)?;
     let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();
@@ -208,6 +205,36 @@ pub fn run(
                     "mopso-cd",
                     ("mopso-cd", &name, s.pop, s.seed),
                     (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                )?;
+                let m = problem.objective_count();
+                for (field, rows) in [("x", &snap.x), ("v", &snap.v), ("pbest_x", &snap.pbest_x)] {
+                    checkpoint::expect_matrix(path, field, rows, s.pop, n)?;
+                }
+                checkpoint::expect_evals(path, "pbest", &snap.pbest, s.pop, m)?;
+                let a = snap.archive_x.len();
+                checkpoint::expect(
+                    path,
+                    "archive_x",
+                    a <= s.archive,
+                    format!("at most --archive {} members", s.archive),
+                )?;
+                checkpoint::expect_matrix(path, "archive_x", &snap.archive_x, a, n)?;
+                checkpoint::expect_evals(path, "archive_cmp", &snap.archive_cmp, a, m)?;
+                checkpoint::expect_evals(path, "archive_raw", &snap.archive_raw, a, m)?;
+                checkpoint::expect(
+                    path,
+                    "best",
+                    snap.best.is_empty() || snap.best.len() == m,
+                    format!("0 or {m} values"),
+                )?;
+                checkpoint::expect(
+                    path,
+                    "generation",
+                    snap.generation <= s.generations && snap.used >= s.pop,
+                    format!(
+                        "a generation of at most --generations {} and at least --pop evaluations",
+                        s.generations
+                    ),
                 )?;
                 let best = checkpoint::from_bits(&snap.best);
                 let archive = Archive {

@@ -84,6 +84,7 @@ pub fn run(
     control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
+    super::check_size("--pop", s.pop)?;
     if s.pop < 4 || !s.pop.is_multiple_of(2) {
         return Err(Error::Invalid(format!(
             "--pop {} is not valid for NSGA-II: expected an even number >= 4",
@@ -120,6 +121,43 @@ pub fn run(
                     "nsga2",
                     ("nsga2", &problem.name(), s.pop, s.seed),
                     (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                )?;
+                let m = problem.objective_count();
+                checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
+                checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
+                checkpoint::expect(
+                    path,
+                    "rank",
+                    snap.rank.len() == s.pop,
+                    format!("{} ranks", s.pop),
+                )?;
+                checkpoint::expect(
+                    path,
+                    "crowd",
+                    snap.crowd.len() == s.pop,
+                    format!("{} distances", s.pop),
+                )?;
+                checkpoint::expect(
+                    path,
+                    "best",
+                    snap.best.is_empty() || snap.best.len() == m,
+                    format!("0 or {m} values"),
+                )?;
+                checkpoint::expect(
+                    path,
+                    "chroms",
+                    snap.chroms.is_empty() && s.encoding == Encoding::Real
+                        || snap.chroms.len() == s.pop && snap.chroms.iter().all(|c| c.len() == total_bits),
+                    format!("{} chromosomes of {total_bits} bits for the binary encoding, none otherwise", s.pop),
+                )?;
+                checkpoint::expect(
+                    path,
+                    "generation",
+                    snap.generation <= s.generations && snap.used >= s.pop,
+                    format!(
+                        "a generation of at most --generations {} and at least --pop evaluations",
+                        s.generations
+                    ),
                 )?;
                 if snap.encoding != encoding_name {
                     return Err(Error::Invalid(format!(

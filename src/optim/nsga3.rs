@@ -371,6 +371,7 @@ pub fn run(
     control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
+    super::check_size("--pop", s.pop)?;
     if s.pop < 4 {
         return Err(Error::Invalid(format!(
             "--pop {} is not valid for NSGA-III: expected at least 4",
@@ -393,6 +394,34 @@ pub fn run(
                 "nsga3",
                 ("nsga3", &name, s.pop, s.seed),
                 (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+            )?;
+            checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
+            checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
+            for (field, v) in [("ideal", &snap.ideal), ("worst", &snap.worst)] {
+                checkpoint::expect(path, field, v.len() == m, format!("{m} values"))?;
+            }
+            checkpoint::expect(
+                path,
+                "extremes",
+                snap.extremes
+                    .as_ref()
+                    .is_none_or(|e| e.len() == m && e.iter().all(|r| r.len() == m)),
+                format!("{m} points of {m} objectives"),
+            )?;
+            checkpoint::expect(
+                path,
+                "best",
+                snap.best.is_empty() || snap.best.len() == m,
+                format!("0 or {m} values"),
+            )?;
+            checkpoint::expect(
+                path,
+                "generation",
+                snap.generation <= s.generations && snap.used >= s.pop,
+                format!(
+                    "a generation of at most --generations {} and at least --pop evaluations",
+                    s.generations
+                ),
             )?;
             if snap.partitions != partitions {
                 return Err(Error::Invalid(format!(
@@ -421,6 +450,12 @@ pub fn run(
                 .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
                 .collect();
             let evals = problem.evaluate(&xs)?;
+            if let Some(e) = evals.iter().find(|e| e.objectives.len() != m) {
+                return Err(Error::Invalid(format!(
+                    "{name} returned {} objectives where it declares {m}",
+                    e.objectives.len()
+                )));
+            }
             on_generation(&GenerationStats::of(
                 0,
                 xs.len(),

@@ -38,26 +38,31 @@ pub fn render(fig: &impl Figure, path: &Path) -> Result<()> {
         message: format!("cannot draw the figure: {e}"),
     };
     let size = (WIDTH, fig.height());
-    match path
+    // Drawn into a temporary file beside `path`, then renamed over it.
+    let out = crate::atomic::AtomicFile::create(path)?;
+    let target = out.temporary().to_path_buf();
+    let drawn = match path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .as_deref()
     {
         Some("png") => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
+            let root = BitMapBackend::new(&target, size).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
             fig.draw(&root).map_err(|e| err(e.to_string()))?;
             root.present().map_err(|e| err(e.to_string()))
         }
         Some("svg") => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
+            let root = SVGBackend::new(&target, size).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
             fig.draw(&root).map_err(|e| err(e.to_string()))?;
             root.present().map_err(|e| err(e.to_string()))
         }
         _ => Err(err("the file name must end in .png or .svg".into())),
-    }
+    };
+    drawn?;
+    out.commit()
 }
 
 /// Padded range of values (non-finite ones ignored).

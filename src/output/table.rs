@@ -2,12 +2,13 @@
 //! set the design, other columns are carried through) and writing metric rows with floats
 //! that round-trip.
 
+use crate::atomic::AtomicFile;
 use crate::error::{Error, Result};
 use crate::eval::Scenario;
 use crate::metrics::{Metrics, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Designs read from a CSV: the original header and cells (carried to the output), and the
 /// parameter sets they describe.
@@ -93,11 +94,20 @@ impl DesignTable {
                     })?;
                 design.set(pi, value);
             }
-            design.validate().map_err(|e| Error::Csv {
-                path: path.to_path_buf(),
-                row,
-                column: "(design)".into(),
-                message: e.to_string(),
+            design.validate().map_err(|e| {
+                // Name the column of the refused parameter where it is one of this file's
+                // (a value from the config is named by the message itself).
+                let column = match &e {
+                    Error::Param { name, .. } if header.iter().any(|h| h == name) => name.clone(),
+                    Error::Param { name, .. } => format!("{name} (from the config)"),
+                    _ => "(design)".into(),
+                };
+                Error::Csv {
+                    path: path.to_path_buf(),
+                    row,
+                    column,
+                    message: e.to_string(),
+                }
             })?;
             table.cells.push(record.iter().map(String::from).collect());
             table.designs.push(design);
@@ -127,6 +137,45 @@ impl DesignTable {
 }
 
 /// The metrics CSV header after the design's columns.
+/// A CSV file written atomically ([`crate::atomic`]): nothing appears at its path unless
+/// every record was written. Errors name the file.
+pub struct CsvOut {
+    w: csv::Writer<AtomicFile>,
+    path: PathBuf,
+}
+
+impl CsvOut {
+    pub fn create(path: &Path) -> Result<Self> {
+        Ok(Self {
+            w: csv::Writer::from_writer(AtomicFile::create(path)?),
+            path: path.into(),
+        })
+    }
+
+    pub fn record<I, T>(&mut self, record: I) -> Result<()>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.w.write_record(record).map_err(|e| Error::File {
+            path: self.path.clone(),
+            message: format!("cannot write it: {e}"),
+        })
+    }
+
+    /// Puts the file in place.
+    pub fn commit(self) -> Result<()> {
+        let path = self.path;
+        self.w
+            .into_inner()
+            .map_err(|e| Error::File {
+                path: path.clone(),
+                message: format!("cannot write it: {}", e.error()),
+            })?
+            .commit()
+    }
+}
+
 pub fn metrics_header() -> Vec<String> {
     let mut h = vec!["speed_kmh".to_string(), "road_seed".to_string()];
     h.extend(METRIC_NAMES.iter().map(|s| s.to_string()));

@@ -118,6 +118,9 @@ pub struct SuspensionProblem<'a> {
     pub calls: usize,
     /// Wall time spent inside those calls (s): the evaluation share of a run.
     pub eval_seconds: f64,
+    /// Designs refused during the run (scored infeasible), and the first one's reason.
+    pub refused: usize,
+    pub first_refusal: Option<String>,
 }
 
 impl<'a> SuspensionProblem<'a> {
@@ -139,7 +142,61 @@ impl<'a> SuspensionProblem<'a> {
             template,
             calls: 0,
             eval_seconds: 0.0,
+            refused: 0,
+            first_refusal: None,
         })
+    }
+
+    /// Checks the bounds box before generation 0: every corner (or, past 10 variables, 1 024
+    /// of them) and 64 seeded points inside must be designs the model accepts at this dt. The
+    /// error names `optimize.lower/upper` and the design refused.
+    pub fn check_bounds(&self) -> Result<()> {
+        use rand::{Rng, SeedableRng};
+        let n = self.spec.variables.len();
+        let corners = if n <= 10 { 1usize << n } else { 1024 };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let mut points: Vec<Vec<f64>> = (0..corners)
+            .map(|c| {
+                (0..n)
+                    .map(|k| {
+                        let upper = if n <= 10 {
+                            c >> k & 1 == 1
+                        } else {
+                            rng.random_bool(0.5)
+                        };
+                        if upper {
+                            self.spec.upper[k]
+                        } else {
+                            self.spec.lower[k]
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        points.extend((0..64).map(|_| {
+            (0..n)
+                .map(|k| rng.random_range(self.spec.lower[k]..=self.spec.upper[k]))
+                .collect()
+        }));
+        let settings = *self.template.settings();
+        for x in &points {
+            if let Err(e) = crate::eval::validate_design(&self.design(x), &settings) {
+                let at: Vec<String> = self
+                    .variable_names()
+                    .iter()
+                    .zip(x)
+                    .map(|(name, v)| format!("{name} = {v}"))
+                    .collect();
+                return Err(Error::Config {
+                    key: "optimize.lower/upper".into(),
+                    value: format!("a box containing {}", at.join(", ")),
+                    valid: format!(
+                        "bounds inside which every design can be simulated; that one is refused: {e}"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The problem's spec.
@@ -244,20 +301,42 @@ impl Problem for SuspensionProblem<'_> {
             })
             .collect()
     }
+    /// One backend call for the population. A design the model refuses (non-physical, or
+    /// unstable at this dt) is scored infeasible instead of failing the run; the count and
+    /// the first reason are kept in [`SuspensionProblem::refused`].
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         let designs: Vec<Params> = xs.iter().map(|x| self.design(x)).collect();
-        let rows = self.metrics(designs)?;
+        let started = std::time::Instant::now();
+        let (batch, verdicts) = self.template.with_accepted_designs(designs);
+        self.calls += 1;
+        let rows = self.evaluator.evaluate(&batch);
+        self.eval_seconds += started.elapsed().as_secs_f64();
+        let rows = rows?;
         let s = self.template.scenarios().len();
-        let out = rows
-            .chunks(s)
-            .map(|per_design| {
-                let m = self.aggregate(per_design);
-                Evaluation::new(
-                    self.spec.objectives.iter().map(|&k| m.values[k]).collect(),
-                    m.violation,
-                )
-            })
-            .collect();
+        let m = self.spec.objectives.len();
+        let mut accepted = rows.chunks(s);
+        let mut out = Vec::with_capacity(xs.len());
+        for verdict in verdicts {
+            match verdict {
+                None => {
+                    let per_design = accepted.next().expect("one row group per accepted design");
+                    let agg = self.aggregate(per_design);
+                    out.push(Evaluation::new(
+                        self.spec
+                            .objectives
+                            .iter()
+                            .map(|&k| agg.values[k])
+                            .collect(),
+                        agg.violation,
+                    ));
+                }
+                Some(reason) => {
+                    self.refused += 1;
+                    self.first_refusal.get_or_insert_with(|| reason.to_string());
+                    out.push(Evaluation::new(vec![f64::NAN; m], f64::INFINITY));
+                }
+            }
+        }
         Ok(out)
     }
 }
