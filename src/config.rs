@@ -244,7 +244,7 @@ impl Config {
             path: path.into(),
             message: format!("cannot read config: {e}"),
         })?;
-        Self::parse(&text).map_err(|e| match e {
+        let mut cfg = Self::parse(&text).map_err(|e| match e {
             Error::Invalid(message) => Error::File {
                 path: path.into(),
                 message,
@@ -253,7 +253,17 @@ impl Config {
                 path: path.into(),
                 message: other.to_string(),
             },
-        })
+        })?;
+        // A relative road file is relative to the config that names it, not to wherever the
+        // command runs.
+        if let Some(file) = &cfg.road.file {
+            if file.is_relative() {
+                if let Some(folder) = path.parent() {
+                    cfg.road.file = Some(folder.join(file));
+                }
+            }
+        }
+        Ok(cfg)
     }
 
     /// Parses and validates TOML text.

@@ -260,8 +260,9 @@ impl RoadProfile {
         Ok(Self { dx, z })
     }
 
-    /// Reads a CSV with header `x,z` (m). Refuses non-numeric cells, fewer than two rows and
-    /// non-uniform spacing, naming the row. The first row is where the vehicle starts.
+    /// Reads a CSV with header `x,z` (m). Refuses non-numeric cells, fewer than two rows, an x
+    /// that does not start at 0 (where the vehicle starts) and non-uniform spacing, naming
+    /// the row.
     pub fn from_csv(path: &Path) -> Result<Self> {
         let file_err = |message: String| Error::File {
             path: path.to_path_buf(),
@@ -307,6 +308,24 @@ impl RoadProfile {
                 "{} data rows: a road file needs at least 2",
                 xs.len()
             )));
+        }
+        if xs.len() > MAX_ROAD_SAMPLES {
+            return Err(file_err(format!(
+                "{} rows, more than the limit of {} road samples",
+                xs.len(),
+                crate::error::number(MAX_ROAD_SAMPLES as f64)
+            )));
+        }
+        if xs[0] != 0.0 {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                row: 2,
+                column: "x".into(),
+                message: format!(
+                    "x starts at {} m: a road file's x must start at 0, where the vehicle starts (subtract {} from every x)",
+                    xs[0], xs[0]
+                ),
+            });
         }
         let dx = (xs[xs.len() - 1] - xs[0]) / (xs.len() - 1) as f64;
         if !(dx > 0.0) {

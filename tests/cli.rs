@@ -490,3 +490,259 @@ fn a_misspelt_algorithm_in_a_config_is_refused() {
                 .and(predicate::str::contains("line 2")),
         );
 }
+
+/// Runs ridepop with `args` under a time bound and expects a refusal whose stderr has every
+/// needle (no hang, no abort: exit status 1, not a signal).
+fn refuses(args: &[&str], needles: &[&str]) {
+    let out = ridepop()
+        .args(args)
+        .timeout(std::time::Duration::from_secs(20))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "{args:?}: `{n}` not in {stderr}");
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn extreme_values_are_refused_quickly_not_hung_on() {
+    refuses(
+        &["simulate", "--set", "k_s=1e150"],
+        &["k_s` = 1e150", "physical range"],
+    );
+    refuses(
+        &["simulate", "--set", "m_c=1e-100"],
+        &["m_c", "physical range"],
+    );
+    refuses(&["simulate", "--set", "m_c=5e-324"], &["m_c"]);
+    refuses(&["response", "--set", "k_s=1e150"], &["k_s"]);
+    refuses(
+        &["simulate", "--dt", "1e-300"],
+        &["RK4 steps per run", "--dt"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(&dir, "c.toml", "[constraints]\nmax_tyre = 1e308\n");
+    refuses(
+        &["simulate", "--config", cfg.to_str().unwrap()],
+        &["constraints.max_tyre", "at most 10"],
+    );
+}
+
+#[test]
+fn huge_sizes_are_refused_before_allocating() {
+    refuses(
+        &["simulate", "--speed", "50:51:1e-300"],
+        &["--speed", "limit"],
+    );
+    refuses(&["simulate", "--duration", "1e9"], &["RK4 steps per run"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.csv");
+    refuses(
+        &["road", "--length", "1e12", "--out", out.to_str().unwrap()],
+        &["road samples", "limit"],
+    );
+    refuses(
+        &["problem", "zdt1", "--pop", "1000000000000"],
+        &["--pop", "expected 1 to"],
+    );
+    refuses(
+        &["bench", "--designs", "10000000000"],
+        &["--designs", "designs per batch"],
+    );
+    let cfg = write(&dir, "c.toml", "[road]\ndx = 1e-12\n");
+    refuses(
+        &["simulate", "--config", cfg.to_str().unwrap()],
+        &["road samples"],
+    );
+}
+
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    let Ok(full) = fs::File::create("/dev/full") else {
+        return;
+    };
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ridepop"))
+        .args(["simulate", "--duration", "0.5"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("cannot write to standard output"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn silently_accepted_inputs_are_now_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    evaluate_fails("K_S\n20000\n", &[], &["column `K_S`", "did you mean `k_s`"]);
+    evaluate_fails("c_ss\n20000\n", &[], &["`c_s`"]);
+    evaluate_fails("label\na\n", &[], &["no column is a parameter"]);
+    refuses(&["simulate", "--speed", "80,80"], &["listed twice"]);
+    refuses(&["optimize", "--max-seconds", "NaN"], &["--max-seconds"]);
+    refuses(
+        &["optimize", "--checkpoint-every", "0"],
+        &["--checkpoint-every"],
+    );
+    refuses(&["response", "--fmax", "2000"], &["Nyquist"]);
+    let shifted = write(&dir, "r.csv", "x,z\n1,0\n1.005,0\n1.01,0\n");
+    refuses(
+        &["simulate", "--road-file", shifted.to_str().unwrap()],
+        &["x starts at 1 m"],
+    );
+    let road = write(&dir, "r2.csv", "x,z\n0,0\n0.5,0\n1,0\n");
+    refuses(
+        &[
+            "simulate",
+            "--road",
+            "step",
+            "--road-file",
+            road.to_str().unwrap(),
+        ],
+        &["contradict"],
+    );
+    let out = dir.path().join("o.csv");
+    refuses(
+        &[
+            "road",
+            "--road-file",
+            road.to_str().unwrap(),
+            "--length",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["longer than the road file"],
+    );
+}
+
+#[test]
+fn no_work_is_lost_to_a_bad_output_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n23500\n");
+    // Refused before the run, not after it.
+    refuses(
+        &[
+            "evaluate",
+            "--designs",
+            designs.to_str().unwrap(),
+            "--out",
+            designs.to_str().unwrap(),
+        ],
+        &["input file"],
+    );
+    refuses(
+        &["optimize", "--out", "/no/such/folder/f.csv"],
+        &["--out", "does not exist"],
+    );
+    refuses(
+        &["optimize", "--plot", dir.path().to_str().unwrap()],
+        &["--plot", "folder"],
+    );
+    // A bound box with an unsimulatable corner is refused before generation 0.
+    let cfg = write(
+        &dir,
+        "c.toml",
+        "[optimize]\nupper = [35250.0, 1050.0, 20000.0, 3350.0]\n",
+    );
+    refuses(
+        &[
+            "optimize",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--pop",
+            "8",
+            "--generations",
+            "2",
+        ],
+        &["optimize.lower/upper", "c_c = 3350", "unstable"],
+    );
+    // Nothing but the input is left behind by the refusals.
+    assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
+#[test]
+fn a_corrupt_checkpoint_names_its_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("ck.json");
+    ridepop()
+        .args([
+            "problem",
+            "bnh",
+            "--pop",
+            "8",
+            "--generations",
+            "2",
+            "--checkpoint",
+        ])
+        .arg(&ck)
+        .assert()
+        .success();
+    let text = fs::read_to_string(&ck).unwrap();
+    // One population member fewer in `rank`.
+    let cut = text.replacen("\"rank\":[0,", "\"rank\":[", 1);
+    assert_ne!(cut, text);
+    fs::write(&ck, cut).unwrap();
+    refuses(
+        &[
+            "problem",
+            "bnh",
+            "--pop",
+            "8",
+            "--generations",
+            "4",
+            "--resume",
+            ck.to_str().unwrap(),
+        ],
+        &["corrupt checkpoint", "`rank`"],
+    );
+    fs::write(&ck, &text[..text.len() / 2]).unwrap();
+    refuses(
+        &[
+            "problem",
+            "bnh",
+            "--pop",
+            "8",
+            "--generations",
+            "4",
+            "--resume",
+            ck.to_str().unwrap(),
+        ],
+        &["checkpoint"],
+    );
+}
+
+#[test]
+fn messages_name_what_is_wrong() {
+    refuses(&["simulate", "--set", "k_s=abc"], &["k_s=`abc`", "N/m"]);
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(&dir, "c.toml", "[health]\nb1_lower = 0\n");
+    refuses(
+        &["sweep", "--config", cfg.to_str().unwrap()],
+        &["health.b1_lower"],
+    );
+    // A relative road file resolves against the config's folder.
+    let sub = dir.path().join("sub");
+    fs::create_dir(&sub).unwrap();
+    let mut text = String::from("x,z\n");
+    for i in 0..=10_000 {
+        text.push_str(&format!("{},0\n", i as f64 * 0.005));
+    }
+    fs::write(sub.join("road.csv"), text).unwrap();
+    let cfg = write(
+        &dir,
+        "sub/c.toml",
+        "[road]\nkind = \"file\"\nfile = \"road.csv\"\n",
+    );
+    ridepop()
+        .current_dir(std::env::temp_dir())
+        .args(["simulate", "--duration", "1", "--config"])
+        .arg(&cfg)
+        .assert()
+        .success();
+}

@@ -306,6 +306,15 @@ pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
         Some(path) => Config::load(path)?,
         None => Config::default(),
     };
+    if let (Some(road), Some(file)) = (args.road, &args.road_file) {
+        if RoadKind::from(road) != RoadKind::File {
+            anyhow::bail!(
+                "--road {} and --road-file {} contradict each other: --road-file implies --road file; drop one",
+                RoadKind::from(road),
+                file.display()
+            );
+        }
+    }
     if let Some(road) = args.road {
         cfg.road.kind = road.into();
     }
@@ -356,10 +365,13 @@ pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Er
             .parse()
             .ok()
             .filter(|v: &f64| v.is_finite())
-            .ok_or_else(|| Error::Param {
-                name: name.into(),
-                value: f64::NAN,
-                valid: format!("a number in {}, got `{}`", PARAM_UNITS[i], value.trim()),
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "--set {name}=`{}`: not a finite number; expected a value in {}, e.g. --set {name}={}",
+                    value.trim(),
+                    PARAM_UNITS[i],
+                    crate::model::PAPER_VALUES[i]
+                ))
             })?;
         design.set(i, v);
         touched.push(i);

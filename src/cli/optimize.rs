@@ -189,6 +189,17 @@ fn check_optimiser_outputs(
     plot: Option<&PathBuf>,
     inputs: &[Option<&PathBuf>],
 ) -> Result<()> {
+    if let Some(s) = opt.max_seconds {
+        if !(s > 0.0 && s.is_finite()) {
+            anyhow::bail!("--max-seconds {s} is not valid: expected a number of seconds > 0");
+        }
+    }
+    if opt.max_evaluations == Some(0) {
+        anyhow::bail!("--max-evaluations 0 is not valid: expected at least 1");
+    }
+    if opt.checkpoint_every == 0 {
+        anyhow::bail!("--checkpoint-every 0 is not valid: expected at least 1 generation");
+    }
     super::args::check_outputs(
         &[
             ("--out", opt.out.as_ref()),

@@ -88,10 +88,18 @@ pub fn run(args: ResponseArgs) -> Result<()> {
         cfg.constraints.max_tyre,
         cfg.constraints.max_susp,
     )?;
+    let nyquist = 0.5 / dt;
+    let nonlinear_model = !cfg.simulation.linear
+        && (design.get(crate::model::p::K_TNL) != 0.0 || design.get(crate::model::p::K_SNL) != 0.0);
+    if nonlinear_model && args.fmax >= nyquist {
+        bail!(
+            "--fmax {} Hz is at or above the Nyquist frequency {nyquist} Hz of dt = {dt} s: the stepped-sine estimate would alias; use a smaller --dt or --fmax below {nyquist}",
+            args.fmax
+        );
+    }
     let f = log_frequencies(args.fmin, args.fmax, args.points);
     let exact: Vec<[f64; 5]> = f.iter().map(|&x| linear_gains(&design, x)).collect();
-    let nonlinear = !cfg.simulation.linear
-        && (design.get(crate::model::p::K_TNL) != 0.0 || design.get(crate::model::p::K_SNL) != 0.0);
+    let nonlinear = nonlinear_model;
     let estimate: Option<Vec<[f64; 5]>> = if nonlinear {
         let bar = if args.quiet {
             ProgressBar::hidden()

@@ -36,6 +36,17 @@ pub fn run(args: RoadArgs) -> Result<()> {
         eprintln!("note: `road` exports one profile; using road seed {seed}");
     }
     let profile = RoadProfile::generate(&spec, seed, args.length, cfg.road.dx)?;
+    if let crate::road::RoadSpec::File { path } = &spec {
+        if profile.length() + profile.dx < args.length {
+            bail!(
+                "--length {} m is longer than the road file {} ({} m): give --length {} or less",
+                args.length,
+                path.display(),
+                profile.length(),
+                profile.length()
+            );
+        }
+    }
     profile.write_csv(&args.out)?;
     let rms = (profile.z.iter().map(|z| z * z).sum::<f64>() / profile.z.len() as f64).sqrt();
     eprintln!(

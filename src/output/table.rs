@@ -29,6 +29,37 @@ fn looks_like_parameter(name: &str) -> bool {
             .is_some_and(|rest| !rest.is_empty() && rest.chars().all(|c| c.is_ascii_lowercase()))
 }
 
+/// The parameter `name` is one edit (or a change of case) away from, if any: `K_S`, `k_ss`,
+/// `ks`, `k_x` for `k_s`.
+fn near_parameter(name: &str) -> Option<&'static str> {
+    let lower = name.to_ascii_lowercase();
+    let near = |a: &str, b: &str| {
+        let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+        let (short, long) = if a.len() <= b.len() {
+            (&a, &b)
+        } else {
+            (&b, &a)
+        };
+        match long.len() - short.len() {
+            0 => a.iter().zip(&b).filter(|(x, y)| x != y).count() <= 1,
+            1 => (0..long.len()).any(|skip| {
+                long.iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != skip)
+                    .map(|(_, c)| c)
+                    .eq(short.iter())
+            }),
+            _ => false,
+        }
+    };
+    let names = PARAM_NAMES.iter().copied();
+    names.clone().find(|p| lower == *p).or_else(|| {
+        names
+            .into_iter()
+            .find(|p| lower.len() >= 3 && near(&lower, p))
+    })
+}
+
 impl DesignTable {
     /// One design per row from `base` with the row's parameter columns applied.
     pub fn read(path: &Path, base: &Params) -> Result<Self> {
@@ -55,6 +86,18 @@ impl DesignTable {
                     }
                     param_cols.push((col, i));
                 }
+                None if near_parameter(name).is_some() => {
+                    return Err(Error::Csv {
+                        path: path.to_path_buf(),
+                        row: 1,
+                        column: name.clone(),
+                        message: format!(
+                            "unknown parameter; did you mean `{}`? (parameter names are lower case: {})",
+                            near_parameter(name).expect("checked"),
+                            PARAM_NAMES.join(", ")
+                        ),
+                    })
+                }
                 None if looks_like_parameter(name) => {
                     return Err(Error::Csv {
                         path: path.to_path_buf(),
@@ -68,6 +111,12 @@ impl DesignTable {
                 }
                 None => {}
             }
+        }
+        if param_cols.is_empty() {
+            return Err(file_err(format!(
+                "no column is a parameter, so every row would be the same design: name columns after parameters ({})",
+                PARAM_NAMES.join(", ")
+            )));
         }
         let mut table = Self {
             header: header.clone(),
