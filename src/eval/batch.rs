@@ -146,7 +146,12 @@ impl Batch {
     /// [`Batch::new`]'s: an optimiser builds its roads once, not once per generation.
     pub fn with_designs(&self, designs: Vec<Params>) -> Result<Self> {
         validate_designs(&designs, &self.settings)?;
-        Ok(Self {
+        Ok(self.sharing_roads(designs))
+    }
+
+    /// This batch's scenarios, roads and settings around `designs` (already validated).
+    fn sharing_roads(&self, designs: Vec<Params>) -> Self {
+        Self {
             designs,
             scenarios: self.scenarios.clone(),
             roads: Arc::clone(&self.roads),
@@ -154,7 +159,7 @@ impl Batch {
             settings: self.settings,
             steps: self.steps,
             filter: self.filter,
-        })
+        }
     }
 
     /// The designs, in row order.
@@ -211,16 +216,7 @@ impl Batch {
             .filter(|(_, v)| v.is_none())
             .map(|(d, _)| d)
             .collect();
-        let batch = Self {
-            designs: accepted,
-            scenarios: self.scenarios.clone(),
-            roads: Arc::clone(&self.roads),
-            scenario_road: self.scenario_road.clone(),
-            settings: self.settings,
-            steps: self.steps,
-            filter: self.filter,
-        };
-        (batch, verdicts)
+        (self.sharing_roads(accepted), verdicts)
     }
 
     /// Number of runs (designs × scenarios).

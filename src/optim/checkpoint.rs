@@ -124,6 +124,31 @@ pub fn expect_matrix(
     )
 }
 
+/// The counters every optimiser's checkpoint has: the best objectives so far (none yet, or
+/// `m`), and a generation no later than the run's last with at least a population's worth of
+/// evaluations spent.
+pub fn expect_progress(
+    path: &Path,
+    (best, m): (&[u64], usize),
+    (generation, generations): (usize, usize),
+    (used, pop): (usize, usize),
+) -> Result<()> {
+    expect(
+        path,
+        "best",
+        best.is_empty() || best.len() == m,
+        format!("0 or {m} values"),
+    )?;
+    expect(
+        path,
+        "generation",
+        generation <= generations && used >= pop,
+        format!(
+            "a generation of at most --generations {generations} and at least --pop evaluations"
+        ),
+    )
+}
+
 /// `n` evaluations of `m` objectives each, with a violation that is not NaN.
 pub fn expect_evals(
     path: &Path,

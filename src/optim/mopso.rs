@@ -221,20 +221,11 @@ pub fn run(
                 checkpoint::expect_matrix(path, "archive_x", &snap.archive_x, a, n)?;
                 checkpoint::expect_evals(path, "archive_cmp", &snap.archive_cmp, a, m)?;
                 checkpoint::expect_evals(path, "archive_raw", &snap.archive_raw, a, m)?;
-                checkpoint::expect(
+                checkpoint::expect_progress(
                     path,
-                    "best",
-                    snap.best.is_empty() || snap.best.len() == m,
-                    format!("0 or {m} values"),
-                )?;
-                checkpoint::expect(
-                    path,
-                    "generation",
-                    snap.generation <= s.generations && snap.used >= s.pop,
-                    format!(
-                        "a generation of at most --generations {} and at least --pop evaluations",
-                        s.generations
-                    ),
+                    (&snap.best, m),
+                    (snap.generation, s.generations),
+                    (snap.used, s.pop),
                 )?;
                 let best = checkpoint::from_bits(&snap.best);
                 let archive = Archive {

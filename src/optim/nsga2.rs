@@ -137,27 +137,11 @@ pub fn run(
                     snap.crowd.len() == s.pop,
                     format!("{} distances", s.pop),
                 )?;
-                checkpoint::expect(
+                checkpoint::expect_progress(
                     path,
-                    "best",
-                    snap.best.is_empty() || snap.best.len() == m,
-                    format!("0 or {m} values"),
-                )?;
-                checkpoint::expect(
-                    path,
-                    "chroms",
-                    snap.chroms.is_empty() && s.encoding == Encoding::Real
-                        || snap.chroms.len() == s.pop && snap.chroms.iter().all(|c| c.len() == total_bits),
-                    format!("{} chromosomes of {total_bits} bits for the binary encoding, none otherwise", s.pop),
-                )?;
-                checkpoint::expect(
-                    path,
-                    "generation",
-                    snap.generation <= s.generations && snap.used >= s.pop,
-                    format!(
-                        "a generation of at most --generations {} and at least --pop evaluations",
-                        s.generations
-                    ),
+                    (&snap.best, m),
+                    (snap.generation, s.generations),
+                    (snap.used, s.pop),
                 )?;
                 if snap.encoding != encoding_name {
                     return Err(Error::Invalid(format!(

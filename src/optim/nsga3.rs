@@ -408,20 +408,11 @@ pub fn run(
                     .is_none_or(|e| e.len() == m && e.iter().all(|r| r.len() == m)),
                 format!("{m} points of {m} objectives"),
             )?;
-            checkpoint::expect(
+            checkpoint::expect_progress(
                 path,
-                "best",
-                snap.best.is_empty() || snap.best.len() == m,
-                format!("0 or {m} values"),
-            )?;
-            checkpoint::expect(
-                path,
-                "generation",
-                snap.generation <= s.generations && snap.used >= s.pop,
-                format!(
-                    "a generation of at most --generations {} and at least --pop evaluations",
-                    s.generations
-                ),
+                (&snap.best, m),
+                (snap.generation, s.generations),
+                (snap.used, s.pop),
             )?;
             if snap.partitions != partitions {
                 return Err(Error::Invalid(format!(
