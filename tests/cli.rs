@@ -746,3 +746,156 @@ fn messages_name_what_is_wrong() {
         .assert()
         .success();
 }
+
+/// Four shards of an evaluate, merged in any order, are the single-process file byte for
+/// byte; a missing, repeated, foreign or truncated part is refused by name, and rerunning
+/// only the missing shard completes the set.
+#[test]
+fn shards_merge_into_the_single_process_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut designs = String::from("k_s,c_s,label\n");
+    for i in 0..11 {
+        designs.push_str(&format!("{},{},d{i}\n", 12_000 + 2_000 * i, 400 + 50 * i));
+    }
+    let designs = write(&dir, "d.csv", &designs);
+    let common = [
+        "--backend",
+        "cpu",
+        "--duration",
+        "0.3",
+        "--speed",
+        "60,90",
+        "--road-seed",
+        "0..1",
+        "--quiet",
+    ];
+    let run = |out: &std::path::Path, shard: Option<&str>| {
+        let mut c = ridepop();
+        c.args(["evaluate", "--designs"])
+            .arg(&designs)
+            .args(common)
+            .arg("--out")
+            .arg(out);
+        if let Some(s) = shard {
+            c.args(["--shard", s]);
+        }
+        c.assert().success();
+    };
+    let full = dir.path().join("full.csv");
+    run(&full, None);
+    let parts: Vec<_> = (1..=4)
+        .map(|k| dir.path().join(format!("p{k}.csv")))
+        .collect();
+    for (k, p) in parts.iter().enumerate() {
+        run(p, Some(&format!("{}/4", k + 1)));
+        assert!(dir
+            .path()
+            .join(format!("p{}.csv.manifest.json", k + 1))
+            .exists());
+    }
+    let merged = dir.path().join("merged.csv");
+    let merge = |files: &[&std::path::PathBuf]| {
+        let mut c = ridepop();
+        c.arg("merge");
+        for f in files {
+            c.arg(f);
+        }
+        c.arg("--out").arg(&merged);
+        c.assert()
+    };
+    merge(&[&parts[2], &parts[0], &parts[3], &parts[1]]).success();
+    assert_eq!(fs::read(&full).unwrap(), fs::read(&merged).unwrap());
+    fs::remove_file(&merged).unwrap();
+    merge(&[&parts[0], &parts[1], &parts[3]])
+        .failure()
+        .stderr(predicate::str::contains("shard 3/4").and(predicate::str::contains("missing")));
+    merge(&[&parts[0], &parts[0], &parts[1], &parts[2], &parts[3]])
+        .failure()
+        .stderr(predicate::str::contains("again"));
+    // A part of another run (other speeds) is foreign.
+    let other = dir.path().join("other.csv");
+    ridepop()
+        .args(["evaluate", "--designs"])
+        .arg(&designs)
+        .args([
+            "--backend",
+            "cpu",
+            "--duration",
+            "0.3",
+            "--quiet",
+            "--shard",
+            "2/4",
+            "--out",
+        ])
+        .arg(&other)
+        .assert()
+        .success();
+    merge(&[&parts[0], &other, &parts[2], &parts[3]])
+        .failure()
+        .stderr(predicate::str::contains("other.csv").and(predicate::str::contains("another run")));
+    // A truncated part is caught by its row count.
+    let text = fs::read_to_string(&parts[1]).unwrap();
+    fs::write(
+        &parts[1],
+        &text[..text.rfind('\n').unwrap()][..text.len() / 2],
+    )
+    .unwrap();
+    merge(&[&parts[0], &parts[1], &parts[2], &parts[3]])
+        .failure()
+        .stderr(predicate::str::contains("p2.csv").and(predicate::str::contains("rows")));
+    // Rerunning only that shard completes the set.
+    run(&parts[1], Some("2/4"));
+    merge(&[&parts[0], &parts[1], &parts[2], &parts[3]]).success();
+    assert_eq!(fs::read(&full).unwrap(), fs::read(&merged).unwrap());
+    assert!(!merged.with_extension("csv.manifest.json").exists());
+}
+
+#[test]
+fn a_sharded_sweep_merges_into_the_single_process_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s,c_s\n12000,500\n20000,700\n30000,900\n");
+    let common = [
+        "--backend",
+        "cpu",
+        "--duration",
+        "0.3",
+        "--speed",
+        "50:90:10",
+        "--road-seed",
+        "0..1",
+        "--quiet",
+        "--format",
+        "csv",
+    ];
+    let full = dir.path().join("full.csv");
+    ridepop()
+        .args(["sweep", "--designs"])
+        .arg(&designs)
+        .args(common)
+        .arg("--out")
+        .arg(&full)
+        .assert()
+        .success();
+    let mut parts = Vec::new();
+    for k in 1..=4 {
+        let p = dir.path().join(format!("s{k}.csv"));
+        ridepop()
+            .args(["sweep", "--designs"])
+            .arg(&designs)
+            .args(common)
+            .args(["--shard", &format!("{k}/4"), "--out"])
+            .arg(&p)
+            .assert()
+            .success();
+        parts.push(p);
+    }
+    let merged = dir.path().join("m.csv");
+    ridepop()
+        .arg("merge")
+        .args(&parts)
+        .arg("--out")
+        .arg(&merged)
+        .assert()
+        .success();
+    assert_eq!(fs::read(&full).unwrap(), fs::read(&merged).unwrap());
+}

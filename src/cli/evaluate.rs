@@ -5,6 +5,7 @@ use super::progress::spinner;
 use crate::atomic::AtomicFile;
 use crate::error::Error;
 use crate::model::Params;
+use crate::output::shard::{inputs_hash, items_for, write_manifest, Manifest, Shard};
 use crate::output::table::{self, DesignTable};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -26,6 +27,10 @@ pub struct EvaluateArgs {
     /// No progress display.
     #[arg(long)]
     pub quiet: bool,
+    /// Evaluate only part K of N of the rows (1-based), for a job array: writes that part to
+    /// --out with a manifest beside it; `ridepop merge` joins the parts.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
 }
 
 pub fn run(args: EvaluateArgs) -> Result<()> {
@@ -40,8 +45,17 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
         table.designs = table.designs.into_iter().map(Params::linearised).collect();
     }
     let scen = cfg.scenario_list();
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let total = table.designs.len() * scen.len();
+    let rows_wanted = shard.map_or(0..total, |s| s.rows(total));
+    let designs = items_for(&rows_wanted, scen.len());
+    if shard.is_some() && args.out.is_none() {
+        anyhow::bail!(
+            "--shard needs --out: each part goes to its own file, with a manifest beside it"
+        );
+    }
     let batch = cfg
-        .batch(table.designs.clone(), scen.clone())
+        .batch(table.designs[designs.clone()].to_vec(), scen.clone())
         .map_err(|e| match e {
             // Design d (1-based) is on CSV row d + 1, below the header.
             Error::Design { row, inner } => {
@@ -49,6 +63,13 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             }
             other => anyhow::anyhow!(other),
         })?;
+    let inputs = {
+        let designs_bytes = std::fs::read(&args.designs)
+            .with_context(|| format!("cannot read {}", args.designs.display()))?;
+        let config = serde_json::to_vec(&cfg).expect("a config serialises");
+        let backend = format!("{:?}", crate::eval::Backend::from(args.backend));
+        inputs_hash(&[&designs_bytes, &config, backend.as_bytes()])
+    };
     let evaluator = super::make_evaluator(args.backend.into())?;
     let bar = spinner(
         args.quiet,
@@ -63,13 +84,37 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     match &args.out {
         Some(path) => {
             let mut f = AtomicFile::create(path)?;
-            table::write_metrics(&mut f, &table, &scen, &rows)
-                .with_context(|| format!("cannot write {}", path.display()))?;
+            table::write_metrics_rows(
+                &mut f,
+                &table,
+                &scen,
+                &rows,
+                designs.start,
+                rows_wanted.clone(),
+            )
+            .with_context(|| format!("cannot write {}", path.display()))?;
             f.commit()?;
-            let feasible = rows.iter().filter(|m| m.feasible).count();
+            if let Some(s) = shard {
+                write_manifest(
+                    path,
+                    &Manifest {
+                        ridepop: env!("CARGO_PKG_VERSION").into(),
+                        command: "evaluate".into(),
+                        inputs,
+                        shard: s.k,
+                        shards: s.n,
+                        first_row: rows_wanted.start,
+                        end_row: rows_wanted.end,
+                        total_rows: total,
+                    },
+                )?;
+            }
+            let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());
+            let mine = &rows[first..first + rows_wanted.len()];
+            let feasible = mine.iter().filter(|m| m.feasible).count();
             eprintln!(
                 "wrote {} rows ({} feasible) to {}",
-                rows.len(),
+                mine.len(),
                 feasible,
                 path.display()
             );

@@ -5,6 +5,7 @@
 pub mod args;
 mod bench;
 mod evaluate;
+mod merge;
 mod optimize;
 mod progress;
 mod response;
@@ -42,7 +43,7 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// List the GPU adapters wgpu finds.
     Devices,
-    /// Run NSGA-II or MOPSO-CD on a test problem (constr, tnk, bnh, srn, zdt1–3).
+    /// Run NSGA-II, NSGA-III or MOPSO-CD on a test problem (constr, tnk, bnh, srn, zdt1–3, dtlz1–2).
     Problem(optimize::ProblemArgs),
     /// Optimise the suspension (SPEC §6); with no arguments, the paper's setting.
     Optimize(optimize::OptimizeArgs),
@@ -50,6 +51,9 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Frequency response from road displacement to head, upper torso, sprung mass and deflections.
     Response(response::ResponseArgs),
+    /// Join the parts of a sharded evaluate or sweep (--shard K/N) into one CSV, identical to
+    /// the unsharded output.
+    Merge(merge::MergeArgs),
 }
 
 /// Writes `text` to standard output. A failure (a full disk behind `>`) is an error that
@@ -92,6 +96,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Optimize(a) => optimize::optimize(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Response(a) => response::run(a),
+        Command::Merge(a) => merge::run(a),
     }
 }
 

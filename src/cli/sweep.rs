@@ -7,6 +7,7 @@ use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
+use crate::output::shard::{inputs_hash, items_for, write_manifest, Manifest, Shard};
 use crate::output::table::CsvOut;
 use crate::output::table::DesignTable;
 use crate::studies::sweep::{sweep, sweep_cells, sweep_header, SweepSpec};
@@ -41,6 +42,10 @@ pub struct SweepArgs {
     /// No progress display.
     #[arg(long)]
     pub quiet: bool,
+    /// Sweep only part K of N of the design × speed rows (1-based), for a job array: writes
+    /// that part to --out with a manifest beside it; `ridepop merge` joins the parts.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
 }
 
 fn hours(h: f64) -> String {
@@ -74,6 +79,13 @@ pub fn run(args: SweepArgs) -> Result<()> {
         table.designs = table.designs.into_iter().map(Params::linearised).collect();
     }
     let (speeds, seeds) = (&cfg.scenarios.speeds_kmh, &cfg.scenarios.road_seeds);
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    if shard.is_some() && (args.out.is_none() || args.plot.is_some()) {
+        anyhow::bail!("--shard needs --out and no --plot: each part goes to its own file; plot the merged CSV");
+    }
+    let total = table.designs.len() * speeds.len();
+    let wanted = shard.map_or(0..total, |s| s.rows(total));
+    let designs = items_for(&wanted, speeds.len());
     let evaluator = super::make_evaluator(args.backend.into())?;
     let runs = table.designs.len() * speeds.len() * seeds.len();
     let bar = spinner(
@@ -89,7 +101,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     let start = Instant::now();
     let rows = sweep(
         SweepSpec {
-            designs: table.designs.clone(),
+            designs: table.designs[designs.clone()].to_vec(),
             speeds_kmh: speeds,
             road_seeds: seeds,
             road: &cfg.road_spec()?,
@@ -102,10 +114,26 @@ pub fn run(args: SweepArgs) -> Result<()> {
     .map_err(|e| match (e, &args.designs) {
         // Design d (1-based) is on CSV row d + 1, below the header.
         (crate::error::Error::Design { row, inner }, Some(path)) => {
-            anyhow::anyhow!("{}: row {}: {inner}", path.display(), row + 1)
+            anyhow::anyhow!(
+                "{}: row {}: {inner}",
+                path.display(),
+                row + designs.start + 1
+            )
         }
         (e, _) => anyhow::anyhow!(e.without_design()),
     })?;
+    // Rows of the designs swept, in design × speed order: keep this shard's, with design
+    // indices into the whole table.
+    let first = designs.start * speeds.len();
+    let rows: Vec<_> = rows
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| wanted.contains(&(first + i)))
+        .map(|(_, mut r)| {
+            r.design += designs.start;
+            r
+        })
+        .collect();
     bar.finish_and_clear();
     eprintln!(
         "{runs} runs in {:.2} s on {}",
@@ -123,6 +151,27 @@ pub fn run(args: SweepArgs) -> Result<()> {
             w.record(&rec)?;
         }
         w.commit()?;
+        if let Some(s) = shard {
+            let designs_bytes = match &args.designs {
+                Some(p) => std::fs::read(p)?,
+                None => args.set.join(" ").into_bytes(),
+            };
+            let config = serde_json::to_vec(&cfg).expect("a config serialises");
+            let backend = format!("{:?}", crate::eval::Backend::from(args.backend));
+            write_manifest(
+                path,
+                &Manifest {
+                    ridepop: env!("CARGO_PKG_VERSION").into(),
+                    command: "sweep".into(),
+                    inputs: inputs_hash(&[&designs_bytes, &config, backend.as_bytes()]),
+                    shard: s.k,
+                    shards: s.n,
+                    first_row: wanted.start,
+                    end_row: wanted.end,
+                    total_rows: total,
+                },
+            )?;
+        }
         eprintln!("wrote {} rows to {}", rows.len(), path.display());
     }
     let label = |d: usize| {

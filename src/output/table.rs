@@ -252,17 +252,34 @@ pub fn write_metrics(
     scenarios: &[Scenario],
     rows: &[Metrics],
 ) -> Result<()> {
+    let all = 0..table.cells.len() * scenarios.len();
+    write_metrics_rows(out, table, scenarios, rows, 0, all)
+}
+
+/// The header and the output rows `range` (design-major row indices of the whole table),
+/// where `rows` holds the metrics of designs `first_design..` only (a shard's part).
+pub fn write_metrics_rows(
+    out: impl Write,
+    table: &DesignTable,
+    scenarios: &[Scenario],
+    rows: &[Metrics],
+    first_design: usize,
+    range: std::ops::Range<usize>,
+) -> Result<()> {
     let io = |e: csv::Error| Error::Invalid(format!("cannot write metrics: {e}"));
     let mut w = csv::Writer::from_writer(out);
     let mut header = table.header.clone();
     header.extend(metrics_header());
     w.write_record(&header).map_err(io)?;
-    for (d, cells) in table.cells.iter().enumerate() {
-        for (s, scenario) in scenarios.iter().enumerate() {
-            let mut record = cells.clone();
-            record.extend(metrics_cells(scenario, &rows[d * scenarios.len() + s]));
-            w.write_record(&record).map_err(io)?;
-        }
+    let n = scenarios.len();
+    for r in range {
+        let (d, s) = (r / n, r % n);
+        let mut record = table.cells[d].clone();
+        record.extend(metrics_cells(
+            &scenarios[s],
+            &rows[(d - first_design) * n + s],
+        ));
+        w.write_record(&record).map_err(io)?;
     }
     w.flush()
         .map_err(|e| Error::Invalid(format!("cannot write metrics: {e}")))
