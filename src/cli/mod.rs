@@ -11,6 +11,7 @@ mod progress;
 mod response;
 mod road;
 mod simulate;
+mod slurm;
 mod sweep;
 
 pub use args::{apply_sets, parse_seeds, parse_speeds, resolve_config};
@@ -54,6 +55,9 @@ pub enum Command {
     /// Join the parts of a sharded evaluate or sweep (--shard K/N) into one CSV, identical to
     /// the unsharded output.
     Merge(merge::MergeArgs),
+    /// Write (and with --submit, submit) a Slurm job array of a sharded evaluate or sweep,
+    /// and the merge job after it.
+    Slurm(slurm::SlurmArgs),
 }
 
 /// Writes `text` to standard output. A failure (a full disk behind `>`) is an error that
@@ -97,6 +101,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(a) => sweep::run(a),
         Command::Response(a) => response::run(a),
         Command::Merge(a) => merge::run(a),
+        Command::Slurm(a) => slurm::run(a),
     }
 }
 

@@ -120,17 +120,23 @@ fn read_manifest(part: &Path) -> Result<Manifest> {
 /// Checks that `parts` are every shard of one run, once each, and writes their rows to
 /// `out` (one header): the bytes the unsharded command writes. Returns the rows written.
 pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
+    // A part that does not exist is a missing shard (a failed task), reported below with the
+    // shards that are missing; any other unreadable part is an error of its own.
+    let absent: Vec<&PathBuf> = parts.iter().filter(|p| !p.exists()).collect();
+    let parts: Vec<PathBuf> = parts.iter().filter(|p| p.exists()).cloned().collect();
     if parts.is_empty() {
-        return Err(Error::Invalid(
-            "merge needs the shard files to merge".into(),
-        ));
+        return Err(Error::Invalid(if absent.is_empty() {
+            "merge needs the shard files to merge".into()
+        } else {
+            format!("none of the parts exists (first: {})", absent[0].display())
+        }));
     }
     let manifests: Vec<Manifest> = parts
         .iter()
         .map(|p| read_manifest(p))
         .collect::<Result<_>>()?;
     let first = &manifests[0];
-    for (m, p) in manifests.iter().zip(parts).skip(1) {
+    for (m, p) in manifests.iter().zip(&parts).skip(1) {
         let same = m.ridepop == first.ridepop
             && m.command == first.command
             && m.inputs == first.inputs
@@ -181,19 +187,40 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
         .map(|k| format!("{k}/{}", first.shards))
         .collect();
     if !missing.is_empty() {
+        let absent_note = if absent.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " ({} absent: {})",
+                absent.len(),
+                absent
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        };
         return Err(Error::Invalid(format!(
-            "shard{} {} of this run {} missing: rerun the command with --shard {} and merge again",
+            "shard{} {} of this run {} missing{absent_note}: rerun the command with --shard {} (a Slurm array: sbatch --array={} array.sh) and merge again",
             if missing.len() > 1 { "s" } else { "" },
             missing.join(", "),
             if missing.len() > 1 { "are" } else { "is" },
-            missing[0]
+            missing[0],
+            missing.iter().map(|m| m.split('/').next().unwrap_or("")).collect::<Vec<_>>().join(",")
         )));
+    }
+    if let Some(p) = absent.first() {
+        return Err(Error::File {
+            path: (*p).clone(),
+            message: "does not exist, though every shard is present elsewhere: leave it out".into(),
+        });
     }
     let mut file = crate::atomic::AtomicFile::create(out)?;
     let write_err = |e: std::io::Error| Error::File {
         path: out.into(),
         message: format!("cannot write it: {e}"),
     };
+    let parts = &parts[..];
     let mut header: Option<String> = None;
     let mut written = 0usize;
     for i in by_shard.into_iter().flatten() {
