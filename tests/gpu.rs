@@ -452,3 +452,51 @@ fn parity_on_a_run_longer_than_a_minute() {
         "150 s run",
     );
 }
+
+/// Several devices (here three on the one lavapipe adapter) split a batch into contiguous
+/// parts and return the rows in order: exactly the one-device result.
+#[test]
+fn several_devices_split_a_batch_and_keep_its_order() {
+    let Some(one) = gpu() else { return };
+    let parts = match gpu::GpuEvaluator::open_devices(true, Some(&[0, 0, 0])) {
+        Ok(p) => p,
+        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+            panic!("CI=true but no GPU devices: {e}")
+        }
+        Err(_) => return,
+    };
+    assert_eq!(parts.len(), 3);
+    let multi = gpu::MultiGpu::new(parts);
+    let batch = Batch::new(
+        random_designs(31, 5),
+        vec![
+            Scenario {
+                speed_kmh: 60.0,
+                road_seed: 1,
+            },
+            Scenario {
+                speed_kmh: 90.0,
+                road_seed: 2,
+            },
+        ],
+        &RoadSpec::Iso8608 {
+            gd_n0: 256e-6,
+            n0: 0.1,
+            n00: 0.011,
+        },
+        0.005,
+        RunSettings {
+            duration: 1.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let split = multi.evaluate(&batch).unwrap();
+    assert_eq!(split, one.evaluate(&batch).unwrap());
+    assert!(multi.describe().starts_with("3 devices"));
+    // An index past the list is refused by name.
+    let e = gpu::GpuEvaluator::open_devices(true, Some(&[99]))
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("--devices 99"), "{e}");
+}

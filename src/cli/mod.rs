@@ -30,7 +30,14 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// GPU adapters to use, by their index in `ridepop devices` (e.g. 0,2; an index may
+    /// repeat); default: every adapter of the best kind.
+    #[arg(long, global = true, value_delimiter = ',', value_name = "I,J")]
+    pub devices: Option<Vec<usize>>,
 }
+
+/// `--devices`, set once by [`run`] before any evaluator is made.
+static DEVICES: std::sync::OnceLock<Option<Vec<usize>>> = std::sync::OnceLock::new();
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
@@ -73,7 +80,8 @@ pub(crate) fn emit(text: &str) -> Result<()> {
 /// The evaluator for `backend`, with `auto`'s choice said on stderr; a `gpu` request that no
 /// adapter can serve says how to use the CPU instead.
 fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
-    let selected = eval::make_evaluator(backend).map_err(|e| {
+    let devices = DEVICES.get().and_then(|d| d.as_deref());
+    let selected = eval::make_evaluator_on(backend, devices).map_err(|e| {
         let hint = matches!(e, Error::NoGpu(_));
         let err = anyhow::Error::new(e);
         if hint {
@@ -90,6 +98,7 @@ fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
 
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    let _ = DEVICES.set(cli.devices.clone());
     match cli.command {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Simulate(a) => simulate::run(a),

@@ -149,6 +149,12 @@ impl Batch {
         Ok(self.sharing_roads(designs))
     }
 
+    /// The designs `range` of this batch with its scenarios, roads and settings (already
+    /// validated): a part for one of several devices.
+    pub fn design_range(&self, range: std::ops::Range<usize>) -> Self {
+        self.sharing_roads(self.designs[range].to_vec())
+    }
+
     /// This batch's scenarios, roads and settings around `designs` (already validated).
     fn sharing_roads(&self, designs: Vec<Params>) -> Self {
         Self {

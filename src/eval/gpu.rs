@@ -105,14 +105,16 @@ pub fn split_advance(adv: f64) -> (f32, f32) {
 
 /// What the adapter search found, for `ridepop devices`.
 pub fn list_adapters() -> Vec<String> {
-    let (_, adapters) = enumerate();
+    let (_, mut adapters) = enumerate();
+    adapters.sort_by_key(|a| rank(a.get_info().device_type));
     adapters
         .iter()
-        .map(|a| {
+        .enumerate()
+        .map(|(i, a)| {
             let info = a.get_info();
             let l = a.limits();
             format!(
-                "{} | backend {:?} | type {:?} | driver {} {} | max storage binding {} MiB | max workgroups/dim {} | timestamps {}",
+                "{i}: {} | backend {:?} | type {:?} | driver {} {} | max storage binding {} MiB | max workgroups/dim {} | timestamps {}",
                 info.name,
                 info.backend,
                 info.device_type,
@@ -151,6 +153,61 @@ fn rank(t: wgpu::DeviceType) -> u8 {
         wgpu::DeviceType::VirtualGpu => 2,
         wgpu::DeviceType::Other => 3,
         wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// Several GPU devices evaluating one batch: the designs are split into contiguous parts,
+/// one per device, run at the same time, and the rows come back in the batch's order.
+pub struct MultiGpu {
+    parts: Vec<GpuEvaluator>,
+}
+
+impl MultiGpu {
+    pub fn new(parts: Vec<GpuEvaluator>) -> Self {
+        Self { parts }
+    }
+}
+
+impl Evaluator for MultiGpu {
+    fn describe(&self) -> String {
+        let names: Vec<String> = self.parts.iter().map(|p| p.describe()).collect();
+        format!("{} devices: {}", self.parts.len(), names.join("; "))
+    }
+
+    fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
+        let n = batch.designs().len();
+        let k = self.parts.len().min(n.max(1));
+        let ranges: Vec<std::ops::Range<usize>> =
+            (0..k).map(|i| i * n / k..(i + 1) * n / k).collect();
+        let results: Vec<Result<Vec<Metrics>>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = ranges
+                .iter()
+                .zip(&self.parts)
+                .map(|(r, dev)| {
+                    let part = batch.design_range(r.clone());
+                    scope.spawn(move || dev.evaluate(&part))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err(Error::Gpu("a device thread panicked".into())))
+                })
+                .collect()
+        });
+        let mut rows = Vec::with_capacity(batch.len());
+        for r in results {
+            rows.extend(r?);
+        }
+        Ok(rows)
+    }
+
+    fn last_kernel_seconds(&self) -> Option<f64> {
+        self.parts
+            .iter()
+            .filter_map(|p| p.last_kernel_seconds())
+            .reduce(f64::max)
     }
 }
 
@@ -227,6 +284,57 @@ impl GpuEvaluator {
                 info.name
             )));
         }
+        Self::on_adapter(adapter, source)
+    }
+
+    /// Opens one device on each adapter of the best kind (every discrete GPU of the node,
+    /// say), or on the adapters `devices` names by their index in `ridepop devices`' list
+    /// (an index may repeat: two devices on one adapter).
+    pub fn open_devices(allow_cpu_adapter: bool, devices: Option<&[usize]>) -> Result<Vec<Self>> {
+        let (_instance, mut adapters) = enumerate();
+        adapters.sort_by_key(|a| rank(a.get_info().device_type));
+        let Some(best) = adapters.first().map(|a| rank(a.get_info().device_type)) else {
+            return Self::new(allow_cpu_adapter).map(|g| vec![g]);
+        };
+        let chosen: Vec<wgpu::Adapter> = match devices {
+            Some(list) => list
+                .iter()
+                .map(|&i| {
+                    adapters.get(i).cloned().ok_or_else(|| {
+                        Error::NoGpu(format!(
+                            "--devices {i}: there are {} adapters (0 to {}; see `ridepop devices`)",
+                            adapters.len(),
+                            adapters.len().saturating_sub(1)
+                        ))
+                    })
+                })
+                .collect::<Result<_>>()?,
+            None => adapters
+                .iter()
+                .filter(|a| rank(a.get_info().device_type) == best)
+                .cloned()
+                .collect(),
+        };
+        if let Some(cpu) = chosen
+            .iter()
+            .find(|a| a.get_info().device_type == wgpu::DeviceType::Cpu)
+        {
+            if !allow_cpu_adapter {
+                return Err(Error::NoGpu(format!(
+                    "only a CPU-emulated adapter ({}) was found; the CPU backend is faster",
+                    cpu.get_info().name
+                )));
+            }
+        }
+        chosen
+            .into_iter()
+            .map(|a| Self::on_adapter(a, &shader_source()))
+            .collect()
+    }
+
+    /// A device, pipeline and buffers on `adapter`.
+    fn on_adapter(adapter: wgpu::Adapter, source: &str) -> Result<Self> {
+        let info = adapter.get_info();
         let supported = adapter.limits();
         let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let limits = wgpu::Limits {

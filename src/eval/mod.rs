@@ -102,16 +102,30 @@ pub struct Selected {
 /// Makes the evaluator for `backend`. `gpu` fails with [`crate::error::Error::NoGpu`] when no adapter is
 /// usable; `auto` never fails and says in [`Selected::choice`] what it picked.
 pub fn make_evaluator(backend: Backend) -> Result<Selected> {
+    make_evaluator_on(backend, None)
+}
+
+/// As [`make_evaluator`]; a GPU backend uses every adapter of the best kind (or the ones
+/// `devices` names), splitting each batch across them when there are several.
+pub fn make_evaluator_on(backend: Backend, devices: Option<&[usize]>) -> Result<Selected> {
+    let gpus = |allow_cpu: bool| -> Result<Box<dyn Evaluator>> {
+        let mut parts = gpu::GpuEvaluator::open_devices(allow_cpu, devices)?;
+        Ok(if parts.len() == 1 {
+            Box::new(parts.remove(0))
+        } else {
+            Box::new(gpu::MultiGpu::new(parts))
+        })
+    };
     let (evaluator, choice): (Box<dyn Evaluator>, _) = match backend {
         Backend::Cpu => (Box::new(cpu::CpuEvaluator::new()), None),
-        Backend::Gpu => (Box::new(gpu::GpuEvaluator::new(true)?), None),
-        Backend::Auto => match gpu::GpuEvaluator::new(false) {
+        Backend::Gpu => (gpus(true)?, None),
+        Backend::Auto => match gpus(false) {
             Ok(g) => {
                 let why = format!(
-                    "backend: GPU ({}), the first usable GPU adapter",
+                    "backend: GPU ({}), the usable GPU adapters of the best kind",
                     g.describe()
                 );
-                (Box::new(g), Some(why))
+                (g, Some(why))
             }
             Err(e) => {
                 let why = format!("backend: CPU, because {}", e);
