@@ -84,9 +84,9 @@ fn f64_results_match_the_golden_table() {
     for (name, road) in roads() {
         let b = batch(&road);
         let cpu = CpuEvaluator::new().evaluate(&b).unwrap();
-        for d in 0..b.designs().len() {
+        for (d, m) in cpu.into_iter().enumerate() {
             reference_rows.push((name, d, simulate_reference(&b, d, 0, None)));
-            backend_rows.push((name, d, cpu[d]));
+            backend_rows.push((name, d, m));
         }
     }
     if std::env::var("RIDEPOP_MINT_GOLDEN").is_ok_and(|v| v == "1") {
