@@ -241,9 +241,8 @@ pub fn run(
         let mut child_c = Vec::new();
         // Offspring identical to a parent or an earlier child are redrawn (up to 100 tries),
         // as pymoo's NSGA-II does: duplicates waste evaluations and crowd the front.
-        let mut tries = 0;
-        let mut seen: std::collections::HashSet<Vec<u64>> = xs.iter().map(|x| bit_key(x)).collect();
-        while child_x.len() < s.pop {
+        let mut admit = Offspring::new(&xs, s.pop);
+        while !admit.full() {
             let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
             let pair: Vec<(Vec<f64>, Option<Vec<bool>>)> = match s.encoding {
                 Encoding::Real => {
@@ -280,14 +279,9 @@ pub fn run(
                 }
             };
             for (x, c) in pair {
-                let key = bit_key(&x);
-                let duplicate = seen.contains(&key);
-                if child_x.len() < s.pop && (!duplicate || tries >= 100) {
-                    seen.insert(key);
+                if admit.admit(&x) {
                     child_x.push(x);
                     child_c.extend(c);
-                } else if duplicate {
-                    tries += 1;
                 }
             }
         }
@@ -384,6 +378,47 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
         }
     }
     out
+}
+
+/// Offspring admitted one at a time: a child identical to a parent or to an earlier child is
+/// redrawn, up to 100 redraws a generation (then duplicates are let through), as pymoo's
+/// NSGA-II does: duplicates waste evaluations and crowd the front. Hashing keeps it O(1) a
+/// child.
+pub(super) struct Offspring {
+    seen: std::collections::HashSet<Vec<u64>>,
+    tries: usize,
+    admitted: usize,
+    want: usize,
+}
+
+impl Offspring {
+    pub(super) fn new(parents: &[Vec<f64>], want: usize) -> Self {
+        Self {
+            seen: parents.iter().map(|x| bit_key(x)).collect(),
+            tries: 0,
+            admitted: 0,
+            want,
+        }
+    }
+
+    /// Whether `x` joins the offspring (and is remembered).
+    pub(super) fn admit(&mut self, x: &[f64]) -> bool {
+        if self.full() {
+            return false;
+        }
+        let key = bit_key(x);
+        if self.seen.contains(&key) && self.tries < 100 {
+            self.tries += 1;
+            return false;
+        }
+        self.seen.insert(key);
+        self.admitted += 1;
+        true
+    }
+
+    pub(super) fn full(&self) -> bool {
+        self.admitted >= self.want
+    }
 }
 
 /// A variable vector as bit patterns, for duplicate detection by hashing: equal keys exactly

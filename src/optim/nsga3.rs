@@ -26,7 +26,7 @@
 
 use super::checkpoint::{self, EvaluationBits, RngState};
 use super::directions::{default_partitions, reference_directions, Partitions};
-use super::nsga2::{bit_key, polynomial_mutation, sbx};
+use super::nsga2::{polynomial_mutation, sbx, Offspring};
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
 use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
@@ -35,7 +35,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
 
 /// NSGA-III settings; defaults are Deb & Jain's (and pymoo's).
 #[derive(Clone, Debug)]
@@ -495,9 +494,8 @@ pub fn run(
             }
         };
         let mut children: Vec<Vec<f64>> = Vec::with_capacity(s.pop);
-        let mut seen: HashSet<Vec<u64>> = xs.iter().map(|x| bit_key(x)).collect();
-        let mut tries = 0;
-        while children.len() < s.pop {
+        let mut admit = Offspring::new(&xs, s.pop);
+        while !admit.full() {
             let (p1, p2) = (tournament(&mut rng, &evals), tournament(&mut rng, &evals));
             let (mut c1, mut c2) = sbx(
                 &xs[p1],
@@ -514,13 +512,8 @@ pub fn run(
                 }
             }
             for c in [c1, c2] {
-                let key = bit_key(&c);
-                let duplicate = seen.contains(&key);
-                if children.len() < s.pop && (!duplicate || tries >= 100) {
-                    seen.insert(key);
+                if admit.admit(&c) {
                     children.push(c);
-                } else if duplicate {
-                    tries += 1;
                 }
             }
         }
