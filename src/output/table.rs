@@ -60,6 +60,27 @@ fn near_parameter(name: &str) -> Option<&'static str> {
     })
 }
 
+/// What a designs column named `name` is: a parameter (its index), a column carried
+/// through (`None`), or a refused typo of a parameter name (the message says which).
+pub fn parameter_column(name: &str) -> std::result::Result<Option<usize>, String> {
+    if let Some(i) = param_index(name) {
+        return Ok(Some(i));
+    }
+    if let Some(p) = near_parameter(name) {
+        return Err(format!(
+            "unknown parameter; did you mean `{p}`? (parameter names are lower case: {})",
+            PARAM_NAMES.join(", ")
+        ));
+    }
+    if looks_like_parameter(name) {
+        return Err(format!(
+            "unknown parameter; valid names are {} (columns not shaped like a parameter name are carried through unchanged)",
+            PARAM_NAMES.join(", ")
+        ));
+    }
+    Ok(None)
+}
+
 impl DesignTable {
     /// One design per row from `base` with the row's parameter columns applied.
     pub fn read(path: &Path, base: &Params) -> Result<Self> {

@@ -1,0 +1,136 @@
+"""ridepop from Python: evaluate thousands of quarter-car suspension-seat-driver designs per
+call on ridepop's CPU or GPU backend, numpy in and numpy out.
+
+    import ridepop
+    rows = ridepop.evaluate({"k_s": [11750.0, 23500.0], "c_s": [1049.0, 700.0]},
+                            speeds_kmh=[60, 80], duration=5.0)
+    rows["a_wh"]      # one value per design x speed x seed, as `ridepop evaluate` writes
+
+Errors raise ValueError (OSError for files) with the CLI's messages. `ridepop.pymoo` has a
+pymoo Problem driving the evaluator, one batch call per population.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from typing import Any, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _ridepop
+from ._ridepop import METRICS, PARAMETERS, __version__, paper_problem
+
+__all__ = ["evaluate", "road", "paper_problem", "PARAMETERS", "METRICS", "__version__"]
+
+
+def _columns(designs: Any) -> "dict[str, np.ndarray]":
+    """Column name -> 1-D array from a dict of arrays, a numpy structured array or a pandas
+    DataFrame."""
+    if isinstance(designs, np.ndarray) and designs.dtype.names:
+        return {n: np.asarray(designs[n]) for n in designs.dtype.names}
+    if hasattr(designs, "columns") and hasattr(designs, "__getitem__"):  # a DataFrame
+        return {str(c): np.asarray(designs[c]) for c in designs.columns}
+    if isinstance(designs, Mapping):
+        cols = {str(k): np.atleast_1d(np.asarray(v)) for k, v in designs.items()}
+        for k, v in cols.items():
+            if v.ndim != 1:
+                raise ValueError(f"designs column `{k}` must be one-dimensional, not shape {v.shape}")
+        return cols
+    raise ValueError(
+        "designs must be a dict of arrays, a numpy structured array or a pandas DataFrame "
+        f"with parameter-name columns, not {type(designs).__name__}"
+    )
+
+
+def _list(value: Any, kind: type, name: str) -> list:
+    values = np.atleast_1d(np.asarray(value)).ravel().tolist()
+    if not values:
+        raise ValueError(f"{name} is empty: give at least one value")
+    return [kind(v) for v in values]
+
+
+def evaluate(
+    designs: Any,
+    *,
+    speeds_kmh: Union[float, Sequence[float]] = 80.0,
+    road_seeds: Union[int, Sequence[int]] = 0,
+    road: str = "iso8608",
+    road_class: str = "C",
+    road_profile: Optional["tuple[np.ndarray, np.ndarray]"] = None,
+    duration: float = 10.0,
+    dt: float = 5e-4,
+    linear: bool = False,
+    backend: str = "auto",
+    config: Optional[Union[str, os.PathLike]] = None,
+    as_frame: bool = False,
+) -> Any:
+    """Every design x speed x seed, one row each, in `ridepop evaluate`'s column and row order:
+    the design's columns, speed_kmh, road_seed, the 12 metrics, violation, feasible.
+
+    Columns named after parameters (SPEC §1) set them; the rest come from `config` (default:
+    the paper's values). Other columns are carried through. `road_profile=(x, z)` (m) drives
+    a measured road. The GIL is released while the batch runs."""
+    cols = _columns(designs)
+    n = len(next(iter(cols.values()))) if cols else 0
+    params = {k: v for k, v in cols.items() if k in PARAMETERS}
+    others = {k: v for k, v in cols.items() if k not in PARAMETERS}
+    # A typo of a parameter name is refused by the library, as the CLI refuses it.
+    suspicious = [k for k in others if np.issubdtype(np.asarray(others[k]).dtype, np.number)]
+    names = list(params) + suspicious
+    try:
+        values = [np.ascontiguousarray(cols[k], dtype=np.float64) for k in names]
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"designs: a parameter column is not numeric: {e}") from None
+    speeds = _list(speeds_kmh, float, "speeds_kmh")
+    seeds = _list(road_seeds, int, "road_seeds")
+    road_file = None
+    tmp = None
+    try:
+        if road_profile is not None:
+            x, z = (np.asarray(a, dtype=np.float64).ravel() for a in road_profile)
+            if x.shape != z.shape:
+                raise ValueError(f"road_profile: x has {x.size} values and z {z.size}")
+            tmp = tempfile.NamedTemporaryFile("w", suffix=".csv", delete=False)
+            tmp.write("x,z\n" + "".join(f"{a!r},{b!r}\n" for a, b in zip(x.tolist(), z.tolist())))
+            tmp.close()
+            road_file = tmp.name
+        if not names:
+            raise ValueError(
+                "designs has no parameter column, so every row would be the same design: "
+                f"name columns after parameters ({', '.join(PARAMETERS)})"
+            )
+        out = _ridepop.evaluate_columns(
+            names, values, speeds, seeds, road, road_class, road_file,
+            float(duration), float(dt), bool(linear), backend,
+            None if config is None else os.fspath(config),
+        )
+    finally:
+        if tmp is not None:
+            os.unlink(tmp.name)
+    per = len(speeds) * len(seeds)
+    result: "dict[str, np.ndarray]" = {}
+    for k, v in cols.items():  # the design's columns, in the order given
+        result[k] = np.repeat(np.asarray(v), per)
+    result.update(out)
+    if as_frame:
+        import pandas as pd
+
+        return pd.DataFrame(result)
+    return result
+
+
+def road(
+    road: str = "iso8608",
+    *,
+    road_class: str = "C",
+    seed: int = 0,
+    length: float = 250.0,
+    dx: float = 0.005,
+    config: Optional[Union[str, os.PathLike]] = None,
+) -> "tuple[np.ndarray, np.ndarray]":
+    """One road profile `(x, z)` in m, as `ridepop road` exports it."""
+    return _ridepop.road_profile(
+        road, road_class, int(seed), float(length), float(dx),
+        None if config is None else os.fspath(config),
+    )

@@ -1,0 +1,66 @@
+"""A pymoo `Problem` evaluated by ridepop: one batch call per population, so any pymoo
+algorithm drives ridepop's CPU or GPU backend. pymoo is optional; import this module only
+where it is installed."""
+
+from __future__ import annotations
+
+from typing import Any, Optional, Sequence
+
+import numpy as np
+from pymoo.core.problem import Problem
+
+from . import evaluate, paper_problem
+
+
+class SuspensionProblem(Problem):
+    """SPEC §6: minimise `objectives` (default the paper's seven) over `variables` (default
+    k_s, c_s, k_c, c_c within Table 3's bounds), with G holding the three constraints as
+    g = value / limit - 1 <= 0 (max_a_seat, max_susp, max_tyre). Over several speeds or seeds
+    an objective is the mean (a `max_*` metric the worst) and a constraint the worst. A run
+    that blows up is infeasible (G = +inf) with objectives +inf."""
+
+    def __init__(
+        self,
+        *,
+        variables: Optional["dict[str, tuple[float, float]]"] = None,
+        objectives: Optional[Sequence[str]] = None,
+        duration: float = 10.0,
+        speeds_kmh: Any = 80.0,
+        road_seeds: Any = 0,
+        backend: str = "auto",
+        config: Optional[str] = None,
+        **scenario: Any,
+    ) -> None:
+        paper = paper_problem()
+        if variables is None:
+            variables = {v: (lo, hi) for v, lo, hi in zip(paper["variables"], paper["lower"], paper["upper"])}
+        self.variables = list(variables)
+        self.objective_names = list(objectives if objectives is not None else paper["objectives"])
+        self.limits = dict(paper["limits"])
+        self.options = dict(
+            duration=duration, speeds_kmh=speeds_kmh, road_seeds=road_seeds,
+            backend=backend, config=config, **scenario,
+        )
+        self.per_design = np.atleast_1d(speeds_kmh).size * np.atleast_1d(road_seeds).size
+        lower = np.array([variables[v][0] for v in self.variables], dtype=float)
+        upper = np.array([variables[v][1] for v in self.variables], dtype=float)
+        super().__init__(
+            n_var=len(self.variables), n_obj=len(self.objective_names),
+            n_ieq_constr=len(self.limits), xl=lower, xu=upper,
+        )
+
+    def _evaluate(self, x: np.ndarray, out: dict, *args: Any, **kwargs: Any) -> None:
+        rows = evaluate({v: x[:, k] for k, v in enumerate(self.variables)}, **self.options)
+        n, s = x.shape[0], self.per_design
+
+        def per_design(name: str, worst: bool) -> np.ndarray:
+            v = np.asarray(rows[name], dtype=float).reshape(n, s)
+            return v.max(axis=1) if worst else v.mean(axis=1)
+
+        f = np.column_stack([per_design(o, o.startswith("max_")) for o in self.objective_names])
+        g = np.column_stack([per_design(c, True) / lim - 1.0 for c, lim in self.limits.items()])
+        bad = ~np.isfinite(f).all(axis=1) | ~np.isfinite(g).all(axis=1)
+        f[bad] = np.inf
+        g[bad] = np.inf
+        out["F"] = f
+        out["G"] = g

@@ -1,0 +1,122 @@
+"""The Python module against the CLI (bit for bit), its input forms, its errors, pymoo, and
+the GIL being released during a long evaluation."""
+
+import csv
+import os
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ridepop
+
+ROOT = Path(__file__).resolve().parents[2]
+CLI = os.environ.get("RIDEPOP_BIN", str(ROOT / "target" / "release" / "ridepop"))
+DESIGNS = {"k_s": [11750.0, 23500.0, 30000.5], "c_s": [1049.0, 700.0, 420.25]}
+SCENARIO = dict(speeds_kmh=[60.0, 90.0], road_seeds=[0, 3], duration=1.0, backend="cpu")
+
+
+@pytest.fixture(scope="module")
+def cli_rows(tmp_path_factory):
+    if not Path(CLI).exists():
+        pytest.fail(f"build the CLI first (cargo build --release): {CLI} is missing")
+    d = tmp_path_factory.mktemp("cli")
+    designs = d / "d.csv"
+    designs.write_text("k_s,c_s\n" + "".join(f"{a!r},{b!r}\n" for a, b in zip(*DESIGNS.values())))
+    out = d / "out.csv"
+    subprocess.run(
+        [CLI, "evaluate", "--designs", str(designs), "--speed", "60,90", "--road-seed", "0,3",
+         "--duration", "1", "--backend", "cpu", "--out", str(out), "--quiet"],
+        check=True, capture_output=True,
+    )
+    with open(out) as f:
+        return list(csv.DictReader(f))
+
+
+def test_evaluate_equals_the_cli_to_the_last_bit(cli_rows):
+    rows = ridepop.evaluate(DESIGNS, **SCENARIO)
+    assert list(rows) == list(cli_rows[0])
+    assert len(rows["a_wh"]) == len(cli_rows) == 3 * 2 * 2
+    for i, r in enumerate(cli_rows):
+        for name, text in r.items():
+            v = rows[name][i]
+            if name == "feasible":
+                assert bool(v) == (text == "true")
+            else:
+                assert float(v) == float(text), (name, i, v, text)
+
+
+def test_every_input_form_gives_the_same_rows():
+    base = ridepop.evaluate(DESIGNS, **SCENARIO)
+    structured = np.array(list(zip(*DESIGNS.values())), dtype=[("k_s", "f8"), ("c_s", "f8")])
+    for form in [structured, {k: np.array(v) for k, v in DESIGNS.items()}]:
+        rows = ridepop.evaluate(form, **SCENARIO)
+        assert np.array_equal(rows["a_wh"], base["a_wh"])
+    pd = pytest.importorskip("pandas")
+    frame = pd.DataFrame(DESIGNS)
+    out = ridepop.evaluate(frame, as_frame=True, **SCENARIO)
+    assert list(out.columns) == list(base) and np.array_equal(out["a_wh"].to_numpy(), base["a_wh"])
+    # Scalars for speeds and seeds; extra columns are carried through.
+    one = ridepop.evaluate({"k_s": [20000.0], "name": ["x"]}, speeds_kmh=80, road_seeds=1, duration=0.5, backend="cpu")
+    assert one["name"].tolist() == ["x"] and one["road_seed"].tolist() == [1]
+
+
+def test_a_measured_road_profile_drives_the_runs():
+    x, z = ridepop.road("bump", length=50.0)
+    a = ridepop.evaluate({"k_s": [20000.0]}, road_profile=(x, z), duration=1.0, backend="cpu")
+    b = ridepop.evaluate({"k_s": [20000.0]}, road="bump", duration=1.0, backend="cpu")
+    assert np.allclose(a["a_wh"], b["a_wh"], rtol=1e-12)
+
+
+def test_refused_values_raise_naming_the_column():
+    with pytest.raises(ValueError, match=r"column `k_s`.*physical range"):
+        ridepop.evaluate({"k_s": [1e150]}, backend="cpu")
+    with pytest.raises(ValueError, match=r"did you mean `c_s`"):
+        ridepop.evaluate({"c_ss": [700.0]}, backend="cpu")
+    with pytest.raises(ValueError, match=r"no parameter column"):
+        ridepop.evaluate({"label": ["a"]}, backend="cpu")
+    with pytest.raises(ValueError, match=r"dt"):
+        ridepop.evaluate({"k_s": [20000.0]}, dt=0.002, backend="cpu")
+    with pytest.raises(ValueError, match=r"road"):
+        ridepop.evaluate({"k_s": [20000.0]}, road="gravel", backend="cpu")
+    with pytest.raises(OSError, match=r"no-such.toml"):
+        ridepop.evaluate({"k_s": [20000.0]}, config="no-such.toml", backend="cpu")
+
+
+def test_pymoo_nsga2_drives_the_suspension_problem():
+    pytest.importorskip("pymoo")
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.optimize import minimize
+
+    from ridepop.pymoo import SuspensionProblem
+
+    problem = SuspensionProblem(duration=2.0, backend="cpu")
+    res = minimize(problem, NSGA2(pop_size=40), ("n_gen", 5), seed=1, verbose=False)
+    assert res.F is not None and res.F.shape[1] == 7
+    assert (res.G <= 0).all(), "the returned front is feasible"
+
+
+def test_a_second_thread_runs_while_evaluate_is_in_progress():
+    designs = {"k_s": np.linspace(12000.0, 35000.0, 400)}
+    ticks = []
+    done = threading.Event()
+
+    def tick():
+        while not done.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    t = threading.Thread(target=tick)
+    t.start()
+    started = time.perf_counter()
+    ridepop.evaluate(designs, duration=10.0, backend="cpu")
+    elapsed = time.perf_counter() - started
+    done.set()
+    t.join()
+    during = [x for x in ticks if started < x < started + elapsed]
+    assert elapsed > 0.05, "the batch should take a while"
+    # With the GIL held the ticker would stall for the whole call.
+    assert len(during) > 10, f"{len(during)} ticks in {elapsed:.2f} s"
