@@ -6,7 +6,9 @@ call on ridepop's CPU or GPU backend, numpy in and numpy out.
                             speeds_kmh=[60, 80], duration=5.0)
     rows["a_wh"]      # one value per design x speed x seed, as `ridepop evaluate` writes
 
-Errors raise ValueError (OSError for files) with the CLI's messages. `ridepop.pymoo` has a
+`simulate`, `optimize` and `problem` mirror the CLI commands and return arrays. Errors raise
+ValueError (OSError for files) with the CLI's messages; Ctrl-C stops a long call
+(KeyboardInterrupt). `ridepop.pymoo` has a
 pymoo Problem driving the evaluator, one batch call per population.
 """
 
@@ -19,9 +21,12 @@ from typing import Any, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from . import _ridepop
-from ._ridepop import METRICS, PARAMETERS, __version__, paper_problem
+from ._ridepop import METRICS, PARAMETERS, __version__, optimize, paper_problem, problem, simulate
 
-__all__ = ["evaluate", "road", "paper_problem", "PARAMETERS", "METRICS", "__version__"]
+__all__ = [
+    "evaluate", "simulate", "road", "optimize", "problem", "paper_problem",
+    "PARAMETERS", "METRICS", "__version__",
+]
 
 
 def _columns(designs: Any) -> "dict[str, np.ndarray]":

@@ -5,16 +5,21 @@
 // Index loops walk the columns and rows of the designs table in step.
 #![allow(clippy::needless_range_loop)]
 
-use numpy::{PyArray1, PyReadonlyArray1};
-use pyo3::exceptions::{PyOSError, PyValueError};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use ridepop::config::Config;
 use ridepop::error::Error;
-use ridepop::eval::{make_evaluator, Backend};
-use ridepop::metrics::METRIC_NAMES;
+use ridepop::eval::{make_evaluator, simulate_reference, Backend};
+use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::model::PARAM_NAMES;
+use ridepop::optim::directions::Partitions;
+use ridepop::optim::pareto::{hypervolume, igd};
+use ridepop::optim::{mopso, nsga2, nsga3, Control, Evaluation, Front, GenerationStats, Problem};
 use ridepop::output::table::parameter_column;
+use ridepop::problems::suspension::SuspensionProblem;
+use ridepop::problems::TestProblem;
 use ridepop::road::{RoadKind, RoadProfile};
 use std::path::PathBuf;
 
@@ -174,13 +179,20 @@ fn evaluate_columns<'py>(
         other => py_err(other),
     })?;
     let kind = backend(backend_name)?;
-    // The simulation runs without the GIL: other Python threads go on meanwhile.
-    let metrics = py
-        .detach(|| {
-            let selected = make_evaluator(kind)?;
-            selected.evaluator.evaluate(&batch)
-        })
-        .map_err(py_err)?;
+    // The simulation runs without the GIL, so other Python threads go on meanwhile, in
+    // chunks of designs with a check for Ctrl-C between them.
+    const CHUNK: usize = 4096;
+    let metrics = py.detach(|| -> PyResult<Vec<Metrics>> {
+        let selected = make_evaluator(kind).map_err(py_err)?;
+        let n = batch.designs().len();
+        let mut rows = Vec::with_capacity(batch.len());
+        for start in (0..n).step_by(CHUNK) {
+            let part = batch.design_range(start..(start + CHUNK).min(n));
+            rows.extend(selected.evaluator.evaluate(&part).map_err(py_err)?);
+            Python::attach(|py| py.check_signals())?;
+        }
+        Ok(rows)
+    })?;
     let out = PyDict::new(py);
     let n = metrics.len();
     let s = scenarios.len();
@@ -262,8 +274,367 @@ fn _ridepop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_columns, m)?)?;
     m.add_function(wrap_pyfunction!(road_profile, m)?)?;
     m.add_function(wrap_pyfunction!(paper_problem, m)?)?;
+    m.add_function(wrap_pyfunction!(problem, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("PARAMETERS", PARAM_NAMES.to_vec())?;
     m.add("METRICS", METRIC_NAMES.to_vec())?;
     Ok(())
+}
+
+/// Runs one optimiser; `history` collects each generation's statistics.
+#[allow(clippy::too_many_arguments)]
+fn run_optimiser(
+    problem: &mut dyn Problem,
+    algorithm: &str,
+    pop: usize,
+    generations: usize,
+    seed: u64,
+    archive: usize,
+    partitions: Option<Partitions>,
+    history: &mut Vec<GenerationStats>,
+) -> Result<Front, Error> {
+    let control = Control::default();
+    let mut record = |s: &GenerationStats| history.push(s.clone());
+    match algorithm {
+        "nsga2" => nsga2::run(
+            problem,
+            &nsga2::Nsga2Settings {
+                pop,
+                generations,
+                seed,
+                ..Default::default()
+            },
+            &control,
+            &mut record,
+        ),
+        "nsga3" => nsga3::run(
+            problem,
+            &nsga3::Nsga3Settings {
+                pop,
+                generations,
+                seed,
+                partitions,
+                ..Default::default()
+            },
+            &control,
+            &mut record,
+        ),
+        "mopso-cd" => mopso::run(
+            problem,
+            &mopso::MopsoSettings {
+                pop,
+                generations,
+                seed,
+                archive,
+                ..Default::default()
+            },
+            &control,
+            &mut record,
+        ),
+        other => Err(Error::Invalid(format!(
+            "algorithm = {other:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
+        ))),
+    }
+}
+
+/// A problem that stops at Ctrl-C: each population first lets Python handle its signals.
+struct Interruptible<'a>(&'a mut dyn Problem);
+
+const INTERRUPTED: &str = "interrupted (Ctrl-C)";
+
+impl Problem for Interruptible<'_> {
+    fn name(&self) -> String {
+        self.0.name()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.bounds()
+    }
+    fn objective_count(&self) -> usize {
+        self.0.objective_count()
+    }
+    fn bits(&self) -> Vec<usize> {
+        self.0.bits()
+    }
+    fn reference_point(&self) -> Option<Vec<f64>> {
+        self.0.reference_point()
+    }
+    fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>, Error> {
+        if Python::attach(|py| py.check_signals()).is_err() {
+            return Err(Error::Invalid(INTERRUPTED.into()));
+        }
+        self.0.evaluate(xs)
+    }
+}
+
+fn optimiser_error(e: Error) -> PyErr {
+    if e.to_string() == INTERRUPTED {
+        PyKeyboardInterrupt::new_err(INTERRUPTED)
+    } else {
+        py_err(e)
+    }
+}
+
+fn matrix<'py>(
+    py: Python<'py>,
+    rows: &[Vec<f64>],
+    width: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if rows.is_empty() {
+        return Ok(PyArray2::zeros(py, [0, width], false));
+    }
+    PyArray2::from_vec2(py, rows).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+fn history_dict<'py>(py: Python<'py>, h: &[GenerationStats]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item(
+        "generation",
+        PyArray1::from_vec(py, h.iter().map(|s| s.generation as u64).collect()),
+    )?;
+    d.set_item(
+        "evaluations",
+        PyArray1::from_vec(py, h.iter().map(|s| s.evaluations as u64).collect()),
+    )?;
+    d.set_item(
+        "feasible",
+        PyArray1::from_vec(py, h.iter().map(|s| s.feasible as u64).collect()),
+    )?;
+    d.set_item(
+        "non_dominated",
+        PyArray1::from_vec(py, h.iter().map(|s| s.non_dominated as u64).collect()),
+    )?;
+    d.set_item(
+        "min_violation",
+        PyArray1::from_vec(py, h.iter().map(|s| s.min_violation).collect()),
+    )?;
+    Ok(d)
+}
+
+fn parse_partitions(p: Option<Vec<usize>>) -> PyResult<Option<Partitions>> {
+    Ok(match p.as_deref() {
+        None => None,
+        Some([a]) => Some(Partitions::One(*a)),
+        Some([a, b]) => Some(Partitions::Two(*a, *b)),
+        Some(other) => {
+            return Err(PyValueError::new_err(format!(
+                "partitions = {other:?} is not valid: expected [P] or [P1, P2]"
+            )))
+        }
+    })
+}
+
+/// `ridepop problem NAME`: the final front (`x`, `f`), hypervolume (up to 3 objectives),
+/// IGD against the reference front, evaluations spent and the per-generation history.
+#[pyfunction]
+#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100))]
+#[allow(clippy::too_many_arguments)]
+fn problem<'py>(
+    py: Python<'py>,
+    name: &str,
+    algorithm: &str,
+    pop: usize,
+    generations: usize,
+    seed: u64,
+    objectives: Option<usize>,
+    partitions: Option<Vec<usize>>,
+    archive: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
+    let partitions = parse_partitions(partitions)?;
+    let mut history = Vec::new();
+    let front = run_optimiser(
+        &mut Interruptible(&mut p),
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        partitions,
+        &mut history,
+    )
+    .map_err(optimiser_error)?;
+    let objs = front.objectives();
+    let d = PyDict::new(py);
+    let n = p.bounds().0.len();
+    d.set_item("x", matrix(py, &front.x, n)?)?;
+    d.set_item("f", matrix(py, &objs, p.objectives())?)?;
+    d.set_item("hypervolume", hypervolume(&objs, &p.reference_point()))?;
+    d.set_item("igd", igd(&objs, &p.reference_front()))?;
+    d.set_item("evaluations", front.evaluations_used)?;
+    d.set_item("history", history_dict(py, &history)?)?;
+    Ok(d)
+}
+
+/// `ridepop optimize`: the suspension problem of the config (default: the paper's) over the
+/// given scenarios. Returns the front's variables (`x`, with `variables` naming its
+/// columns), every metric over the front (mean over scenarios, `max_*` the worst),
+/// violation, feasible, evaluations and history.
+#[pyfunction]
+#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=vec![80.0], road_seeds=vec![0], road="iso8608", road_class="C", duration=10.0, dt=5e-4, linear=false, backend="auto", config=None, partitions=None, archive=100))]
+#[allow(clippy::too_many_arguments)]
+fn optimize<'py>(
+    py: Python<'py>,
+    algorithm: &str,
+    pop: usize,
+    generations: usize,
+    seed: u64,
+    speeds_kmh: Vec<f64>,
+    road_seeds: Vec<u64>,
+    road: &str,
+    road_class: &str,
+    duration: f64,
+    dt: f64,
+    linear: bool,
+    backend: &str,
+    config: Option<PathBuf>,
+    partitions: Option<Vec<usize>>,
+    archive: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = self::config(
+        config, road, road_class, None, duration, dt, linear, speeds_kmh, road_seeds,
+    )?;
+    let kind = self::backend(backend)?;
+    let partitions = parse_partitions(partitions)?;
+    let evaluator = make_evaluator(kind).map_err(py_err)?.evaluator;
+    let template = cfg.batch(Vec::new(), cfg.scenario_list()).map_err(py_err)?;
+    let mut problem = SuspensionProblem::new(
+        cfg.suspension_spec().map_err(py_err)?,
+        template,
+        evaluator.as_ref(),
+    )
+    .map_err(py_err)?;
+    problem.check_bounds().map_err(py_err)?;
+    let mut history = Vec::new();
+    let front = run_optimiser(
+        &mut Interruptible(&mut problem),
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        partitions,
+        &mut history,
+    )
+    .map_err(optimiser_error)?;
+    let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
+    let rows = problem.metrics(designs).map_err(py_err)?;
+    let s = cfg.scenario_list().len();
+    let per: Vec<Metrics> = rows.chunks(s).map(|r| problem.aggregate(r)).collect();
+    let names = problem.variable_names();
+    let d = PyDict::new(py);
+    d.set_item("variables", names.clone())?;
+    d.set_item("x", matrix(py, &front.x, names.len())?)?;
+    for (k, name) in METRIC_NAMES.iter().enumerate() {
+        d.set_item(
+            *name,
+            PyArray1::from_vec(py, per.iter().map(|m| m.values[k]).collect()),
+        )?;
+    }
+    d.set_item(
+        "violation",
+        PyArray1::from_vec(py, per.iter().map(|m| m.violation).collect()),
+    )?;
+    d.set_item(
+        "feasible",
+        PyArray1::from_vec(py, per.iter().map(|m| m.feasible).collect()),
+    )?;
+    d.set_item("evaluations", front.evaluations_used)?;
+    d.set_item("history", history_dict(py, &history)?)?;
+    Ok(d)
+}
+
+/// `ridepop simulate --series`: one design's time series on one scenario (arrays t, road,
+/// x_us … x_h, a_us … a_h, a_wh) and its metrics.
+#[pyfunction]
+#[pyo3(signature = (design, *, speed_kmh=80.0, road_seed=0, road="iso8608", road_class="C", duration=10.0, dt=5e-4, linear=false, config=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    design: std::collections::HashMap<String, f64>,
+    speed_kmh: f64,
+    road_seed: u64,
+    road: &str,
+    road_class: &str,
+    duration: f64,
+    dt: f64,
+    linear: bool,
+    config: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = self::config(
+        config,
+        road,
+        road_class,
+        None,
+        duration,
+        dt,
+        linear,
+        vec![speed_kmh],
+        vec![road_seed],
+    )?;
+    let mut d = cfg.base_design();
+    for (name, v) in &design {
+        match parameter_column(name) {
+            Ok(Some(i)) => d.set(i, *v),
+            Ok(None) => {
+                return Err(PyValueError::new_err(format!(
+                    "design key `{name}` is not a parameter (valid names: {})",
+                    PARAM_NAMES.join(", ")
+                )))
+            }
+            Err(why) => return Err(PyValueError::new_err(format!("design key `{name}`: {why}"))),
+        }
+    }
+    if cfg.simulation.linear {
+        d = d.linearised();
+    }
+    d.validate().map_err(py_err)?;
+    let batch = cfg
+        .batch(vec![d], cfg.scenario_list())
+        .map_err(|e| py_err(e.without_design()))?;
+    let mut rows: Vec<ridepop::eval::SeriesRow> = Vec::with_capacity(batch.steps());
+    let metrics = py.detach(|| {
+        let mut cb = |r: &ridepop::eval::SeriesRow| rows.push(*r);
+        simulate_reference(&batch, 0, 0, Some(&mut cb))
+    });
+    let out = PyDict::new(py);
+    out.set_item(
+        "t",
+        PyArray1::from_vec(py, rows.iter().map(|r| r.t).collect()),
+    )?;
+    out.set_item(
+        "road",
+        PyArray1::from_vec(py, rows.iter().map(|r| r.road).collect()),
+    )?;
+    for (k, body) in ["us", "s", "f", "c", "tp", "lt", "ut", "h"]
+        .iter()
+        .enumerate()
+    {
+        out.set_item(
+            format!("x_{body}"),
+            PyArray1::from_vec(py, rows.iter().map(|r| r.x[k]).collect()),
+        )?;
+    }
+    for (k, body) in ["us", "s", "f", "c", "tp", "lt", "ut", "h"]
+        .iter()
+        .enumerate()
+    {
+        out.set_item(
+            format!("a_{body}"),
+            PyArray1::from_vec(py, rows.iter().map(|r| r.a[k]).collect()),
+        )?;
+    }
+    out.set_item(
+        "a_wh",
+        PyArray1::from_vec(py, rows.iter().map(|r| r.a_wh).collect()),
+    )?;
+    let m = PyDict::new(py);
+    for (k, name) in METRIC_NAMES.iter().enumerate() {
+        m.set_item(*name, metrics.values[k])?;
+    }
+    m.set_item("violation", metrics.violation)?;
+    m.set_item("feasible", metrics.feasible)?;
+    out.set_item("metrics", m)?;
+    Ok(out)
 }

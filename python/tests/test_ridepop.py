@@ -120,3 +120,31 @@ def test_a_second_thread_runs_while_evaluate_is_in_progress():
     assert elapsed > 0.05, "the batch should take a while"
     # With the GIL held the ticker would stall for the whole call.
     assert len(during) > 10, f"{len(during)} ticks in {elapsed:.2f} s"
+
+
+def test_problem_optimize_and_simulate_mirror_the_cli():
+    r = ridepop.problem("dtlz2", objectives=3, algorithm="nsga3", pop=92, generations=60, partitions=[12])
+    assert r["f"].shape[1] == 3 and r["x"].shape[1] == 12 and r["igd"] < 0.1
+    assert len(r["history"]["generation"]) == 61
+    b = ridepop.problem("bnh", pop=40, generations=20)
+    out = subprocess.run([CLI, "problem", "bnh", "--pop", "40", "--generations", "20", "--quiet"],
+                         check=True, capture_output=True, text=True).stdout
+    assert f"hypervolume {b['hypervolume']:.6f}" in out, "the same run as the CLI"
+    o = ridepop.optimize(pop=8, generations=2, duration=0.5, backend="cpu")
+    assert o["variables"] == ["k_s", "c_s", "k_c", "c_c"] and o["x"].shape[1] == 4
+    assert len(o["a_wh"]) == o["x"].shape[0] and o["feasible"].all()
+    s = ridepop.simulate({"k_s": 20000.0}, duration=0.5)
+    assert len(s["t"]) == 1000 and s["metrics"]["a_wh"] > 0
+    with pytest.raises(ValueError, match="nsga4"):
+        ridepop.problem("bnh", algorithm="nsga4")
+
+
+def test_ctrl_c_stops_a_long_evaluate():
+    import signal
+
+    designs = {"k_s": np.linspace(12000.0, 35000.0, 24000)}
+    threading.Timer(0.3, lambda: signal.raise_signal(signal.SIGINT)).start()
+    started = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        ridepop.evaluate(designs, duration=5.0, backend="cpu")
+    assert time.perf_counter() - started < 5.0
