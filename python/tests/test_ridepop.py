@@ -142,9 +142,14 @@ def test_problem_optimize_and_simulate_mirror_the_cli():
 def test_ctrl_c_stops_a_long_evaluate():
     import signal
 
+    # About 2 s of work on two cores; Ctrl-C comes after 0.2 s.
     designs = {"k_s": np.linspace(12000.0, 35000.0, 24000)}
-    threading.Timer(0.3, lambda: signal.raise_signal(signal.SIGINT)).start()
+    timer = threading.Timer(0.2, lambda: signal.raise_signal(signal.SIGINT))
     started = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        ridepop.evaluate(designs, duration=5.0, backend="cpu")
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            ridepop.evaluate(designs, duration=5.0, backend="cpu")
+    finally:
+        timer.cancel()
     assert time.perf_counter() - started < 5.0
