@@ -3,7 +3,8 @@
 //! its path only when it is complete. A full disk, a killed process or an error half way
 //! leaves the old file (or none) and removes the temporary one. Errors name the file.
 //!
-//! Also [`check_writable`], which a command runs on its output paths before any work.
+//! [`CsvOut`] is a CSV writer over such a file. Also [`check_writable`], which a command
+//! runs on its output paths before any work.
 
 use crate::error::{Error, Result};
 use std::fs::File;
@@ -63,11 +64,6 @@ impl AtomicFile {
         })
     }
 
-    /// The path the file will have once committed.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// The temporary path being written (for writers that take a path, like plotters).
     pub fn temporary(&self) -> &Path {
         &self.tmp
@@ -100,6 +96,45 @@ impl Drop for AtomicFile {
         // After a commit the temporary name is gone and this fails quietly.
         drop(self.file.take());
         let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
+/// A CSV file written atomically ([`crate::atomic`]): nothing appears at its path unless
+/// every record was written. Errors name the file.
+pub struct CsvOut {
+    w: csv::Writer<AtomicFile>,
+    path: PathBuf,
+}
+
+impl CsvOut {
+    pub fn create(path: &Path) -> Result<Self> {
+        Ok(Self {
+            w: csv::Writer::from_writer(AtomicFile::create(path)?),
+            path: path.into(),
+        })
+    }
+
+    pub fn record<I, T>(&mut self, record: I) -> Result<()>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.w.write_record(record).map_err(|e| Error::File {
+            path: self.path.clone(),
+            message: format!("cannot write it: {e}"),
+        })
+    }
+
+    /// Puts the file in place.
+    pub fn commit(self) -> Result<()> {
+        let path = self.path;
+        self.w
+            .into_inner()
+            .map_err(|e| Error::File {
+                path: path.clone(),
+                message: format!("cannot write it: {}", e.error()),
+            })?
+            .commit()
     }
 }
 

@@ -170,13 +170,8 @@ pub fn metric_index(name: &str) -> Option<usize> {
 }
 
 impl Metrics {
-    /// Index of a metric by its column name.
-    pub fn index(name: &str) -> Option<usize> {
-        metric_index(name)
-    }
-
     pub fn get(&self, name: &str) -> Option<f64> {
-        Self::index(name).map(|i| self.values[i])
+        metric_index(name).map(|i| self.values[i])
     }
 
     /// A blown-up run: NaN everywhere, infeasible.
@@ -222,7 +217,8 @@ impl Metrics {
             .constraints()
             .iter()
             .map(|(name, limit)| {
-                (values[Self::index(name).expect("constraints are metrics")] / limit - 1.0).max(0.0)
+                (values[metric_index(name).expect("constraints are metrics")] / limit - 1.0)
+                    .max(0.0)
             })
             .sum::<f64>();
         Self {

@@ -365,22 +365,12 @@ impl RoadProfile {
 
     /// Writes the profile as CSV `x,z` (m).
     pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let io = |e: csv::Error| Error::File {
-            path: path.into(),
-            message: format!("cannot write it: {e}"),
-        };
-        let mut w = csv::Writer::from_writer(crate::atomic::AtomicFile::create(path)?);
-        w.write_record(["x", "z"]).map_err(io)?;
+        let mut w = crate::atomic::CsvOut::create(path)?;
+        w.record(["x", "z"])?;
         for (k, z) in self.z.iter().enumerate() {
-            w.write_record([format!("{}", k as f64 * self.dx), format!("{z}")])
-                .map_err(io)?;
+            w.record([format!("{}", k as f64 * self.dx), format!("{z}")])?;
         }
-        w.into_inner()
-            .map_err(|e| Error::File {
-                path: path.into(),
-                message: format!("cannot write it: {}", e.error()),
-            })?
-            .commit()
+        w.commit()
     }
 }
 

@@ -32,6 +32,19 @@ fn py_err(e: Error) -> PyErr {
     }
 }
 
+/// The parameter index of `name`, which the caller calls `what` in errors ("designs
+/// column", "design key"): a typo gets the CLI's suggestion, any other name the valid list.
+fn parameter(name: &str, what: &str) -> PyResult<usize> {
+    match parameter_column(name) {
+        Ok(Some(i)) => Ok(i),
+        Ok(None) => Err(PyValueError::new_err(format!(
+            "{what} `{name}` is not a parameter (valid names: {})",
+            PARAM_NAMES.join(", ")
+        ))),
+        Err(why) => Err(PyValueError::new_err(format!("{what} `{name}`: {why}"))),
+    }
+}
+
 fn road_kind(name: &str) -> PyResult<RoadKind> {
     RoadKind::ALL
         .into_iter()
@@ -130,20 +143,7 @@ fn evaluate_columns<'py>(
                 col.len()
             )));
         }
-        match parameter_column(name) {
-            Ok(Some(i)) => index.push(i),
-            Ok(None) => {
-                return Err(PyValueError::new_err(format!(
-                    "designs column `{name}` is not a parameter (valid names: {})",
-                    PARAM_NAMES.join(", ")
-                )))
-            }
-            Err(why) => {
-                return Err(PyValueError::new_err(format!(
-                    "designs column `{name}`: {why}"
-                )))
-            }
-        }
+        index.push(parameter(name, "designs column")?);
     }
     if rows == 0 {
         return Err(PyValueError::new_err(
@@ -283,21 +283,32 @@ fn _ridepop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// Runs one optimiser; `history` collects each generation's statistics.
-#[allow(clippy::too_many_arguments)]
-fn run_optimiser(
-    problem: &mut dyn Problem,
-    algorithm: &str,
+/// Which optimiser runs, and how long.
+struct Plan<'a> {
+    algorithm: &'a str,
     pop: usize,
     generations: usize,
     seed: u64,
     archive: usize,
     partitions: Option<Partitions>,
-    history: &mut Vec<GenerationStats>,
-) -> Result<Front, Error> {
+}
+
+/// Runs `plan` on `problem`, stoppable by Ctrl-C; returns the front and every generation's
+/// statistics.
+fn run_optimiser(problem: &mut dyn Problem, plan: Plan) -> PyResult<(Front, Vec<GenerationStats>)> {
+    let Plan {
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        partitions,
+    } = plan;
+    let problem = &mut Interruptible(problem);
     let control = Control::default();
+    let mut history = Vec::new();
     let mut record = |s: &GenerationStats| history.push(s.clone());
-    match algorithm {
+    let front = match algorithm {
         "nsga2" => nsga2::run(
             problem,
             &nsga2::Nsga2Settings {
@@ -336,7 +347,8 @@ fn run_optimiser(
         other => Err(Error::Invalid(format!(
             "algorithm = {other:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
         ))),
-    }
+    };
+    front.map(|f| (f, history)).map_err(optimiser_error)
 }
 
 /// A problem that stops at Ctrl-C: each population first lets Python handle its signals.
@@ -443,18 +455,17 @@ fn problem<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
     let partitions = parse_partitions(partitions)?;
-    let mut history = Vec::new();
-    let front = run_optimiser(
-        &mut Interruptible(&mut p),
-        algorithm,
-        pop,
-        generations,
-        seed,
-        archive,
-        partitions,
-        &mut history,
-    )
-    .map_err(optimiser_error)?;
+    let (front, history) = run_optimiser(
+        &mut p,
+        Plan {
+            algorithm,
+            pop,
+            generations,
+            seed,
+            archive,
+            partitions,
+        },
+    )?;
     let objs = front.objectives();
     let d = PyDict::new(py);
     let n = p.bounds().0.len();
@@ -506,18 +517,17 @@ fn optimize<'py>(
     )
     .map_err(py_err)?;
     problem.check_bounds().map_err(py_err)?;
-    let mut history = Vec::new();
-    let front = run_optimiser(
-        &mut Interruptible(&mut problem),
-        algorithm,
-        pop,
-        generations,
-        seed,
-        archive,
-        partitions,
-        &mut history,
-    )
-    .map_err(optimiser_error)?;
+    let (front, history) = run_optimiser(
+        &mut problem,
+        Plan {
+            algorithm,
+            pop,
+            generations,
+            seed,
+            archive,
+            partitions,
+        },
+    )?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     let rows = problem.metrics(designs).map_err(py_err)?;
     let s = cfg.scenario_list().len();
@@ -575,16 +585,7 @@ fn simulate<'py>(
     )?;
     let mut d = cfg.base_design();
     for (name, v) in &design {
-        match parameter_column(name) {
-            Ok(Some(i)) => d.set(i, *v),
-            Ok(None) => {
-                return Err(PyValueError::new_err(format!(
-                    "design key `{name}` is not a parameter (valid names: {})",
-                    PARAM_NAMES.join(", ")
-                )))
-            }
-            Err(why) => return Err(PyValueError::new_err(format!("design key `{name}`: {why}"))),
-        }
+        d.set(parameter(name, "design key")?, *v);
     }
     if cfg.simulation.linear {
         d = d.linearised();

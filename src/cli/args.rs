@@ -253,6 +253,39 @@ pub fn check_outputs(
     Ok(())
 }
 
+/// Writes the manifest beside shard part `path` of `command`: a hash of the designs
+/// (`designs`: the file's bytes, or the `--set`s), the resolved config and the backend, with
+/// the shard's place in the whole output.
+#[allow(clippy::too_many_arguments)]
+pub fn write_part_manifest(
+    path: &std::path::Path,
+    command: &str,
+    shard: crate::output::shard::Shard,
+    rows: &std::ops::Range<usize>,
+    total_rows: usize,
+    designs: &[u8],
+    cfg: &Config,
+    backend: Backend,
+) -> Result<()> {
+    use crate::output::shard::{inputs_hash, write_manifest, Manifest};
+    let config = serde_json::to_vec(cfg).expect("a config serialises");
+    let backend = format!("{backend:?}");
+    write_manifest(
+        path,
+        &Manifest {
+            ridepop: env!("CARGO_PKG_VERSION").into(),
+            command: command.into(),
+            inputs: inputs_hash(&[designs, &config, backend.as_bytes()]),
+            shard: shard.k,
+            shards: shard.n,
+            first_row: rows.start,
+            end_row: rows.end,
+            total_rows,
+        },
+    )?;
+    Ok(())
+}
+
 /// The input files a scenario's flags name.
 impl ScenarioArgs {
     pub fn inputs(&self) -> [Option<&PathBuf>; 2] {

@@ -1,11 +1,11 @@
 //! `ridepop evaluate`: every design of a CSV on every speed × road seed, one metrics row each.
 
-use super::args::{resolve_config, BackendArg, ScenarioArgs};
+use super::args::{resolve_config, write_part_manifest, BackendArg, ScenarioArgs};
 use super::progress::spinner;
 use crate::atomic::AtomicFile;
 use crate::error::Error;
 use crate::model::Params;
-use crate::output::shard::{inputs_hash, items_for, write_manifest, Manifest, Shard};
+use crate::output::shard::{items_for, Shard};
 use crate::output::table::{self, DesignTable};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -63,13 +63,6 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             }
             other => anyhow::anyhow!(other),
         })?;
-    let inputs = {
-        let designs_bytes = std::fs::read(&args.designs)
-            .with_context(|| format!("cannot read {}", args.designs.display()))?;
-        let config = serde_json::to_vec(&cfg).expect("a config serialises");
-        let backend = format!("{:?}", crate::eval::Backend::from(args.backend));
-        inputs_hash(&[&designs_bytes, &config, backend.as_bytes()])
-    };
     let evaluator = super::make_evaluator(args.backend.into())?;
     let bar = spinner(
         args.quiet,
@@ -95,18 +88,17 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
             f.commit()?;
             if let Some(s) = shard {
-                write_manifest(
+                let designs_bytes = std::fs::read(&args.designs)
+                    .with_context(|| format!("cannot read {}", args.designs.display()))?;
+                write_part_manifest(
                     path,
-                    &Manifest {
-                        ridepop: env!("CARGO_PKG_VERSION").into(),
-                        command: "evaluate".into(),
-                        inputs,
-                        shard: s.k,
-                        shards: s.n,
-                        first_row: rows_wanted.start,
-                        end_row: rows_wanted.end,
-                        total_rows: total,
-                    },
+                    "evaluate",
+                    s,
+                    &rows_wanted,
+                    total,
+                    &designs_bytes,
+                    &cfg,
+                    args.backend.into(),
                 )?;
             }
             let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());

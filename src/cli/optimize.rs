@@ -4,6 +4,7 @@
 
 use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
 use super::emit;
+use crate::atomic::CsvOut;
 use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
 use crate::optim::directions::Partitions;
 use crate::optim::nsga2::Encoding;
@@ -14,7 +15,6 @@ use crate::optim::{
 };
 use crate::output::plot::{self, FrontFigure};
 use crate::output::report::{render_all, Format, Table};
-use crate::output::table::CsvOut;
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
 use anyhow::Result;
@@ -211,14 +211,6 @@ fn check_optimiser_outputs(
     )
 }
 
-fn nsga3_settings(pop: usize, partitions: Option<Partitions>) -> nsga3::Nsga3Settings {
-    nsga3::Nsga3Settings {
-        pop,
-        partitions,
-        ..Default::default()
-    }
-}
-
 /// Prints the summary line and the tables: all on stdout as markdown; for CSV and JSON the
 /// summary goes to stderr so stdout parses.
 fn print_report(summary: &str, tables: &[Table], format: Format) -> Result<()> {
@@ -292,7 +284,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     };
     let directions = match algorithm {
         Algorithm::Nsga3 => {
-            let parts = nsga3::partitions_for(&p, &nsga3_settings(pop, opt.partitions));
+            let parts = nsga3::partitions_for(m, pop, opt.partitions);
             format!(
                 ", {} reference directions (--partitions {parts})",
                 directions::count(m, parts)

@@ -2,9 +2,9 @@
 
 use super::args::{apply_sets, resolve_config, FormatArg, ScenarioArgs};
 use super::emit;
+use crate::atomic::CsvOut;
 use crate::output::plot::{self, ResponseFigure, ResponseLine};
 use crate::output::report::{Format, Table};
-use crate::output::table::CsvOut;
 use crate::studies::response::{
     linear_gains, log_frequencies, peaks, stepped_sine_gains, RESPONSE_OUTPUTS,
 };
@@ -89,9 +89,9 @@ pub fn run(args: ResponseArgs) -> Result<()> {
         cfg.constraints.max_susp,
     )?;
     let nyquist = 0.5 / dt;
-    let nonlinear_model = !cfg.simulation.linear
+    let nonlinear = !cfg.simulation.linear
         && (design.get(crate::model::p::K_TNL) != 0.0 || design.get(crate::model::p::K_SNL) != 0.0);
-    if nonlinear_model && args.fmax >= nyquist {
+    if nonlinear && args.fmax >= nyquist {
         bail!(
             "--fmax {} Hz is at or above the Nyquist frequency {nyquist} Hz of dt = {dt} s: the stepped-sine estimate would alias; use a smaller --dt or --fmax below {nyquist}",
             args.fmax
@@ -99,7 +99,6 @@ pub fn run(args: ResponseArgs) -> Result<()> {
     }
     let f = log_frequencies(args.fmin, args.fmax, args.points);
     let exact: Vec<[f64; 5]> = f.iter().map(|&x| linear_gains(&design, x)).collect();
-    let nonlinear = nonlinear_model;
     let estimate: Option<Vec<[f64; 5]>> = if nonlinear {
         let bar = if args.quiet {
             ProgressBar::hidden()

@@ -2,6 +2,7 @@
 
 use super::args::{apply_sets, resolve_config, BackendArg, FormatArg, ScenarioArgs};
 use super::emit;
+use crate::atomic::CsvOut;
 use crate::config::Config;
 use crate::error::Error;
 use crate::eval::{self, Backend, Batch, Evaluator, SeriesRow};
@@ -9,7 +10,6 @@ use crate::metrics::{Limits, Metrics, METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::output::plot::{self, TimeFigure};
 use crate::output::report::{Format, Table};
-use crate::output::table::CsvOut;
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;

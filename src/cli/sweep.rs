@@ -1,14 +1,16 @@
 //! `ridepop sweep`: a speed sweep with ISO 2631-1 health and comfort, its table, CSV and figure.
 
-use super::args::{apply_sets, resolve_config, BackendArg, FormatArg, ScenarioArgs};
+use super::args::{
+    apply_sets, resolve_config, write_part_manifest, BackendArg, FormatArg, ScenarioArgs,
+};
 use super::emit;
 use super::progress::spinner;
+use crate::atomic::CsvOut;
 use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
-use crate::output::shard::{inputs_hash, items_for, write_manifest, Manifest, Shard};
-use crate::output::table::CsvOut;
+use crate::output::shard::{items_for, Shard};
 use crate::output::table::DesignTable;
 use crate::studies::sweep::{sweep, sweep_cells, sweep_header, SweepSpec};
 use anyhow::Result;
@@ -156,20 +158,15 @@ pub fn run(args: SweepArgs) -> Result<()> {
                 Some(p) => std::fs::read(p)?,
                 None => args.set.join(" ").into_bytes(),
             };
-            let config = serde_json::to_vec(&cfg).expect("a config serialises");
-            let backend = format!("{:?}", crate::eval::Backend::from(args.backend));
-            write_manifest(
+            write_part_manifest(
                 path,
-                &Manifest {
-                    ridepop: env!("CARGO_PKG_VERSION").into(),
-                    command: "sweep".into(),
-                    inputs: inputs_hash(&[&designs_bytes, &config, backend.as_bytes()]),
-                    shard: s.k,
-                    shards: s.n,
-                    first_row: wanted.start,
-                    end_row: wanted.end,
-                    total_rows: total,
-                },
+                "sweep",
+                s,
+                &wanted,
+                total,
+                &designs_bytes,
+                &cfg,
+                args.backend.into(),
             )?;
         }
         eprintln!("wrote {} rows to {}", rows.len(), path.display());

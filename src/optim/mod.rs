@@ -158,9 +158,11 @@ impl GenerationStats {
         reference: Option<&[f64]>,
         best: &mut Vec<f64>,
     ) -> Self {
-        let front_objectives: Vec<Vec<f64>> =
-            front.iter().map(|&i| pop[i].objectives.clone()).collect();
-        let hypervolume = reference.and_then(|r| pareto::hypervolume(&front_objectives, r));
+        let hypervolume = reference.and_then(|r| {
+            let front_objectives: Vec<Vec<f64>> =
+                front.iter().map(|&i| pop[i].objectives.clone()).collect();
+            pareto::hypervolume(&front_objectives, r)
+        });
         let finite: Vec<f64> = pop
             .iter()
             .map(|e| e.violation)

@@ -226,20 +226,25 @@ pub fn associate(
     }
 }
 
-/// NSGA-III survival: `n` of `candidates` (indices), updating `norm`.
+/// NSGA-III survival: `n` of `candidates` (indices), updating `norm`, and how many of them,
+/// from the first, are the survivors' feasible non-dominated set. That is the candidates'
+/// first feasible front, or as much of it as survives: every later feasible survivor is
+/// dominated by a member of that front, which survives whole unless it alone fills `n`.
 pub fn survival(
     candidates: &[Evaluation],
     n: usize,
     dirs: &[Vec<f64>],
     norm: &mut Normalisation,
     rng: &mut ChaCha8Rng,
-) -> Vec<usize> {
+) -> (Vec<usize>, usize) {
     let (feasible, mut infeasible): (Vec<usize>, Vec<usize>) =
         (0..candidates.len()).partition(|&i| candidates[i].is_feasible());
     let mut chosen = Vec::with_capacity(n);
+    let mut non_dominated = 0;
     if !feasible.is_empty() {
         let take = n.min(feasible.len());
         let fronts = objective_fronts(candidates, feasible.clone());
+        non_dominated = fronts[0].len().min(take);
         let obj = |i: usize| candidates[i].objectives.as_slice();
         let all: Vec<&[f64]> = feasible.iter().map(|&i| obj(i)).collect();
         let first: Vec<&[f64]> = fronts[0].iter().map(|&i| obj(i)).collect();
@@ -275,7 +280,7 @@ pub fn survival(
         infeasible.sort_by(|&a, &b| candidates[a].violation.total_cmp(&candidates[b].violation));
         chosen.extend(infeasible.into_iter().take(n - chosen.len()));
     }
-    chosen
+    (chosen, non_dominated)
 }
 
 /// Picks `k` members of the last front, given as (niche, distance) each: niche by niche
@@ -356,10 +361,10 @@ struct Snapshot {
     rng: RngState,
 }
 
-/// The partitions a run of `problem` with `s` uses.
-pub fn partitions_for(problem: &dyn Problem, s: &Nsga3Settings) -> Partitions {
-    s.partitions
-        .unwrap_or_else(|| default_partitions(problem.objective_count(), s.pop))
+/// The partitions a run uses in `objectives` objectives with population `pop`: the ones
+/// asked for, else the most directions that fit the population.
+pub fn partitions_for(objectives: usize, pop: usize, asked: Option<Partitions>) -> Partitions {
+    asked.unwrap_or_else(|| default_partitions(objectives, pop))
 }
 
 /// Runs NSGA-III for `s.generations` generations (or until a limit of `control`);
@@ -381,7 +386,7 @@ pub fn run(
     let (lo, hi) = problem.bounds();
     let n = lo.len();
     let m = problem.objective_count();
-    let partitions = partitions_for(problem, s);
+    let partitions = partitions_for(m, s.pop, s.partitions);
     let dirs = reference_directions(m, partitions)?;
     let reference = control.hypervolume_reference(problem);
     let name = problem.name();
@@ -456,13 +461,15 @@ pub fn run(
             ));
             let mut norm = Normalisation::new(m);
             // pymoo's initial survival, which sets the normalisation from the first population.
-            let keep = survival(&evals, s.pop, &dirs, &mut norm, &mut rng);
+            let (keep, _) = survival(&evals, s.pop, &dirs, &mut norm, &mut rng);
             let xs = keep.iter().map(|&i| xs[i].clone()).collect();
             let evals = keep.iter().map(|&i| evals[i].clone()).collect();
             (rng, 0, s.pop, xs, evals, norm)
         }
     };
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
+    // The population's feasible non-dominated members, once a survival has said which.
+    let mut front: Option<Vec<usize>> = None;
     while generation < s.generations && !control.should_stop(used, started) {
         generation += 1;
         // Competitors come from concatenated random permutations of the population, as in
@@ -523,20 +530,22 @@ pub fn run(
         all_x.extend(children);
         let mut all_e = std::mem::take(&mut evals);
         all_e.extend(child_evals);
-        let keep = survival(&all_e, s.pop, &dirs, &mut norm, &mut rng);
+        let (keep, non_dominated) = survival(&all_e, s.pop, &dirs, &mut norm, &mut rng);
         xs = keep
             .iter()
             .map(|&i| std::mem::take(&mut all_x[i]))
             .collect();
         evals = keep.iter().map(|&i| all_e[i].clone()).collect();
+        let first: Vec<usize> = (0..non_dominated).collect();
         on_generation(&GenerationStats::of(
             generation,
             used,
             &evals,
-            &feasible_front(&evals),
+            &first,
             reference.as_deref(),
             &mut best,
         ));
+        front = Some(first);
         let last = generation == s.generations || control.should_stop(used, started);
         if let (true, Some(path)) = (
             control.checkpoint_due(generation, last),
@@ -561,7 +570,7 @@ pub fn run(
             checkpoint::save(path, &snap)?;
         }
     }
-    let front = feasible_front(&evals);
+    let front = front.unwrap_or_else(|| feasible_front(&evals));
     Ok(Front {
         x: front.iter().map(|&i| xs[i].clone()).collect(),
         evaluations: front.iter().map(|&i| evals[i].clone()).collect(),

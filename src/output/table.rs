@@ -2,13 +2,12 @@
 //! set the design, other columns are carried through) and writing metric rows with floats
 //! that round-trip.
 
-use crate::atomic::AtomicFile;
 use crate::error::{Error, Result};
 use crate::eval::Scenario;
 use crate::metrics::{Metrics, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Designs read from a CSV: the original header and cells (carried to the output), and the
 /// parameter sets they describe.
@@ -207,45 +206,6 @@ impl DesignTable {
 }
 
 /// The metrics CSV header after the design's columns.
-/// A CSV file written atomically ([`crate::atomic`]): nothing appears at its path unless
-/// every record was written. Errors name the file.
-pub struct CsvOut {
-    w: csv::Writer<AtomicFile>,
-    path: PathBuf,
-}
-
-impl CsvOut {
-    pub fn create(path: &Path) -> Result<Self> {
-        Ok(Self {
-            w: csv::Writer::from_writer(AtomicFile::create(path)?),
-            path: path.into(),
-        })
-    }
-
-    pub fn record<I, T>(&mut self, record: I) -> Result<()>
-    where
-        I: IntoIterator<Item = T>,
-        T: AsRef<[u8]>,
-    {
-        self.w.write_record(record).map_err(|e| Error::File {
-            path: self.path.clone(),
-            message: format!("cannot write it: {e}"),
-        })
-    }
-
-    /// Puts the file in place.
-    pub fn commit(self) -> Result<()> {
-        let path = self.path;
-        self.w
-            .into_inner()
-            .map_err(|e| Error::File {
-                path: path.clone(),
-                message: format!("cannot write it: {}", e.error()),
-            })?
-            .commit()
-    }
-}
-
 pub fn metrics_header() -> Vec<String> {
     let mut h = vec!["speed_kmh".to_string(), "road_seed".to_string()];
     h.extend(METRIC_NAMES.iter().map(|s| s.to_string()));

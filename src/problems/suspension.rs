@@ -234,12 +234,20 @@ impl<'a> SuspensionProblem<'a> {
 
     /// Metric rows of designs over every scenario (one backend call).
     pub fn metrics(&mut self, designs: Vec<Params>) -> Result<Vec<Metrics>> {
+        self.backend_call(|p| {
+            let batch = p.template.with_designs(designs)?;
+            p.evaluator.evaluate(&batch)
+        })
+    }
+
+    /// One backend call, counted in `calls` and timed in `eval_seconds` together with the
+    /// batch's validation (part of what a generation's evaluation costs).
+    fn backend_call<T>(&mut self, work: impl FnOnce(&Self) -> T) -> T {
         let started = std::time::Instant::now();
-        let batch = self.template.with_designs(designs)?;
         self.calls += 1;
-        let rows = self.evaluator.evaluate(&batch);
+        let out = work(self);
         self.eval_seconds += started.elapsed().as_secs_f64();
-        rows
+        out
     }
 
     /// Mean (or worst) of the metrics of one design over the scenarios.
@@ -306,11 +314,10 @@ impl Problem for SuspensionProblem<'_> {
     /// the first reason are kept in [`SuspensionProblem::refused`].
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         let designs: Vec<Params> = xs.iter().map(|x| self.design(x)).collect();
-        let started = std::time::Instant::now();
-        let (batch, verdicts) = self.template.with_accepted_designs(designs);
-        self.calls += 1;
-        let rows = self.evaluator.evaluate(&batch);
-        self.eval_seconds += started.elapsed().as_secs_f64();
+        let (rows, verdicts) = self.backend_call(|p| {
+            let (batch, verdicts) = p.template.with_accepted_designs(designs);
+            (p.evaluator.evaluate(&batch), verdicts)
+        });
         let rows = rows?;
         let s = self.template.scenarios().len();
         let m = self.spec.objectives.len();
