@@ -3,8 +3,10 @@
 # spool and logs in a temporary folder. Submits a 4-task array through
 # `ridepop slurm evaluate --submit`, checks the merged CSV equals the single-process run byte
 # for byte, then removes one shard, checks that `merge` names it and that resubmitting that
-# task alone completes the set. Stops every daemon it started, by pid. Under CI=true it fails
-# if the cluster cannot start; elsewhere it skips with a message.
+# task alone completes the set; then makes one task fail for real and checks that the
+# afterok merge is cancelled, the report job names the shard and a rerun completes it.
+# Stops every daemon it started, by pid. Under CI=true it fails if the cluster cannot start;
+# elsewhere it skips with a message.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RIDEPOP="$PWD/target/release/ridepop"
@@ -95,7 +97,8 @@ FLAGS=(--designs d.csv --backend cpu --duration 0.3 --speed 60,90 --road-seed 0.
 ids="$("$RIDEPOP" slurm evaluate --shards 4 --submit --workdir "$T/work/job" "${FLAGS[@]}" --out merged.csv)"
 array_id="$(echo "$ids" | awk '/array job/ {print $3}')"
 merge_id="$(echo "$ids" | awk '/merge job/ {print $3}')"
-echo "slurm test: submitted array $array_id and merge $merge_id"
+report_id="$(echo "$ids" | awk '/report job/ {print $3}')"
+echo "slurm test: submitted array $array_id, merge $merge_id and report $report_id"
 wait_for() {
   for _ in $(seq 600); do
     squeue -h -j "$1" 2>/dev/null | grep -q . || return 0
@@ -106,6 +109,8 @@ wait_for() {
 }
 wait_for "$array_id"
 wait_for "$merge_id"
+wait_for "$report_id"
+[ ! -e job/logs/report.log ] || { echo "slurm test: the report job ran although every task succeeded" >&2; exit 1; }
 cmp single.csv merged.csv || { echo "slurm test: merged CSV differs from the single-process run" >&2; cat job/logs/*.log >&2; exit 1; }
 echo "slurm test: merged CSV equals the single-process run"
 
@@ -119,4 +124,21 @@ rm merged.csv
 bash job/merge.sh
 cmp single.csv merged.csv || { echo "slurm test: the resubmitted set differs" >&2; exit 1; }
 echo "slurm test: merge named the missing shard; resubmitting task 3 completed the set"
+
+# A task that really fails (its output path is a folder): the afterok merge never runs and
+# Slurm cancels it, the report job names the shard; rerunning it and then the merge completes.
+mkdir -p job2/part-2.csv
+ids="$("$RIDEPOP" slurm evaluate --shards 4 --submit --workdir "$T/work/job2" "${FLAGS[@]}" --out merged2.csv)"
+for id in $(echo "$ids" | awk '/job/ {print $3}'); do wait_for "$id"; done
+merge2="$(echo "$ids" | awk '/merge job/ {print $3}')"
+scontrol show job "$merge2" | grep -q "JobState=CANCELLED" || { echo "slurm test: the merge job of the failed run was not cancelled: $(scontrol show job "$merge2")" >&2; exit 1; }
+[ ! -e merged2.csv ] || { echo "slurm test: the merge ran although task 2 failed" >&2; exit 1; }
+grep -q "shard 2/4" job2/logs/report.log || { echo "slurm test: the report did not name shard 2: $(cat job2/logs/report.log 2>&1)" >&2; exit 1; }
+rmdir job2/part-2.csv
+again="$(sbatch --parsable --array=2 job2/array.sh)"
+merge_again="$(sbatch --parsable --dependency=afterok:"$again" job2/merge.sh)"
+wait_for "$again"
+wait_for "$merge_again"
+cmp single.csv merged2.csv || { echo "slurm test: the set completed after the failure differs" >&2; exit 1; }
+echo "slurm test: a failed task cancelled the merge, the report named it, the rerun completed the set"
 echo "slurm: 1 passed, 0 failed"

@@ -843,6 +843,16 @@ fn shards_merge_into_the_single_process_output() {
     merge(&[&parts[0], &parts[1], &parts[2], &parts[3]])
         .failure()
         .stderr(predicate::str::contains("p2.csv").and(predicate::str::contains("rows")));
+    // A part whose manifest is gone (its task stopped early) is a missing shard, named.
+    let manifest = dir.path().join("p2.csv.manifest.json");
+    fs::rename(&manifest, dir.path().join("kept.json")).unwrap();
+    merge(&[&parts[0], &parts[1], &parts[2], &parts[3]])
+        .failure()
+        .stderr(
+            predicate::str::contains("shard 2/4")
+                .and(predicate::str::contains("without a manifest"))
+                .and(predicate::str::contains("--array=2")),
+        );
     // Rerunning only that shard completes the set.
     run(&parts[1], Some("2/4"));
     merge(&[&parts[0], &parts[1], &parts[2], &parts[3]]).success();

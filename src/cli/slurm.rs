@@ -1,6 +1,7 @@
 //! `ridepop slurm evaluate|sweep --shards N …`: writes a plain job-array script (one shard per
-//! `SLURM_ARRAY_TASK_ID`) and a merge job that runs after the array and writes `--out`; with
-//! `--submit` it calls `sbatch` and prints the job ids. The scripts are meant to be read and
+//! `SLURM_ARRAY_TASK_ID`), a merge job that runs once every task succeeded (`afterok`) and
+//! writes `--out`, and a report job that runs instead when a task failed and names the shards to
+//! rerun; with `--submit` it calls `sbatch` and prints the job ids. The scripts are meant to be read and
 //! adapted (docs/CLUSTER.md explains them).
 
 use super::evaluate::EvaluateArgs;
@@ -184,21 +185,45 @@ pub fn run(args: SlurmArgs) -> Result<()> {
         flags.iter().map(|f| quote(f)).collect::<Vec<_>>().join(" "),
         quote(&work.to_string_lossy()),
     ));
-    let mut merge = common;
-    merge.push_str(&format!(
-        "#SBATCH --job-name=ridepop-merge\n#SBATCH --output={}/logs/merge.log\n\
-         # Joins the parts into --out after the array (it names any shard that is missing).\n\
-         set -euo pipefail\n\
-         parts=()\n\
+    let parts_and_merge = format!(
+        "parts=()\n\
          for k in $(seq 1 {n}); do parts+=({}/\"part-$k.csv\"); done\n\
-         exec {} merge \"${{parts[@]}}\" --out {}\n",
-        quote(&work.to_string_lossy()),
+         {} merge \"${{parts[@]}}\" --out {}",
         quote(&work.to_string_lossy()),
         quote(&exe.to_string_lossy()),
         quote(&out.to_string_lossy()),
+    );
+    let mut merge = common.clone();
+    merge.push_str(&format!(
+        "#SBATCH --job-name=ridepop-merge\n#SBATCH --output={}/logs/merge.log\n\
+         # Joins the parts into --out once every array task succeeded (afterok); run by hand it\n\
+         # names any shard that is missing.\n\
+         set -euo pipefail\n\
+         {parts_and_merge}\n",
+        quote(&work.to_string_lossy()),
     ));
-    let (array_path, merge_path) = (work.join("array.sh"), work.join("merge.sh"));
-    for (path, text) in [(&array_path, &array), (&merge_path, &merge)] {
+    let mut report = common;
+    report.push_str(&format!(
+        "#SBATCH --job-name=ridepop-report\n#SBATCH --output={}/logs/report.log\n\
+         # Runs only when an array task failed (afternotok): the merge below then names each\n\
+         # missing shard and the `sbatch --array=…` line that reruns it.\n\
+         set -uo pipefail\n\
+         {parts_and_merge} && exit 0\n\
+         echo \"after the rerun finishes, merge with: sbatch --dependency=afterok:RERUN_JOB_ID {}\" >&2\n\
+         exit 1\n",
+        quote(&work.to_string_lossy()),
+        quote(&work.join("merge.sh").to_string_lossy()),
+    ));
+    let (array_path, merge_path, report_path) = (
+        work.join("array.sh"),
+        work.join("merge.sh"),
+        work.join("report.sh"),
+    );
+    for (path, text) in [
+        (&array_path, &array),
+        (&merge_path, &merge),
+        (&report_path, &report),
+    ] {
         crate::atomic::write_file(path, text.as_bytes())?;
         #[cfg(unix)]
         {
@@ -207,9 +232,10 @@ pub fn run(args: SlurmArgs) -> Result<()> {
         }
     }
     eprintln!(
-        "wrote {} ({n} tasks) and {}",
+        "wrote {} ({n} tasks), {} and {}",
         array_path.display(),
-        merge_path.display()
+        merge_path.display(),
+        report_path.display()
     );
     if slurm.submit {
         let sbatch = |extra: &[String], script: &Path| -> Result<String> {
@@ -230,10 +256,19 @@ pub fn run(args: SlurmArgs) -> Result<()> {
             Ok(id.trim().split(';').next().unwrap_or("").to_string())
         };
         let array_id = sbatch(&[], &array_path)?;
-        // afterany, not afterok: the merge job also runs when a task failed, and then names
-        // the shards to resubmit instead of waiting for ever.
-        let merge_id = sbatch(&[format!("--dependency=afterany:{array_id}")], &merge_path)?;
-        super::emit(&format!("array job {array_id}\nmerge job {merge_id}\n"))?;
+        // The merge runs when every task succeeded, the report when one failed; Slurm cancels
+        // whichever of the two can then never run, so nothing waits in the queue for ever.
+        let after = |kind: &str| {
+            [
+                format!("--dependency={kind}:{array_id}"),
+                "--kill-on-invalid-dep=yes".to_string(),
+            ]
+        };
+        let merge_id = sbatch(&after("afterok"), &merge_path)?;
+        let report_id = sbatch(&after("afternotok"), &report_path)?;
+        super::emit(&format!(
+            "array job {array_id}\nmerge job {merge_id}\nreport job {report_id} (runs only if a task fails)\n"
+        ))?;
     }
     Ok(())
 }

@@ -120,16 +120,20 @@ fn read_manifest(part: &Path) -> Result<Manifest> {
 /// Checks that `parts` are every shard of one run, once each, and writes their rows to
 /// `out` (one header): the bytes the unsharded command writes. Returns the rows written.
 pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
-    // A part that does not exist is a missing shard (a failed task), reported below with the
-    // shards that are missing; any other unreadable part is an error of its own.
-    let absent: Vec<&PathBuf> = parts.iter().filter(|p| !p.exists()).collect();
-    let parts: Vec<PathBuf> = parts.iter().filter(|p| p.exists()).cloned().collect();
+    // A part that does not exist, or has no manifest beside it (a task that stopped early
+    // leaves at most one of the two), is a missing shard, reported below with the shards
+    // that are missing; any other unreadable part is an error of its own.
+    let finished = |p: &PathBuf| p.is_file() && manifest_path(p).exists();
+    let absent: Vec<&PathBuf> = parts.iter().filter(|p| !finished(p)).collect();
+    let parts: Vec<PathBuf> = parts.iter().filter(|p| finished(p)).cloned().collect();
     if parts.is_empty() {
-        return Err(Error::Invalid(if absent.is_empty() {
-            "merge needs the shard files to merge".into()
-        } else {
-            format!("none of the parts exists (first: {})", absent[0].display())
-        }));
+        return Err(match absent.first() {
+            None => Error::Invalid("merge needs the shard files to merge".into()),
+            Some(p) if p.exists() => read_manifest(p)
+                .err()
+                .unwrap_or_else(|| Error::Invalid("no finished shard to merge".into())),
+            Some(p) => Error::Invalid(format!("none of the parts exists (first: {})", p.display())),
+        });
     }
     let manifests: Vec<Manifest> = parts
         .iter()
@@ -191,7 +195,7 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
             String::new()
         } else {
             format!(
-                " ({} absent: {})",
+                " ({} absent or without a manifest: {})",
                 absent.len(),
                 absent
                     .iter()
@@ -212,7 +216,7 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
     if let Some(p) = absent.first() {
         return Err(Error::File {
             path: (*p).clone(),
-            message: "does not exist, though every shard is present elsewhere: leave it out".into(),
+            message: "does not exist or has no manifest, though every shard is present elsewhere: leave it out".into(),
         });
     }
     let mut file = crate::atomic::AtomicFile::create(out)?;
