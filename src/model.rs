@@ -408,6 +408,59 @@ pub fn stability_eigenvalues(
     Ok(out)
 }
 
+/// Radius r of the left half-disc `{|z| ≤ r, Re z ≤ 0}` inside RK4's stability region
+/// `|R(z)| ≤ 1`; the largest such r is 2.6156… (found numerically; a test samples the disc).
+const RK4_HALF_DISC_RADIUS: f64 = 2.6;
+
+/// A sufficient condition for [`check_stable_dt`], about a microsecond per design where the
+/// eigenvalues cost ~50 µs: true only when every decaying mode at the three linearisation
+/// points certainly lies inside RK4's stability region at `dt`.
+///
+/// Why it holds: M is diagonal and positive, C and K symmetric, so with `y = M^½·x`
+/// normalised, an eigenpair of `λ²M + λC + K` satisfies `λ² + γλ + κ = 0` with `γ = y*C̃y`
+/// and `κ = y*K̃y` (`C̃ = M^-½·C·M^-½`, likewise K̃), real numbers within the eigenvalue ranges
+/// of C̃ and K̃, which Gershgorin's discs bound. A complex root then has `|λ|² = κ ≤ k_hi`; a
+/// real root with Re λ ≤ 0 has `|λ| ≤ (c_hi + √(c_hi² + 4·k_neg))/2`. When the larger of the
+/// two, times dt, is within [`RK4_HALF_DISC_RADIUS`], every mode with Re λ ≤ 0 is stable.
+/// Otherwise (a step near the limit, or a design far from physical) the exact check decides.
+pub fn certainly_stable(params: &Params, dt: f64, max_tyre: f64, max_susp: f64) -> bool {
+    let v = &params.values;
+    let mut inv_sqrt_mass = [0.0; DOF];
+    for (w, &i) in inv_sqrt_mass.iter_mut().zip(&MASS_INDEX) {
+        if !(v[i] > 0.0 && v[i].is_finite()) {
+            return false;
+        }
+        *w = 1.0 / v[i].sqrt();
+    }
+    // Gershgorin's bounds on the eigenvalues of the mass-scaled symmetric matrix.
+    let bounds = |a: &SMatrix<f64, DOF, DOF>| {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..DOF {
+            let centre = a[(i, i)] * inv_sqrt_mass[i] * inv_sqrt_mass[i];
+            let radius: f64 = (0..DOF)
+                .filter(|&j| j != i)
+                .map(|j| (a[(i, j)] * inv_sqrt_mass[i] * inv_sqrt_mass[j]).abs())
+                .sum();
+            lo = lo.min(centre - radius);
+            hi = hi.max(centre + radius);
+        }
+        (lo, hi)
+    };
+    let (_, c, _) = linear_matrices(params, 0.0, 0.0);
+    let c_hi = bounds(&c).1.max(0.0);
+    let (mut k_hi, mut k_neg) = (0.0f64, 0.0f64);
+    for (d_t, d_s) in [(0.0, 0.0), (-max_tyre, max_susp), (max_tyre, max_susp)] {
+        let (lo, hi) = bounds(&linear_matrices(params, d_t, d_s).2);
+        k_hi = k_hi.max(hi);
+        k_neg = k_neg.max(-lo);
+    }
+    let radius = k_hi
+        .sqrt()
+        .max(0.5 * (c_hi + (c_hi * c_hi + 4.0 * k_neg).sqrt()));
+    // NaN compares false, so a bound that overflowed leaves the decision to the exact check.
+    radius * dt <= RK4_HALF_DISC_RADIUS
+}
+
 /// Largest `|R(λ·dt)|` over `eigenvalues`, where `R(z) = 1 + z + z²/2 + z³/6 + z⁴/24` is RK4's
 /// amplification factor: RK4 is stable when it is at most 1.
 pub fn rk4_amplification(eigenvalues: &[nalgebra::Complex<f64>], dt: f64) -> f64 {
@@ -436,6 +489,9 @@ pub fn check_stable_dt(
 ) -> Result<(), Error> {
     // A hair above 1 tolerates the eigen solver's rounding on modes right at the boundary.
     const TOLERANCE: f64 = 1.0 + 1e-9;
+    if certainly_stable(params, dt, max_tyre, max_susp) {
+        return Ok(());
+    }
     let eigenvalues = stability_eigenvalues(params, max_tyre, max_susp)?;
     if rk4_amplification(&eigenvalues, dt) <= TOLERANCE {
         return Ok(());
@@ -521,6 +577,56 @@ mod tests {
             }
         }
         assert!(started.elapsed().as_secs_f64() < 30.0);
+    }
+
+    #[test]
+    fn the_half_disc_lies_inside_the_rk4_stability_region() {
+        for a in 0..=2000 {
+            let theta = std::f64::consts::FRAC_PI_2 * (1.0 + a as f64 / 1000.0);
+            for r in 0..=400 {
+                let z =
+                    nalgebra::Complex::from_polar(RK4_HALF_DISC_RADIUS * r as f64 / 400.0, theta);
+                let amp = (nalgebra::Complex::new(1.0, 0.0)
+                    + z
+                    + z * z / 2.0
+                    + z * z * z / 6.0
+                    + z * z * z * z / 24.0)
+                    .norm();
+                assert!(amp <= 1.0 + 1e-12, "|R({z})| = {amp}");
+            }
+        }
+    }
+
+    /// The cheap bound never passes a step the eigenvalues refuse, and it passes the paper's
+    /// design and almost every random design at the default step.
+    #[test]
+    fn the_cheap_stability_bound_is_sufficient_and_usually_decides() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        assert!(certainly_stable(&Params::default(), 0.5e-3, 0.058, 0.125));
+        let (mut certified, mut tried) = (0, 0);
+        for _ in 0..3000 {
+            let mut d = Params::default();
+            for i in 0..PARAM_COUNT {
+                // Within a factor of 20 either way of the paper's values, log-uniform.
+                let f: f64 = rng.random_range(-3.0..3.0);
+                d.set(i, PAPER_VALUES[i] * f.exp());
+            }
+            let dt = 1e-4 * rng.random_range(1.0..40.0f64);
+            let Ok(eigs) = stability_eigenvalues(&d, 0.058, 0.125) else {
+                continue;
+            };
+            if certainly_stable(&d, dt, 0.058, 0.125) {
+                let amp = rk4_amplification(&eigs, dt);
+                assert!(amp <= 1.0 + 1e-9, "{d:?} at dt {dt}: |R| = {amp}");
+            }
+            if rk4_amplification(&eigs, 0.5e-3) <= 1.0 {
+                tried += 1;
+                certified += certainly_stable(&d, 0.5e-3, 0.058, 0.125) as usize;
+            }
+        }
+        eprintln!("{certified} of {tried} stable designs certified by the bound at 0.5 ms");
+        assert!(certified * 10 > tried * 6, "{certified} of {tried}");
     }
 
     #[test]
