@@ -625,7 +625,6 @@ mod tests {
                 certified += certainly_stable(&d, 0.5e-3, 0.058, 0.125) as usize;
             }
         }
-        eprintln!("{certified} of {tried} stable designs certified by the bound at 0.5 ms");
         assert!(certified * 10 > tried * 6, "{certified} of {tried}");
     }
 
