@@ -26,6 +26,7 @@
 pub mod atomic;
 pub mod cli;
 pub mod config;
+pub mod equations;
 pub mod error;
 pub mod eval;
 pub mod metrics;

@@ -3,7 +3,8 @@
 //! feasibility. The reductions are the whole interface between a backend's time loop and the
 //! metrics, so CPU and GPU finish identically (in f64, here).
 
-use crate::weighting::{WkFilter, WkState};
+use crate::equations::{DirectForm, Reductions};
+use crate::weighting::WkFilter;
 
 /// Number of running reductions per run.
 pub const REDUCTION_COUNT: usize = 12;
@@ -229,75 +230,47 @@ impl Metrics {
     }
 }
 
-/// One sample's signals, as a backend has them at t_n.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Sample {
-    /// Head acceleration a_h (m/s²).
-    pub a_h: f64,
-    /// Upper-torso acceleration a_ut (m/s²).
-    pub a_ut: f64,
-    /// Seat (cushion) acceleration a_c (m/s²).
-    pub a_seat: f64,
-    /// Sprung-mass acceleration a_s (m/s²).
-    pub a_s: f64,
-    /// Suspension deflection x_s − x_us (m).
-    pub susp: f64,
-    /// Tyre deflection x_us − x_r (m).
-    pub tyre: f64,
-}
+/// One sample's signals at t_n, in f64 ([`crate::equations::Sample`]).
+pub type Sample = crate::equations::Sample<f64>;
 
-/// Streaming accumulator of the reductions for one run (the scalar reference; the CPU
-/// backend does the same arithmetic across lanes).
+/// Streaming accumulator of the reductions for one run in f64: the scalar instance of
+/// [`crate::equations::Reductions`] with W_k in direct form, for signals that do not come
+/// from the model (the ISO test signals of the tests below).
 #[derive(Clone, Debug)]
 pub struct Accumulator {
-    filter: WkFilter,
-    head: WkState,
-    sprung: WkState,
-    pub reductions: [f64; REDUCTION_COUNT],
+    form: DirectForm<f64>,
+    running: Reductions<f64, DirectForm<f64>>,
     pub samples: usize,
 }
 
 impl Accumulator {
     pub fn new(filter: WkFilter) -> Self {
+        let form = DirectForm::new(&filter);
         Self {
-            filter,
-            head: WkState::default(),
-            sprung: WkState::default(),
-            reductions: [0.0; REDUCTION_COUNT],
+            running: Reductions::new(&form),
+            form,
             samples: 0,
         }
     }
 
     /// Adds one sample; returns the weighted head acceleration a_wh (m/s²).
     pub fn push(&mut self, s: &Sample) -> f64 {
-        let a_wh = self.head.push(&self.filter, s.a_h);
-        let a_ws = self.sprung.push(&self.filter, s.a_s);
-        let red = &mut self.reductions;
-        let awh2 = a_wh * a_wh;
-        red[r::SUM_AWH2] += awh2;
-        red[r::SUM_AWH4] += awh2 * awh2;
-        red[r::SUM_AH2] += s.a_h * s.a_h;
-        red[r::SUM_AUT2] += s.a_ut * s.a_ut;
-        red[r::SUM_ASEAT2] += s.a_seat * s.a_seat;
-        red[r::SUM_SUSP2] += s.susp * s.susp;
-        red[r::SUM_TYRE2] += s.tyre * s.tyre;
-        red[r::SUM_AWS2] += a_ws * a_ws;
-        // NaN-propagating maxima: f64::max would silently drop a NaN.
-        for (i, v) in [
-            (r::MAX_AWH, a_wh),
-            (r::MAX_ASEAT, s.a_seat),
-            (r::MAX_SUSP, s.susp),
-            (r::MAX_TYRE, s.tyre),
-        ] {
-            let m = v.abs();
-            red[i] = if m > red[i] || m.is_nan() { m } else { red[i] };
-        }
         self.samples += 1;
-        a_wh
+        self.running.push(&self.form, s)
+    }
+
+    /// Zeroes the reductions and the sample count, keeping the filters' state.
+    pub fn restart(&mut self) {
+        self.running.values = [0.0; REDUCTION_COUNT];
+        self.samples = 0;
+    }
+
+    pub fn reductions(&self) -> &[f64; REDUCTION_COUNT] {
+        &self.running.values
     }
 
     pub fn finish(&self, dt: f64, limits: &Limits) -> Metrics {
-        Metrics::from_reductions(&self.reductions, self.samples, dt, limits)
+        Metrics::from_reductions(&self.running.values, self.samples, dt, limits)
     }
 }
 
@@ -314,8 +287,7 @@ mod tests {
         let n = (seconds / dt) as usize;
         for i in 0..settle + n {
             if i == settle {
-                acc.reductions = [0.0; REDUCTION_COUNT];
-                acc.samples = 0;
+                acc.restart();
             }
             let a = amplitude * (2.0 * PI * f * i as f64 * dt).sin();
             acc.push(&Sample {

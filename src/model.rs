@@ -11,6 +11,7 @@
 //! deflections of ~1e-5 m would otherwise be the difference of two ~5e-2 m road heights.
 //! The WGSL twin of [`derivatives`] and [`rk4_step`] lives in `shaders/simulate.wgsl`.
 
+use crate::equations::{self, Coefficients, Motion, Steps};
 use crate::error::{number, Error};
 use nalgebra::SMatrix;
 
@@ -223,23 +224,13 @@ impl Params {
     }
 }
 
-/// The integrator state (see the module doc for the coordinates).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct State {
-    /// `[x_us, x_s − x_us, x_f − x_s, x_c − x_f, x_tp − x_c, x_lt − x_tp, x_ut − x_lt, x_h − x_ut]` (m).
-    pub pos: [f64; DOF],
-    /// Absolute vertical velocities `v_us … v_h` (m/s).
-    pub vel: [f64; DOF],
-}
+/// The integrator state in f64 (see the module doc for the coordinates):
+/// `pos = [x_us, x_s − x_us, x_f − x_s, x_c − x_f, x_tp − x_c, x_lt − x_tp, x_ut − x_lt,
+/// x_h − x_ut]` (m) and the absolute vertical velocities `vel = v_us … v_h` (m/s). At rest on
+/// the road (SPEC §3) is [`Motion::at_rest`].
+pub type State = Motion<f64>;
 
 impl State {
-    /// At rest on the road: every displacement equals the road height `z0` (SPEC §3).
-    pub fn at_rest(z0: f64) -> Self {
-        let mut s = Self::default();
-        s.pos[0] = z0;
-        s
-    }
-
     /// Absolute displacements `x_us … x_h` (m).
     pub fn displacements(&self) -> [f64; DOF] {
         let mut x = [0.0; DOF];
@@ -253,67 +244,25 @@ impl State {
 }
 
 /// Accelerations `a_us … a_h` (m/s²) for the state and the road height `road` (m): SPEC §1's
-/// equations. Twin: `derivatives` in `shaders/simulate.wgsl`.
+/// equations, the f64 instance of [`crate::equations::accelerations`].
 pub fn derivatives(params: &Params, state: &State, road: f64) -> [f64; DOF] {
-    let v = &params.values;
-    let (pos, vel) = (&state.pos, &state.vel);
-    let d_t = pos[0] - road;
-    let d_s = pos[1];
-    let f_tyre = -v[p::K_T] * d_t + v[p::K_TNL] * d_t * d_t;
-    let f_susp = v[p::K_S] * d_s + v[p::C_S] * (vel[1] - vel[0]) + v[p::K_SNL] * d_s * d_s * d_s;
-    // Element forces F_i (upward on the lower body) for the elements above the sprung mass.
-    let mut f = [0.0; DOF];
-    for i in 2..DOF {
-        let c = v[DAMPING_INDEX[i].expect("body elements are damped")];
-        f[i] = v[STIFFNESS_INDEX[i]] * pos[i] + c * (vel[i] - vel[i - 1]);
-    }
-    let mut a = [0.0; DOF];
-    a[0] = (f_tyre + f_susp) / v[p::M_US];
-    a[1] = (-f_susp + f[2]) / v[p::M_S];
-    for i in 2..DOF - 1 {
-        a[i] = (-f[i] + f[i + 1]) / v[MASS_INDEX[i]];
-    }
-    a[DOF - 1] = -f[DOF - 1] / v[p::M_H];
-    a
-}
-
-/// Time derivative of the state: `(d pos/dt, d vel/dt)`.
-fn state_rate(params: &Params, state: &State, road: f64) -> State {
-    let a = derivatives(params, state, road);
-    let mut rate = State {
-        pos: [0.0; DOF],
-        vel: a,
-    };
-    rate.pos[0] = state.vel[0];
-    for i in 1..DOF {
-        rate.pos[i] = state.vel[i] - state.vel[i - 1];
-    }
-    rate
-}
-
-fn axpy(y: &State, h: f64, k: &State) -> State {
-    let mut out = *y;
-    for i in 0..DOF {
-        out.pos[i] += h * k.pos[i];
-        out.vel[i] += h * k.vel[i];
-    }
-    out
+    equations::accelerations(&Coefficients::of(params), &state.pos, &state.vel, road)
 }
 
 /// One classical RK4 step of length `dt` (s). `road` holds the road height (m) at `t_n`,
 /// `t_n + dt/2` and `t_n + dt`. Returns the new state and the k1 accelerations, which are
-/// sample n's accelerations (SPEC §3). Twin: `rk4_step` in `shaders/simulate.wgsl`.
+/// sample n's accelerations (SPEC §3): the f64 instance of [`crate::equations::rk4_step`].
 pub fn rk4_step(params: &Params, state: &State, road: [f64; 3], dt: f64) -> (State, [f64; DOF]) {
-    let k1 = state_rate(params, state, road[0]);
-    let k2 = state_rate(params, &axpy(state, 0.5 * dt, &k1), road[1]);
-    let k3 = state_rate(params, &axpy(state, 0.5 * dt, &k2), road[1]);
-    let k4 = state_rate(params, &axpy(state, dt, &k3), road[2]);
     let mut next = *state;
-    for i in 0..DOF {
-        next.pos[i] += dt / 6.0 * (k1.pos[i] + 2.0 * k2.pos[i] + 2.0 * k3.pos[i] + k4.pos[i]);
-        next.vel[i] += dt / 6.0 * (k1.vel[i] + 2.0 * k2.vel[i] + 2.0 * k3.vel[i] + k4.vel[i]);
-    }
-    (next, k1.vel)
+    let mut k1 = [0.0; DOF];
+    equations::rk4_step(
+        &Coefficients::of(params),
+        &mut next,
+        road,
+        &Steps::new(dt),
+        |_, a| k1 = *a,
+    );
+    (next, k1)
 }
 
 /// Mass, damping and stiffness matrices `(M, C, K)` of the model linearised about a

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 fn layer(module: &str) -> Option<u8> {
     Some(match module {
         "error" | "atomic" => 0,
-        "model" | "road" | "weighting" | "metrics" => 1,
+        "model" | "road" | "weighting" | "metrics" | "equations" => 1,
         "eval" => 2,
         "studies" | "optim" | "problems" | "output" => 3,
         "config" => 4,

@@ -4,6 +4,7 @@
 
 use crate::config::Config;
 use crate::error::Error;
+use crate::eval::cpu::Precision;
 use crate::eval::{speed_is_valid, Backend, MAX_SPEED_KMH};
 use crate::model::{param_index, Params, PARAM_NAMES, PARAM_UNITS};
 use crate::optim::{directions::Partitions, nsga2::Encoding, Algorithm, ConstraintHandling};
@@ -42,6 +43,16 @@ value_enum! {
         Gpu,
         /// A discrete/integrated GPU if one exists, else the CPU.
         Auto,
+    }
+}
+
+value_enum! {
+    /// `--precision`.
+    PrecisionArg => Precision {
+        /// f64 throughout (the default).
+        F64,
+        /// f32 arithmetic with f64 totals: twice the SIMD lanes, GPU-like accuracy.
+        F32,
     }
 }
 
@@ -254,8 +265,8 @@ pub fn check_outputs(
 }
 
 /// Writes the manifest beside shard part `path` of `command`: a hash of the designs
-/// (`designs`: the file's bytes, or the `--set`s), the resolved config and the backend, with
-/// the shard's place in the whole output.
+/// (`designs`: the file's bytes, or the `--set`s), the resolved config, the backend and any
+/// `--precision`, with the shard's place in the whole output.
 #[allow(clippy::too_many_arguments)]
 pub fn write_part_manifest(
     path: &std::path::Path,
@@ -269,7 +280,11 @@ pub fn write_part_manifest(
 ) -> Result<()> {
     use crate::output::shard::{inputs_hash, write_manifest, Manifest};
     let config = serde_json::to_vec(cfg).expect("a config serialises");
-    let backend = format!("{backend:?}");
+    // The CPU backend's precision changes the rows: parts of an f32 and an f64 run are foreign.
+    let backend = match super::precision() {
+        Some(p) => format!("{backend:?} {}", p.name()),
+        None => format!("{backend:?}"),
+    };
     write_manifest(
         path,
         &Manifest {

@@ -34,10 +34,21 @@ pub struct Cli {
     /// repeat); default: every adapter of the best kind.
     #[arg(long, global = true, value_delimiter = ',', value_name = "I,J")]
     pub devices: Option<Vec<usize>>,
+    /// Number type of the CPU backend: f64 (default) or f32 (twice the SIMD lanes, the GPU's
+    /// accuracy). The GPU backend always computes in f32.
+    #[arg(long, global = true, value_enum, value_name = "P")]
+    pub precision: Option<args::PrecisionArg>,
 }
 
 /// `--devices`, set once by [`run`] before any evaluator is made.
 static DEVICES: std::sync::OnceLock<Option<Vec<usize>>> = std::sync::OnceLock::new();
+/// `--precision`, likewise.
+static PRECISION: std::sync::OnceLock<Option<eval::cpu::Precision>> = std::sync::OnceLock::new();
+
+/// The `--precision` given, if any.
+pub(crate) fn precision() -> Option<eval::cpu::Precision> {
+    PRECISION.get().copied().flatten()
+}
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
@@ -81,7 +92,7 @@ pub(crate) fn emit(text: &str) -> Result<()> {
 /// adapter can serve says how to use the CPU instead.
 fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
     let devices = DEVICES.get().and_then(|d| d.as_deref());
-    let selected = eval::make_evaluator_on(backend, devices).map_err(|e| {
+    let selected = eval::make_evaluator_on(backend, devices, precision()).map_err(|e| {
         let hint = matches!(e, Error::NoGpu(_));
         let err = anyhow::Error::new(e);
         if hint {
@@ -99,6 +110,7 @@ fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     let _ = DEVICES.set(cli.devices.clone());
+    let _ = PRECISION.set(cli.precision.map(Into::into));
     match cli.command {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Simulate(a) => simulate::run(a),

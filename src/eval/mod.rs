@@ -102,12 +102,22 @@ pub struct Selected {
 /// Makes the evaluator for `backend`. `gpu` fails with [`crate::error::Error::NoGpu`] when no adapter is
 /// usable; `auto` never fails and says in [`Selected::choice`] what it picked.
 pub fn make_evaluator(backend: Backend) -> Result<Selected> {
-    make_evaluator_on(backend, None)
+    make_evaluator_on(backend, None, None)
 }
 
 /// As [`make_evaluator`]; a GPU backend uses every adapter of the best kind (or the ones
 /// `devices` names), splitting each batch across them when there are several.
-pub fn make_evaluator_on(backend: Backend, devices: Option<&[usize]>) -> Result<Selected> {
+pub fn make_evaluator_on(
+    backend: Backend,
+    devices: Option<&[usize]>,
+    precision: Option<cpu::Precision>,
+) -> Result<Selected> {
+    if backend == Backend::Gpu && precision == Some(cpu::Precision::F64) {
+        return Err(crate::error::Error::Invalid(
+            "--precision f64 is a CPU backend setting: the GPU backend computes in f32 (with f64 totals); use --backend cpu for f64".into(),
+        ));
+    }
+    let cpu = || cpu::CpuEvaluator::with_precision(precision.unwrap_or_default());
     let gpus = |allow_cpu: bool| -> Result<Box<dyn Evaluator>> {
         let mut parts = gpu::GpuEvaluator::open_devices(allow_cpu, devices)?;
         Ok(if parts.len() == 1 {
@@ -117,7 +127,7 @@ pub fn make_evaluator_on(backend: Backend, devices: Option<&[usize]>) -> Result<
         })
     };
     let (evaluator, choice): (Box<dyn Evaluator>, _) = match backend {
-        Backend::Cpu => (Box::new(cpu::CpuEvaluator::new()), None),
+        Backend::Cpu => (Box::new(cpu()), None),
         Backend::Gpu => (gpus(true)?, None),
         Backend::Auto => match gpus(false) {
             Ok(g) => {
@@ -129,7 +139,7 @@ pub fn make_evaluator_on(backend: Backend, devices: Option<&[usize]>) -> Result<
             }
             Err(e) => {
                 let why = format!("backend: CPU, because {}", e);
-                (Box::new(cpu::CpuEvaluator::new()), Some(why))
+                (Box::new(cpu()), Some(why))
             }
         },
     };

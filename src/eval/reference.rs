@@ -1,10 +1,12 @@
-//! The scalar reference simulation: one run of a batch with [`crate::model`]'s equations in
+//! The scalar reference simulation: one run of a batch with [`crate::equations`] in
 //! f64, optionally reporting every sample. It is the truth the backends are tested against,
 //! and what `simulate --series` writes.
 
 use super::Batch;
-use crate::metrics::{Accumulator, Metrics, Sample};
-use crate::model::{self, State, DOF};
+use crate::equations::{self, Coefficients, DirectForm, RoadSource, Steps};
+use crate::metrics::Metrics;
+use crate::model::{State, DOF};
+use crate::road::RoadProfile;
 
 /// One sample of a time series (for `simulate --series`).
 #[derive(Clone, Copy, Debug)]
@@ -21,44 +23,53 @@ pub struct SeriesRow {
     pub a_wh: f64,
 }
 
-/// Simulates run `(design, scenario)` of `batch` with the scalar reference equations of
-/// [`model`], calling `series` for every sample if given. This is the truth the backends
-/// are tested against, and what `simulate` uses.
+/// The road of one scenario as a [`RoadSource`]: the height at half step m is the profile at
+/// grid position `m·advance`, interpolated (every backend samples it so).
+pub struct ScenarioRoad<'a> {
+    pub road: &'a RoadProfile,
+    /// Grid cells per half step.
+    pub advance: f64,
+}
+
+impl RoadSource<f64> for ScenarioRoad<'_> {
+    fn fill(&mut self, first: usize, buf: &mut [f64]) {
+        for (j, z) in buf.iter_mut().enumerate() {
+            *z = self.road.at_grid((first + j) as f64 * self.advance);
+        }
+    }
+}
+
+/// Simulates run `(design, scenario)` of `batch` with the scalar f64 instance of
+/// [`crate::equations`], calling `series` for every sample if given. This is the truth the
+/// backends are tested against, and what `simulate` uses.
 pub fn simulate_reference(
     batch: &Batch,
     design: usize,
     scenario: usize,
     mut series: Option<&mut dyn FnMut(&SeriesRow)>,
 ) -> Metrics {
-    let params = &batch.designs()[design];
-    let road = batch.road_of(scenario);
-    let adv = batch.half_step_advance(scenario);
     let dt = batch.settings().dt;
-    let z_at = |m: usize| road.at_grid(m as f64 * adv);
-    let mut state = State::at_rest(z_at(0));
-    let mut acc = Accumulator::new(*batch.filter());
-    for n in 0..batch.steps() {
-        let road_now = [z_at(2 * n), z_at(2 * n + 1), z_at(2 * n + 2)];
-        let (next, a) = model::rk4_step(params, &state, road_now, dt);
-        let sample = Sample {
-            a_h: a[7],
-            a_ut: a[6],
-            a_seat: a[3],
-            a_s: a[1],
-            susp: state.pos[1],
-            tyre: state.pos[0] - road_now[0],
-        };
-        let a_wh = acc.push(&sample);
-        if let Some(cb) = series.as_mut() {
-            cb(&SeriesRow {
-                t: n as f64 * dt,
-                road: road_now[0],
-                x: state.displacements(),
-                a,
-                a_wh,
-            });
-        }
-        state = next;
-    }
-    acc.finish(dt, &batch.settings().limits)
+    let mut road = ScenarioRoad {
+        road: batch.road_of(scenario),
+        advance: batch.half_step_advance(scenario),
+    };
+    let totals = equations::run(
+        &Coefficients::of(&batch.designs()[design]),
+        &DirectForm::new(batch.filter()),
+        &Steps::new(dt),
+        batch.steps(),
+        &mut road,
+        |n, state: &State, a, a_wh, z| {
+            if let Some(cb) = series.as_mut() {
+                cb(&SeriesRow {
+                    t: n as f64 * dt,
+                    road: z,
+                    x: state.displacements(),
+                    a: *a,
+                    a_wh,
+                });
+            }
+        },
+    );
+    Metrics::from_reductions(&totals, batch.steps(), dt, &batch.settings().limits)
 }

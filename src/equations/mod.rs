@@ -1,0 +1,616 @@
+//! The one definition of the model's arithmetic, generic over the number type: SPEC §1's
+//! accelerations, §3's RK4 step, §4's W_k filter step and §5's running reductions. The f64
+//! scalar instance (unfused, two roundings per multiply-add) is the reference
+//! ([`crate::model::rk4_step`], [`crate::metrics::Accumulator`]); the CPU backend runs the
+//! same functions several runs per SIMD register, on the x86 register types of [`x86`]
+//! (written with the `core::arch` intrinsics, so every operation is one instruction) or on
+//! the portable [`Lanes`] arrays elsewhere. The WGSL in
+//! `shaders/simulate.wgsl` is the only other copy of these equations.
+//!
+//! Units: positions in m, velocities in m/s, accelerations in m/s², dt in s.
+
+use crate::metrics::{r, REDUCTION_COUNT};
+use crate::model::{p, Params, DAMPING_INDEX, DOF, MASS_INDEX, STIFFNESS_INDEX};
+use crate::weighting::{Biquad, DeltaBiquad, WkFilter, SECTIONS};
+use std::ops::{Add, Mul, Neg, Sub};
+
+#[cfg(target_arch = "x86_64")]
+pub mod x86;
+
+/// A number the equations run on: f64 (the reference) or a lane vector of f64 or f32.
+pub trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
+{
+    /// Every lane set to `v` (rounded to the lane type).
+    fn splat(v: f64) -> Self;
+    /// `self·b + c`: one rounding in the FMA lane kernels, two in the scalar reference.
+    fn mad(self, b: Self, c: Self) -> Self;
+    /// `max(acc, |self|)` lane by lane; a NaN in `self` or `acc` stays NaN.
+    fn max_abs(self, acc: Self) -> Self;
+    /// A force over a mass: `self / m` in the reference, `self · inv_m` in the lane kernels
+    /// (a SIMD division costs some 30 multiplies).
+    fn per_mass(self, m: Self, inv_m: Self) -> Self;
+    /// The f64 counterpart the totals are kept in (itself for f64).
+    type Wide: Real;
+    fn widen(self) -> Self::Wide;
+    /// Lane `l` as f64 (the scalar has one lane, 0).
+    fn lane(self, l: usize) -> f64;
+    /// Runs side by side (1 for the scalar).
+    const LANES: usize;
+    /// Lane l set to `value(l)` (rounded to the lane type).
+    fn from_lanes(value: impl Fn(usize) -> f64) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn mad(self, b: Self, c: Self) -> Self {
+        self * b + c
+    }
+    #[inline(always)]
+    fn max_abs(self, acc: Self) -> Self {
+        let m = self.abs();
+        if m > acc || m.is_nan() {
+            m
+        } else {
+            acc
+        }
+    }
+    #[inline(always)]
+    fn per_mass(self, m: Self, _: Self) -> Self {
+        self / m
+    }
+    type Wide = f64;
+    #[inline(always)]
+    fn widen(self) -> f64 {
+        self
+    }
+    fn lane(self, _: usize) -> f64 {
+        self
+    }
+    const LANES: usize = 1;
+    fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
+        value(0)
+    }
+}
+
+/// An element type of [`Lanes`]: f64 or f32.
+pub trait Element:
+    Copy
+    + Default
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Neg<Output = Self>
+{
+    fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+    fn mul_add(self, b: Self, c: Self) -> Self;
+    fn abs(self) -> Self;
+    fn is_nan(self) -> bool;
+}
+
+macro_rules! element {
+    ($t:ty) => {
+        impl Element for $t {
+            #[inline(always)]
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+            #[inline(always)]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn mul_add(self, b: Self, c: Self) -> Self {
+                <$t>::mul_add(self, b, c)
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            #[inline(always)]
+            fn is_nan(self) -> bool {
+                <$t>::is_nan(self)
+            }
+        }
+    };
+}
+element!(f64);
+element!(f32);
+
+/// `L` runs side by side, one per lane: the compiler maps each operation to SIMD
+/// instructions (8 f64 or 16 f32 lanes fill an AVX-512 register). `FUSED` picks fused
+/// multiply-adds (only where the CPU has FMA: a software `fma` call is far slower).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes<T, const L: usize, const FUSED: bool>(pub [T; L]);
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<T: Element, const L: usize, const F: bool> $tr for Lanes<T, L, F> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                let mut out = self.0;
+                for l in 0..L {
+                    out[l] = self.0[l] $op o.0[l];
+                }
+                Self(out)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+
+impl<T: Element, const L: usize, const F: bool> Neg for Lanes<T, L, F> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        let mut out = self.0;
+        for l in 0..L {
+            out[l] = -self.0[l];
+        }
+        Self(out)
+    }
+}
+
+impl<T: Element, const L: usize, const F: bool> Real for Lanes<T, L, F> {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Self([T::from_f64(v); L])
+    }
+    #[inline(always)]
+    fn mad(self, b: Self, c: Self) -> Self {
+        let mut out = self.0;
+        for l in 0..L {
+            out[l] = if F {
+                self.0[l].mul_add(b.0[l], c.0[l])
+            } else {
+                self.0[l] * b.0[l] + c.0[l]
+            };
+        }
+        Self(out)
+    }
+    #[inline(always)]
+    fn max_abs(self, acc: Self) -> Self {
+        let mut out = acc.0;
+        for l in 0..L {
+            let m = self.0[l].abs();
+            if m > acc.0[l] || m.is_nan() {
+                out[l] = m;
+            }
+        }
+        Self(out)
+    }
+    #[inline(always)]
+    fn per_mass(self, _: Self, inv_m: Self) -> Self {
+        self * inv_m
+    }
+    type Wide = Lanes<f64, L, F>;
+    #[inline(always)]
+    fn widen(self) -> Self::Wide {
+        Lanes(self.0.map(T::to_f64))
+    }
+    fn lane(self, l: usize) -> f64 {
+        self.0[l].to_f64()
+    }
+    const LANES: usize = L;
+    fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
+        Self(std::array::from_fn(|l| T::from_f64(value(l))))
+    }
+}
+
+/// A design's parameters digested for the time loop (for each lane in a lane type).
+#[derive(Clone, Copy, Debug)]
+pub struct Coefficients<R> {
+    /// Mass of body i (kg).
+    pub m: [R; DOF],
+    /// 1/m of body i (1/kg).
+    pub inv_m: [R; DOF],
+    /// Linear stiffness of the element below body i (N/m; i = 0: the tyre).
+    pub k: [R; DOF],
+    /// Damping of the element below body i (N·s/m; i = 0 unused: the tyre is undamped).
+    pub c: [R; DOF],
+    /// Quadratic tyre stiffness (N/m²).
+    pub k_tnl: R,
+    /// Cubic suspension stiffness (N/m³).
+    pub k_snl: R,
+}
+
+impl<R: Real> Coefficients<R> {
+    /// Builds each coefficient from `value(parameter index)`, computed in f64 and then
+    /// rounded to `R` (for lanes, `value` assembles one value per lane).
+    pub fn from_fn(value: impl Fn(&dyn Fn(&Params) -> f64) -> R) -> Self {
+        Self {
+            m: std::array::from_fn(|i| value(&|d| d.get(MASS_INDEX[i]))),
+            inv_m: std::array::from_fn(|i| value(&|d| 1.0 / d.get(MASS_INDEX[i]))),
+            k: std::array::from_fn(|i| value(&|d| d.get(STIFFNESS_INDEX[i]))),
+            c: std::array::from_fn(|i| value(&|d| DAMPING_INDEX[i].map_or(0.0, |j| d.get(j)))),
+            k_tnl: value(&|d| d.get(p::K_TNL)),
+            k_snl: value(&|d| d.get(p::K_SNL)),
+        }
+    }
+}
+
+impl Coefficients<f64> {
+    pub fn of(params: &Params) -> Self {
+        Self::from_fn(|f| f(params))
+    }
+}
+
+/// The 16 states of SPEC §1 (`pos[0] = x_us`, `pos[i] = x_i − x_{i−1}` for i ≥ 1, and their
+/// rates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion<R> {
+    pub pos: [R; DOF],
+    pub vel: [R; DOF],
+}
+
+impl<R: Real> Motion<R> {
+    /// At rest on road height `z0`: the unsprung mass on the road, every element unloaded.
+    pub fn at_rest(z0: R) -> Self {
+        let mut pos = [R::splat(0.0); DOF];
+        pos[0] = z0;
+        Self {
+            pos,
+            vel: [R::splat(0.0); DOF],
+        }
+    }
+}
+
+/// Accelerations `a_us … a_h` (m/s²) at `(pos, vel)` over road height `road` (m): SPEC §1.
+/// Twin: `derivatives` in `shaders/simulate.wgsl`.
+#[inline(always)]
+pub fn accelerations<R: Real>(
+    co: &Coefficients<R>,
+    pos: &[R; DOF],
+    vel: &[R; DOF],
+    road: R,
+) -> [R; DOF] {
+    let d_t = pos[0] - road;
+    let d_s = pos[1];
+    // Tyre −k_t·d + k_tnl·d², suspension k_s·d + c_s·ḋ + k_snl·d³ (upward on the body below).
+    let f_tyre = (co.k_tnl * d_t).mad(d_t, -(co.k[0] * d_t));
+    let f_susp = (co.k_snl * d_s * d_s).mad(d_s, co.c[1].mad(vel[1] - vel[0], co.k[1] * d_s));
+    // Element forces F_i above the sprung mass.
+    let mut f = [R::splat(0.0); DOF];
+    for i in 2..DOF {
+        f[i] = co.c[i].mad(vel[i] - vel[i - 1], co.k[i] * pos[i]);
+    }
+    let mut a = [R::splat(0.0); DOF];
+    a[0] = (f_tyre + f_susp).per_mass(co.m[0], co.inv_m[0]);
+    a[1] = (f[2] - f_susp).per_mass(co.m[1], co.inv_m[1]);
+    for i in 2..DOF - 1 {
+        a[i] = (f[i + 1] - f[i]).per_mass(co.m[i], co.inv_m[i]);
+    }
+    a[DOF - 1] = (-f[DOF - 1]).per_mass(co.m[DOF - 1], co.inv_m[DOF - 1]);
+    a
+}
+
+/// Position rates: `d pos0/dt = v0`, `d pos_i/dt = v_i − v_{i−1}`.
+#[inline(always)]
+fn position_rates<R: Real>(vel: &[R; DOF]) -> [R; DOF] {
+    let mut q = *vel;
+    for i in 1..DOF {
+        q[i] = vel[i] - vel[i - 1];
+    }
+    q
+}
+
+/// The step sizes an RK4 step uses, formed once per run: dt, dt/2, dt/6.
+#[derive(Clone, Copy, Debug)]
+pub struct Steps<R> {
+    pub dt: R,
+    pub half: R,
+    pub sixth: R,
+}
+
+impl<R: Real> Steps<R> {
+    pub fn new(dt: f64) -> Self {
+        Self {
+            dt: R::splat(dt),
+            half: R::splat(0.5 * dt),
+            sixth: R::splat(dt / 6.0),
+        }
+    }
+}
+
+/// One classic RK4 step of SPEC §3 from `s`, with the road at `t_n`, `t_n + dt/2` and
+/// `t_n + dt`: `s + dt/6·(k1 + 2·k2 + 2·k3 + k4)`. The sum of the rates is accumulated as
+/// each stage is computed (in that order, so the reference rounds as the formula reads), so
+/// no stage's rates outlive the next stage. `at_k1(state, k1 accelerations)` sees the sample
+/// at t_n before the state moves on.
+#[inline(always)]
+pub fn rk4_step<R: Real>(
+    co: &Coefficients<R>,
+    s: &mut Motion<R>,
+    road: [R; 3],
+    h: &Steps<R>,
+    mut at_k1: impl FnMut(&Motion<R>, &[R; DOF]),
+) {
+    let a1 = accelerations(co, &s.pos, &s.vel, road[0]);
+    at_k1(s, &a1);
+    let mut sum = Motion {
+        pos: position_rates(&s.vel),
+        vel: a1,
+    };
+    let mut stage = *s;
+    for i in 0..DOF {
+        stage.pos[i] = h.half.mad(sum.pos[i], s.pos[i]);
+        stage.vel[i] = h.half.mad(sum.vel[i], s.vel[i]);
+    }
+    let two = R::splat(2.0);
+    for (ahead, road_at) in [(h.half, road[1]), (h.dt, road[1])] {
+        let a = accelerations(co, &stage.pos, &stage.vel, road_at);
+        let q = position_rates(&stage.vel);
+        for i in 0..DOF {
+            sum.pos[i] = two.mad(q[i], sum.pos[i]);
+            sum.vel[i] = two.mad(a[i], sum.vel[i]);
+            stage.pos[i] = ahead.mad(q[i], s.pos[i]);
+            stage.vel[i] = ahead.mad(a[i], s.vel[i]);
+        }
+    }
+    let a4 = accelerations(co, &stage.pos, &stage.vel, road[2]);
+    let q4 = position_rates(&stage.vel);
+    for i in 0..DOF {
+        s.pos[i] = h.sixth.mad(sum.pos[i] + q4[i], s.pos[i]);
+        s.vel[i] = h.sixth.mad(sum.vel[i] + a4[i], s.vel[i]);
+    }
+}
+
+/// A realisation of W_k's four sections for number type `R`, with its running state.
+pub trait Weighting<R: Real>: Copy {
+    /// Delay line of one cascade.
+    type State: Copy;
+    fn zero(&self) -> Self::State;
+    /// Filters one sample.
+    fn step(&self, st: &mut Self::State, x: R) -> R;
+}
+
+/// W_k in transposed direct form II (the f64 form: its coefficients need f64's precision).
+#[derive(Clone, Copy, Debug)]
+pub struct DirectForm<R> {
+    /// `(b0, b1, b2, a1, a2)` of each section.
+    pub sections: [[R; 5]; SECTIONS],
+}
+
+impl<R: Real> DirectForm<R> {
+    pub fn new(filter: &WkFilter) -> Self {
+        Self {
+            sections: filter
+                .sections
+                .map(|b: Biquad| [b.b0, b.b1, b.b2, b.a1, b.a2].map(R::splat)),
+        }
+    }
+}
+
+impl<R: Real> Weighting<R> for DirectForm<R> {
+    type State = [[R; 2]; SECTIONS];
+    fn zero(&self) -> Self::State {
+        [[R::splat(0.0); 2]; SECTIONS]
+    }
+    #[inline(always)]
+    fn step(&self, st: &mut Self::State, x: R) -> R {
+        let mut y = x;
+        for ([b0, b1, b2, a1, a2], z) in self.sections.iter().zip(st.iter_mut()) {
+            let out = b0.mad(y, z[0]);
+            z[0] = b1.mad(y, -(*a1 * out)) + z[1];
+            z[1] = b2.mad(y, -(*a2 * out));
+            y = out;
+        }
+        y
+    }
+}
+
+/// W_k in delta-operator form ([`DeltaBiquad`]): the f32 form, as the GPU kernel runs it.
+#[derive(Clone, Copy, Debug)]
+pub struct DeltaForm<R> {
+    /// `(d, g0, g1, α0, α1, T)` of each section.
+    pub sections: [[R; 6]; SECTIONS],
+}
+
+impl<R: Real> DeltaForm<R> {
+    pub fn new(filter: &WkFilter, dt: f64) -> Self {
+        Self {
+            sections: filter.sections.map(|b| {
+                let d = DeltaBiquad::from_biquad(&b, dt);
+                [d.d, d.g0, d.g1, d.alpha0, d.alpha1, d.t].map(R::splat)
+            }),
+        }
+    }
+}
+
+impl<R: Real> Weighting<R> for DeltaForm<R> {
+    type State = [[R; 2]; SECTIONS];
+    fn zero(&self) -> Self::State {
+        [[R::splat(0.0); 2]; SECTIONS]
+    }
+    #[inline(always)]
+    fn step(&self, st: &mut Self::State, u: R) -> R {
+        let mut v = u;
+        for ([d, g0, g1, a0, a1, t], xi) in self.sections.iter().zip(st.iter_mut()) {
+            let y = g1.mad(xi[1], g0.mad(xi[0], *d * v));
+            let x1 = t.mad(xi[1], xi[0]);
+            let x2 = t.mad(v - *a0 * xi[0] - *a1 * xi[1], xi[1]);
+            *xi = [x1, x2];
+            v = y;
+        }
+        v
+    }
+}
+
+/// The quantities one sample adds to the reductions (SPEC §5), each in its unit.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample<R> {
+    /// Head acceleration a_h (m/s²).
+    pub a_h: R,
+    /// Upper-torso acceleration a_ut (m/s²).
+    pub a_ut: R,
+    /// Cushion acceleration a_seat (m/s²).
+    pub a_seat: R,
+    /// Sprung-mass acceleration a_s (m/s²).
+    pub a_s: R,
+    /// Suspension travel x_s − x_us (m).
+    pub susp: R,
+    /// Tyre deflection x_us − x_r (m).
+    pub tyre: R,
+}
+
+impl<R: Real> Sample<R> {
+    /// The sample at t_n from the state and the k1 accelerations of its step.
+    #[inline(always)]
+    pub fn of(s: &Motion<R>, a: &[R; DOF], road: R) -> Self {
+        Self {
+            a_h: a[7],
+            a_ut: a[6],
+            a_seat: a[3],
+            a_s: a[1],
+            susp: s.pos[1],
+            tyre: s.pos[0] - road,
+        }
+    }
+}
+
+/// The running reductions of one run (or one per lane), with the two W_k cascades.
+#[derive(Clone, Copy, Debug)]
+pub struct Reductions<R, W: Weighting<R>>
+where
+    R: Real,
+{
+    pub values: [R; REDUCTION_COUNT],
+    head: W::State,
+    sprung: W::State,
+}
+
+impl<R: Real, W: Weighting<R>> Reductions<R, W> {
+    pub fn new(w: &W) -> Self {
+        Self {
+            values: [R::splat(0.0); REDUCTION_COUNT],
+            head: w.zero(),
+            sprung: w.zero(),
+        }
+    }
+
+    /// Adds one sample; returns the weighted head acceleration a_wh (m/s²).
+    #[inline(always)]
+    pub fn push(&mut self, w: &W, s: &Sample<R>) -> R {
+        let a_wh = w.step(&mut self.head, s.a_h);
+        let a_ws = w.step(&mut self.sprung, s.a_s);
+        let v = &mut self.values;
+        let awh2 = a_wh * a_wh;
+        v[r::SUM_AWH2] = v[r::SUM_AWH2] + awh2;
+        v[r::SUM_AWH4] = awh2.mad(awh2, v[r::SUM_AWH4]);
+        v[r::SUM_AH2] = s.a_h.mad(s.a_h, v[r::SUM_AH2]);
+        v[r::SUM_AUT2] = s.a_ut.mad(s.a_ut, v[r::SUM_AUT2]);
+        v[r::SUM_ASEAT2] = s.a_seat.mad(s.a_seat, v[r::SUM_ASEAT2]);
+        v[r::SUM_SUSP2] = s.susp.mad(s.susp, v[r::SUM_SUSP2]);
+        v[r::SUM_TYRE2] = s.tyre.mad(s.tyre, v[r::SUM_TYRE2]);
+        v[r::SUM_AWS2] = a_ws.mad(a_ws, v[r::SUM_AWS2]);
+        v[r::MAX_AWH] = a_wh.max_abs(v[r::MAX_AWH]);
+        v[r::MAX_ASEAT] = s.a_seat.max_abs(v[r::MAX_ASEAT]);
+        v[r::MAX_SUSP] = s.susp.max_abs(v[r::MAX_SUSP]);
+        v[r::MAX_TYRE] = s.tyre.max_abs(v[r::MAX_TYRE]);
+        a_wh
+    }
+
+    /// Moves the sums into `totals` (kept in f64) and restarts them; the maxima go into
+    /// `totals` too and keep running. Called every [`FLUSH_STEPS`] steps, so that no sum
+    /// runs long in f32.
+    #[inline(always)]
+    pub fn flush(&mut self, totals: &mut [R::Wide; REDUCTION_COUNT]) {
+        for k in 0..REDUCTION_COUNT {
+            let v = self.values[k].widen();
+            if is_max(k) {
+                totals[k] = v.max_abs(totals[k]);
+            } else {
+                totals[k] = totals[k] + v;
+                self.values[k] = R::splat(0.0);
+            }
+        }
+    }
+}
+
+/// Steps between flushes of the running sums into f64 totals.
+pub const FLUSH_STEPS: usize = 64;
+
+/// Road heights for a run, or for each lane of a block of runs.
+pub trait RoadSource<R> {
+    /// Fills `buf[j]` with the height (m) at half step `first + j` (time `(first + j)·dt/2`).
+    fn fill(&mut self, first: usize, buf: &mut [R]);
+}
+
+/// Integrates `steps` RK4 steps from rest and returns the reductions, in f64 (SPEC §3, §5).
+/// The road is read a chunk of [`FLUSH_STEPS`] steps at a time into a buffer, so the time
+/// loop itself only reads an array it can index without checks. `probe(n, state, k1, a_wh,
+/// road)` sees every sample at t_n before its step (the reference's time series; the
+/// kernels pass a no-op that compiles away).
+#[inline(always)]
+pub fn run<R: Real, W: Weighting<R>>(
+    co: &Coefficients<R>,
+    w: &W,
+    h: &Steps<R>,
+    steps: usize,
+    road: &mut impl RoadSource<R>,
+    mut probe: impl FnMut(usize, &Motion<R>, &[R; DOF], R, R),
+) -> [R::Wide; REDUCTION_COUNT] {
+    let mut buf = [R::splat(0.0); 2 * FLUSH_STEPS + 1];
+    road.fill(0, &mut buf[..1]);
+    let mut s = Motion::at_rest(buf[0]);
+    let mut red = Reductions::new(w);
+    let mut totals = [<R::Wide as Real>::splat(0.0); REDUCTION_COUNT];
+    let mut n = 0;
+    while n < steps {
+        let len = FLUSH_STEPS.min(steps - n);
+        road.fill(2 * n, &mut buf[..2 * len + 1]);
+        for j in 0..len {
+            let z = [buf[2 * j], buf[2 * j + 1], buf[2 * j + 2]];
+            rk4_step(co, &mut s, z, h, |s, a| {
+                let a_wh = red.push(w, &Sample::of(s, a, z[0]));
+                probe(n + j, s, a, a_wh, z[0]);
+            });
+        }
+        red.flush(&mut totals);
+        n += len;
+    }
+    totals
+}
+
+/// Whether reduction `k` is a running maximum (else a sum).
+pub const fn is_max(k: usize) -> bool {
+    k >= r::MAX_AWH
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    type F8 = Lanes<f64, 8, true>;
+
+    #[test]
+    fn lanes_compute_what_the_scalar_does_lane_by_lane() {
+        let a = F8::splat(1.5) * Lanes([1.0, -2.0, 3.0, 0.5, 0.0, -0.0, 7.0, 1e300]);
+        let b = a.mad(a, F8::splat(1.0)) - F8::splat(2.0);
+        for l in 0..8 {
+            let x = 1.5 * [1.0, -2.0, 3.0, 0.5, 0.0, -0.0, 7.0, 1e300][l];
+            assert_eq!(b.0[l], x.mul_add(x, 1.0) - 2.0);
+        }
+    }
+
+    #[test]
+    fn maxima_keep_a_nan_in_every_instance() {
+        let acc = 1.0f64;
+        assert!(f64::NAN.max_abs(acc).is_nan());
+        assert!(0.5f64.max_abs(f64::NAN).is_nan());
+        assert_eq!((-3.0f64).max_abs(acc), 3.0);
+        let lanes = Lanes::<f32, 4, false>([f32::NAN, 0.5, -2.0, 1.0]);
+        let got = lanes.max_abs(Lanes([1.0, f32::NAN, 1.0, 1.0]));
+        assert!(got.0[0].is_nan() && got.0[1].is_nan());
+        assert_eq!(&got.0[2..], &[2.0, 1.0]);
+    }
+}
