@@ -1,8 +1,11 @@
-//! `ridepop bench`: throughput of the evaluators (designs/s) on random designs inside the
-//! SPEC §6 bounds, as a table on stdout and optionally a CSV.
+//! `ridepop bench`: throughput of the evaluators (designs/s and RK4 steps/s) on random
+//! designs inside the SPEC §6 bounds, per backend and precision, with the counted flop rate
+//! and its share of the device's peak where that is known (the CPU's is measured), as a table
+//! on stdout and optionally a CSV.
 
 use super::args::BackendArg;
 use super::emit;
+use crate::eval::cpu::{CpuEvaluator, Precision};
 use crate::eval::{self, Backend, Batch, Evaluator, Scenario};
 use crate::optim::nsga2::survival;
 use crate::optim::Evaluation;
@@ -17,11 +20,19 @@ use std::time::Instant;
 #[derive(Clone, Debug)]
 pub struct BenchRow {
     pub backend: String,
+    /// f64 or f32.
+    pub precision: &'static str,
     pub adapter: String,
     pub designs: usize,
     pub wall_s: f64,
     pub kernel_s: Option<f64>,
     pub designs_per_s: f64,
+    /// RK4 steps per second, all runs together.
+    pub steps_per_s: f64,
+    /// Counted flops per second (flops of one step from `equations::count` × steps/s).
+    pub flop_s: f64,
+    /// The device's peak (flop/s) where it is known: the CPU's is measured.
+    pub peak_flop_s: Option<f64>,
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
@@ -43,44 +54,86 @@ pub fn run(args: BenchArgs) -> Result<()> {
         speed_kmh: 80.0,
         road_seed: 0,
     }];
-    let mut rows: Vec<BenchRow> = Vec::new();
-    for &choice in &args.backend {
-        let choice = Backend::from(choice);
-        if choice == Backend::Auto {
-            bail!("--backend for bench takes cpu and/or gpu, e.g. --backend gpu,cpu");
+    for &n in &args.designs {
+        if n == 0 || n > crate::eval::MAX_BATCH_RUNS {
+            bail!(
+                "--designs {n} is not valid: expected 1 to {} designs per batch",
+                crate::eval::MAX_BATCH_RUNS
+            );
         }
-        let evaluator: Box<dyn Evaluator> = super::make_evaluator(choice)?;
-        let label = evaluator.describe();
-        for &n in &args.designs {
-            if n == 0 || n > crate::eval::MAX_BATCH_RUNS {
-                bail!(
-                    "--designs {n} is not valid: expected 1 to {} designs per batch",
-                    crate::eval::MAX_BATCH_RUNS
-                );
+    }
+    // Each backend × precision: the CPU in both precisions unless --precision names one; the
+    // GPU computes in f32.
+    let mut evaluators: Vec<(Backend, Precision, Box<dyn Evaluator>, Option<f64>)> = Vec::new();
+    for &choice in &args.backend {
+        match Backend::from(choice) {
+            Backend::Auto => {
+                bail!("--backend for bench takes cpu and/or gpu, e.g. --backend gpu,cpu")
             }
-            let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
-            evaluator.evaluate(&batch)?; // warm-up: pipelines, caches, thread pool
-                                         // (wall, kernel) per run; the reported pair is the median run's.
+            Backend::Cpu => {
+                let precisions = match super::precision() {
+                    Some(p) => vec![p],
+                    None => vec![Precision::F64, Precision::F32],
+                };
+                for p in precisions {
+                    let cpu = CpuEvaluator::with_precision(p);
+                    let peak = cpu.measured_fma_peak();
+                    evaluators.push((Backend::Cpu, p, Box::new(cpu), Some(peak)));
+                }
+            }
+            Backend::Gpu => {
+                let gpu = super::make_evaluator(Backend::Gpu)?;
+                evaluators.push((Backend::Gpu, Precision::F32, gpu, None));
+            }
+        }
+    }
+    let mut rows: Vec<BenchRow> = Vec::new();
+    let mut batches: Vec<(usize, Batch)> = Vec::new();
+    for (backend, precision, evaluator, peak) in &evaluators {
+        let label = evaluator.describe();
+        let flops = crate::equations::count::flops_per_step(*precision == Precision::F32);
+        for &n in &args.designs {
+            if !batches.iter().any(|(m, _)| *m == n) {
+                let batch =
+                    Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
+                batches.push((n, batch));
+            }
+            let batch = &batches.iter().find(|(m, _)| *m == n).expect("built above").1;
+            evaluator.evaluate(batch)?; // warm-up: pipelines, caches, thread pool
+            // (wall, kernel) per run; the reported pair is the median run's.
             let mut times = Vec::new();
             for _ in 0..args.repeat.max(1) {
                 let t = Instant::now();
-                let out = evaluator.evaluate(&batch)?;
+                let out = evaluator.evaluate(batch)?;
                 times.push((t.elapsed().as_secs_f64(), evaluator.last_kernel_seconds()));
                 std::hint::black_box(out);
             }
             times.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (wall, kernel_s) = times[times.len() / 2];
+            let steps_per_s = (n * batch.steps()) as f64 / wall;
             let row = BenchRow {
-                backend: choice.name().to_string(),
+                backend: backend.name().to_string(),
+                precision: precision.name(),
                 adapter: label.clone(),
                 designs: n,
                 wall_s: wall,
                 kernel_s,
                 designs_per_s: n as f64 / wall,
+                steps_per_s,
+                flop_s: steps_per_s * flops,
+                peak_flop_s: *peak,
             };
             eprintln!(
-                "{:<4} {:>8} designs  {:>9.4} s  {:>12.0} designs/s",
-                row.backend, n, wall, row.designs_per_s
+                "{:<4} {} {:>8} designs  {:>9.4} s  {:>10.0} designs/s  {:>9.3e} steps/s{}",
+                row.backend,
+                row.precision,
+                n,
+                wall,
+                row.designs_per_s,
+                row.steps_per_s,
+                row.peak_flop_s
+                    .map(|p| format!("  {:.0} % of the measured FMA peak", 100.0 * row.flop_s / p))
+                    .unwrap_or_default()
             );
             rows.push(row);
         }
@@ -92,25 +145,34 @@ pub fn run(args: BenchArgs) -> Result<()> {
 fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
     let cpu_rate = |n: usize| {
         rows.iter()
-            .find(|r| r.backend == "cpu" && r.designs == n)
+            .find(|r| r.backend == "cpu" && r.precision == "f64" && r.designs == n)
             .map(|r| r.designs_per_s)
     };
-    let header = "backend,adapter,designs,duration_s,wall_s,kernel_s,designs_per_s,speedup_vs_cpu";
+    let header = "backend,precision,adapter,designs,duration_s,wall_s,kernel_s,designs_per_s,steps_per_s,gflop_s,peak_gflop_s,peak_share_pct,speedup_vs_cpu_f64";
     let mut lines = vec![header.to_string()];
     for r in rows {
-        let speedup = match (r.backend.as_str(), cpu_rate(r.designs)) {
-            ("gpu", Some(c)) => format!("{:.2}", r.designs_per_s / c),
-            _ => String::new(),
+        let speedup = match (r.backend.as_str(), r.precision, cpu_rate(r.designs)) {
+            ("cpu", "f64", _) | (_, _, None) => String::new(),
+            (_, _, Some(c)) => format!("{:.2}", r.designs_per_s / c),
         };
         lines.push(format!(
-            "{},\"{}\",{},{},{:.6},{},{:.1},{}",
+            "{},{},\"{}\",{},{},{:.6},{},{:.1},{:.4e},{:.2},{},{},{}",
             r.backend,
+            r.precision,
             r.adapter,
             r.designs,
             args.duration,
             r.wall_s,
             r.kernel_s.map(|k| format!("{k:.6}")).unwrap_or_default(),
             r.designs_per_s,
+            r.steps_per_s,
+            r.flop_s / 1e9,
+            r.peak_flop_s
+                .map(|p| format!("{:.2}", p / 1e9))
+                .unwrap_or_default(),
+            r.peak_flop_s
+                .map(|p| format!("{:.1}", 100.0 * r.flop_s / p))
+                .unwrap_or_default(),
             speedup
         ));
     }
@@ -132,11 +194,11 @@ pub struct BenchArgs {
     /// Backends to measure, comma-separated: cpu, gpu.
     #[arg(long, default_value = "cpu", value_delimiter = ',')]
     pub backend: Vec<BackendArg>,
-    /// Batch sizes, comma-separated.
-    #[arg(long, default_value = "2000", value_delimiter = ',')]
+    /// Batch sizes (runs), comma-separated.
+    #[arg(long, default_value = "100,10000,100000,1000000", value_delimiter = ',')]
     pub designs: Vec<usize>,
-    /// Simulated seconds per design.
-    #[arg(long, default_value_t = 10.0)]
+    /// Simulated seconds per run (2 000 RK4 steps at the default dt).
+    #[arg(long, default_value_t = 1.0)]
     pub duration: f64,
     /// RK4 step (s).
     #[arg(long, default_value_t = 0.5e-3)]

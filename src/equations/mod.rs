@@ -14,6 +14,7 @@ use crate::model::{p, Params, DAMPING_INDEX, DOF, MASS_INDEX, STIFFNESS_INDEX};
 use crate::weighting::{Biquad, DeltaBiquad, WkFilter, SECTIONS};
 use std::ops::{Add, Mul, Neg, Sub};
 
+pub mod count;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
 

@@ -139,6 +139,44 @@ kernel!(avx2_f32, F32x8, 8, delta, "avx2,fma");
 kernel!(portable_f64, Lanes<f64, 4, false>, 4, direct,);
 kernel!(portable_f32, Lanes<f32, 8, false>, 8, delta,);
 
+/// Independent multiply-add chains per thread in the peak measurement: enough to cover the
+/// FMA latency (4 cycles) on two ports.
+const PEAK_CHAINS: usize = 12;
+
+/// `iters` rounds of [`PEAK_CHAINS`] independent multiply-adds on lane type `R`.
+#[inline(always)]
+fn fma_chains<R: Real>(iters: usize) -> f64 {
+    // Distinct starts, so the chains cannot be merged; a, b opaque, so nothing folds.
+    let mut acc: [R; PEAK_CHAINS] = std::array::from_fn(|k| R::splat(1.0 + 1e-3 * k as f64));
+    let (a, b) = std::hint::black_box((R::splat(0.999_999), R::splat(1e-7)));
+    for _ in 0..iters {
+        for x in acc.iter_mut() {
+            *x = x.mad(a, b);
+        }
+    }
+    acc.iter().map(|x| x.lane(0)).sum()
+}
+
+/// Declares the peak-measurement loop for one kernel's lane type and target features.
+macro_rules! peak_kernel {
+    ($name:ident, $r:ty, $($feature:literal)?) => {
+        $(#[target_feature(enable = $feature)])?
+        fn $name(iters: usize) -> f64 {
+            fma_chains::<$r>(iters)
+        }
+    };
+}
+#[cfg(target_arch = "x86_64")]
+peak_kernel!(peak_avx512_f64, F64x8, "avx512f,avx512dq,avx512vl,avx2,fma");
+#[cfg(target_arch = "x86_64")]
+peak_kernel!(peak_avx512_f32, F32x16, "avx512f,avx512dq,avx512vl,avx2,fma");
+#[cfg(target_arch = "x86_64")]
+peak_kernel!(peak_avx2_f64, F64x4, "avx2,fma");
+#[cfg(target_arch = "x86_64")]
+peak_kernel!(peak_avx2_f32, F32x8, "avx2,fma");
+peak_kernel!(peak_portable_f64, Lanes<f64, 4, false>,);
+peak_kernel!(peak_portable_f32, Lanes<f32, 8, false>,);
+
 /// Which compiled kernel this CPU runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KernelChoice {
@@ -274,6 +312,46 @@ impl CpuEvaluator {
 
     pub fn precision(&self) -> Precision {
         self.precision
+    }
+}
+
+impl CpuEvaluator {
+    /// This machine's measured multiply-add peak (flop/s) for this backend's kernel: every
+    /// rayon thread runs independent chains of the kernel's own SIMD multiply-adds for about
+    /// 0.3 s. The ceiling the kernel's share of peak is reported against (`ridepop bench`).
+    pub fn measured_fma_peak(&self) -> f64 {
+        use Precision::{F32, F64};
+        let run: fn(usize) -> f64 = match (self.kernel, self.precision) {
+            // SAFETY (all four): as in `evaluate`.
+            #[cfg(target_arch = "x86_64")]
+            (KernelChoice::Avx512, F64) => |n| unsafe { peak_avx512_f64(n) },
+            #[cfg(target_arch = "x86_64")]
+            (KernelChoice::Avx512, F32) => |n| unsafe { peak_avx512_f32(n) },
+            #[cfg(target_arch = "x86_64")]
+            (KernelChoice::Avx2, F64) => |n| unsafe { peak_avx2_f64(n) },
+            #[cfg(target_arch = "x86_64")]
+            (KernelChoice::Avx2, F32) => |n| unsafe { peak_avx2_f32(n) },
+            (_, F64) => peak_portable_f64,
+            (_, F32) => peak_portable_f32,
+        };
+        let lanes = self.kernel.lanes(self.precision) as f64;
+        let threads = rayon::current_num_threads();
+        let timed = |iters: usize| {
+            let t = std::time::Instant::now();
+            let sink: f64 = (0..threads)
+                .into_par_iter()
+                .map(|_| run(iters))
+                .sum();
+            std::hint::black_box(sink);
+            t.elapsed().as_secs_f64()
+        };
+        let mut iters = 1 << 16;
+        while timed(iters) < 0.05 {
+            iters *= 2;
+        }
+        let iters = iters * 4;
+        let best = (0..3).map(|_| timed(iters)).fold(f64::INFINITY, f64::min);
+        (threads * iters * PEAK_CHAINS) as f64 * lanes * 2.0 / best
     }
 }
 
