@@ -1,12 +1,22 @@
 // ridepop GPU kernel: one invocation integrates one (design, scenario) run with RK4 and
-// reduces its metrics on the fly. The equations are the twins of `derivatives` and
-// `rk4_step` in src/model.rs (and the lane kernel in src/eval/cpu.rs): same coordinates
-// (x_us absolute, element deflections above it, absolute velocities), same order.
+// reduces its metrics on the fly. The equations are the WGSL copy of src/equations/mod.rs
+// (`accelerations`, `rk4_step`, `DeltaForm`, `Reductions::push`): same coordinates (x_us
+// absolute, element deflections above it, absolute velocities), same order, and the RK4
+// rates summed as each stage is computed.
 //
-// The Rust side prepends: WORKGROUP_SIZE, PARAM_COUNT, REDUCTION_COUNT, STATE_WORDS.
+// Every index comes from the Rust side, which prepends (src/eval/gpu.rs, shader_prelude):
+// WORKGROUP_SIZE, DOF, SECTIONS, PARAM_COUNT and a P_<NAME> slot per parameter (model.rs), the
+// body indices B_UNSPRUNG, B_SPRUNG, B_SEAT, B_UPPER_TORSO, B_HEAD (model::body),
+// SUM_COUNT, MAX_COUNT and an R_<NAME> slot per reduction (metrics.rs), and the state-word
+// offsets W_POS, W_VEL, W_WK_HEAD, W_WK_SPRUNG, W_MAX, STATE_WORDS. tests/gpu.rs fails if this
+// file writes a literal index into params, state, partials or a W_k array.
+//
 // A run is split over dispatches of at most `steps_per_dispatch` steps; the state, the W_k
-// filter states and the accumulators live in `state` between dispatches, the step reached in
-// `progress`, so no single dispatch runs long enough to trip a driver watchdog.
+// filter states and the running maxima live in `state` between dispatches, the step reached
+// in `progress`, so no single dispatch runs long enough to trip a driver watchdog. Each
+// dispatch sums its own steps from zero in f32 and writes those partial sums to `partials`
+// (slot = dispatch index); the host adds the slots in f64, so no long sum runs in f32 and no
+// compensation trick is left for a compiler to reassociate away.
 
 // One W_k section in delta-operator form (weighting.rs DeltaBiquad: the direct forms lose
 // W_k's 0.4 Hz corner in f32).
@@ -22,7 +32,7 @@ struct Biquad {
 }
 
 struct RunConstants {
-    wk: array<Biquad, 4>,
+    wk: array<Biquad, SECTIONS>,
     steps: u32,
     steps_per_dispatch: u32,
     jobs: u32,
@@ -47,28 +57,19 @@ struct ScenarioGpu {
 @group(0) @binding(3) var<storage, read> road: array<f32>;
 @group(0) @binding(4) var<storage, read_write> state: array<f32>;
 @group(0) @binding(5) var<storage, read_write> progress: array<u32>;
-@group(0) @binding(6) var<storage, read_write> reductions: array<f32>;
-
-// State word offsets (times rc.jobs: the buffer is structure-of-arrays across jobs).
-const W_POS: u32 = 0u;
-const W_VEL: u32 = 8u;
-const W_WK_HEAD: u32 = 16u;
-const W_WK_SPRUNG: u32 = 24u;
-const W_SUM: u32 = 32u;
-const W_COMP: u32 = 40u;
-const W_MAX: u32 = 48u;
+@group(0) @binding(6) var<storage, read_write> partials: array<f32>;
 
 struct Model {
-    inv_m: array<f32, 8>,
-    k: array<f32, 8>,
-    c: array<f32, 8>,
+    inv_m: array<f32, DOF>,
+    k: array<f32, DOF>,
+    c: array<f32, DOF>,
     k_tnl: f32,
     k_snl: f32,
 }
 
 struct Rates {
-    dp: array<f32, 8>,
-    a: array<f32, 8>,
+    dp: array<f32, DOF>,
+    a: array<f32, DOF>,
 }
 
 // Road height (m) at half step m: grid position m·adv, linear interpolation. The position is
@@ -83,7 +84,9 @@ fn road_at(sc: ScenarioGpu, m: u32) -> f32 {
     var frac = (a - ia) + (b - ib) + f32(m) * sc.adv_lo;
     let carry = floor(frac);
     frac = frac - carry;
-    var i = u32(max(f32(i32(ia) + i32(ib)) + carry, 0.0));
+    // The index in integers: ia and ib are exact f32 integers (the products are exact), so
+    // their sum is formed without rounding even past 2^24.
+    var i = u32(max(i32(ia) + i32(ib) + i32(carry), 0));
     if (i >= sc.road_last) {
         i = sc.road_last - 1u;
         frac = 1.0;
@@ -93,59 +96,44 @@ fn road_at(sc: ScenarioGpu, m: u32) -> f32 {
     return z0 + frac * (z1 - z0);
 }
 
-// Twin of model::derivatives: accelerations (m/s²) and position rates.
-fn derivatives(md: Model, p: array<f32, 8>, v: array<f32, 8>, zr: f32) -> Rates {
+// equations::accelerations (m/s²) with the position rates.
+fn derivatives(md: Model, p: array<f32, DOF>, v: array<f32, DOF>, zr: f32) -> Rates {
     var r: Rates;
     let d_t = p[0] - zr;
     let d_s = p[1];
-    let f_tyre = -md.k[0] * d_t + md.k_tnl * d_t * d_t;
-    let f_susp = md.k[1] * d_s + md.c[1] * (v[1] - v[0]) + md.k_snl * d_s * d_s * d_s;
-    let f2 = md.k[2] * p[2] + md.c[2] * (v[2] - v[1]);
-    let f3 = md.k[3] * p[3] + md.c[3] * (v[3] - v[2]);
-    let f4 = md.k[4] * p[4] + md.c[4] * (v[4] - v[3]);
-    let f5 = md.k[5] * p[5] + md.c[5] * (v[5] - v[4]);
-    let f6 = md.k[6] * p[6] + md.c[6] * (v[6] - v[5]);
-    let f7 = md.k[7] * p[7] + md.c[7] * (v[7] - v[6]);
+    let f_tyre = md.k_tnl * d_t * d_t - md.k[0] * d_t;
+    let f_susp = md.k_snl * d_s * d_s * d_s + md.c[1] * (v[1] - v[0]) + md.k[1] * d_s;
+    // Element forces above the sprung mass: f[i] acts between bodies i − 1 and i.
+    var f: array<f32, DOF>;
+    for (var i = 2u; i < DOF; i++) {
+        f[i] = md.c[i] * (v[i] - v[i - 1u]) + md.k[i] * p[i];
+    }
     r.a[0] = (f_tyre + f_susp) * md.inv_m[0];
-    r.a[1] = (f2 - f_susp) * md.inv_m[1];
-    r.a[2] = (f3 - f2) * md.inv_m[2];
-    r.a[3] = (f4 - f3) * md.inv_m[3];
-    r.a[4] = (f5 - f4) * md.inv_m[4];
-    r.a[5] = (f6 - f5) * md.inv_m[5];
-    r.a[6] = (f7 - f6) * md.inv_m[6];
-    r.a[7] = -f7 * md.inv_m[7];
+    r.a[1] = (f[2] - f_susp) * md.inv_m[1];
+    for (var i = 2u; i < DOF - 1u; i++) {
+        r.a[i] = (f[i + 1u] - f[i]) * md.inv_m[i];
+    }
+    r.a[DOF - 1u] = -f[DOF - 1u] * md.inv_m[DOF - 1u];
     r.dp[0] = v[0];
-    r.dp[1] = v[1] - v[0];
-    r.dp[2] = v[2] - v[1];
-    r.dp[3] = v[3] - v[2];
-    r.dp[4] = v[4] - v[3];
-    r.dp[5] = v[5] - v[4];
-    r.dp[6] = v[6] - v[5];
-    r.dp[7] = v[7] - v[6];
+    for (var i = 1u; i < DOF; i++) {
+        r.dp[i] = v[i] - v[i - 1u];
+    }
     return r;
 }
 
-// One W_k cascade step, as DeltaBiquad::push_f32 section by section.
-fn weight(z: ptr<function, array<f32, 8>>, x: f32) -> f32 {
+// One W_k cascade step (equations::DeltaForm), section by section; z holds ξ1, ξ2 of each.
+fn weight(z: ptr<function, array<f32, 2 * SECTIONS>>, x: f32) -> f32 {
     var u = x;
-    for (var s = 0u; s < 4u; s++) {
+    for (var s = 0u; s < SECTIONS; s++) {
         let b = rc.wk[s];
         let x1 = (*z)[2u * s];
         let x2 = (*z)[2u * s + 1u];
-        let y = b.d * u + b.g0 * x1 + b.g1 * x2;
-        (*z)[2u * s] = x1 + b.t * x2;
-        (*z)[2u * s + 1u] = x2 + b.t * (u - b.alpha0 * x1 - b.alpha1 * x2);
+        let y = b.g1 * x2 + (b.g0 * x1 + b.d * u);
+        (*z)[2u * s] = b.t * x2 + x1;
+        (*z)[2u * s + 1u] = b.t * (u - b.alpha0 * x1 - b.alpha1 * x2) + x2;
         u = y;
     }
     return u;
-}
-
-// Kahan-compensated add: 120 000 samples in f32 lose no accuracy.
-fn kahan_add(sum: ptr<function, array<f32, 8>>, comp: ptr<function, array<f32, 8>>, i: u32, x: f32) {
-    let y = x - (*comp)[i];
-    let t = (*sum)[i] + y;
-    (*comp)[i] = (t - (*sum)[i]) - y;
-    (*sum)[i] = t;
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -163,44 +151,56 @@ fn simulate(@builtin(global_invocation_id) gid: vec3<u32>) {
     let design = global / rc.n_scenarios;
     let sc = scenarios[global % rc.n_scenarios];
 
-    // Parameters in model.rs's PARAM_NAMES order.
+    // Parameters by their slots in model.rs's PARAM_NAMES.
     let base = design * PARAM_COUNT;
     var md: Model;
-    for (var i = 0u; i < 8u; i++) {
-        md.inv_m[i] = 1.0 / params[base + i];
-    }
-    md.k[0] = params[base + 8u];
-    md.k_tnl = params[base + 9u];
-    md.k[1] = params[base + 10u];
-    md.k_snl = params[base + 11u];
+    md.inv_m[0] = 1.0 / params[base + P_M_US];
+    md.inv_m[1] = 1.0 / params[base + P_M_S];
+    md.inv_m[2] = 1.0 / params[base + P_M_F];
+    md.inv_m[3] = 1.0 / params[base + P_M_C];
+    md.inv_m[4] = 1.0 / params[base + P_M_TP];
+    md.inv_m[5] = 1.0 / params[base + P_M_LT];
+    md.inv_m[6] = 1.0 / params[base + P_M_UT];
+    md.inv_m[7] = 1.0 / params[base + P_M_H];
+    md.k[0] = params[base + P_K_T];
+    md.k[1] = params[base + P_K_S];
+    md.k[2] = params[base + P_K_F];
+    md.k[3] = params[base + P_K_C];
+    md.k[4] = params[base + P_K_TP];
+    md.k[5] = params[base + P_K_LT];
+    md.k[6] = params[base + P_K_UT];
+    md.k[7] = params[base + P_K_H];
     md.c[0] = 0.0;
-    md.c[1] = params[base + 12u];
-    for (var i = 2u; i < 8u; i++) {
-        md.k[i] = params[base + 13u + 2u * (i - 2u)];
-        md.c[i] = params[base + 14u + 2u * (i - 2u)];
-    }
+    md.c[1] = params[base + P_C_S];
+    md.c[2] = params[base + P_C_F];
+    md.c[3] = params[base + P_C_C];
+    md.c[4] = params[base + P_C_TP];
+    md.c[5] = params[base + P_C_LT];
+    md.c[6] = params[base + P_C_UT];
+    md.c[7] = params[base + P_C_H];
+    md.k_tnl = params[base + P_K_TNL];
+    md.k_snl = params[base + P_K_SNL];
 
-    var p: array<f32, 8>;
-    var v: array<f32, 8>;
-    var wk_head: array<f32, 8>;
-    var wk_sprung: array<f32, 8>;
-    var sum: array<f32, 8>;
-    var comp: array<f32, 8>;
-    var mx: array<f32, 4>;
+    var p: array<f32, DOF>;
+    var v: array<f32, DOF>;
+    var wk_head: array<f32, 2 * SECTIONS>;
+    var wk_sprung: array<f32, 2 * SECTIONS>;
+    var sum: array<f32, SUM_COUNT>;
+    var mx: array<f32, MAX_COUNT>;
     let stride = rc.jobs;
     if (n_start == 0u) {
         // At rest on the road: every displacement equals z(0) (SPEC §3).
         p[0] = road_at(sc, 0u);
     } else {
-        for (var i = 0u; i < 8u; i++) {
+        for (var i = 0u; i < DOF; i++) {
             p[i] = state[(W_POS + i) * stride + job];
             v[i] = state[(W_VEL + i) * stride + job];
+        }
+        for (var i = 0u; i < 2u * SECTIONS; i++) {
             wk_head[i] = state[(W_WK_HEAD + i) * stride + job];
             wk_sprung[i] = state[(W_WK_SPRUNG + i) * stride + job];
-            sum[i] = state[(W_SUM + i) * stride + job];
-            comp[i] = state[(W_COMP + i) * stride + job];
         }
-        for (var i = 0u; i < 4u; i++) {
+        for (var i = 0u; i < MAX_COUNT; i++) {
             mx[i] = state[(W_MAX + i) * stride + job];
         }
     }
@@ -213,73 +213,71 @@ fn simulate(@builtin(global_invocation_id) gid: vec3<u32>) {
         let z_half = road_at(sc, 2u * n + 1u);
         let z1 = road_at(sc, 2u * n + 2u);
 
-        // Twin of model::rk4_step; sample n is the k1 stage and the state at t_n.
+        // equations::rk4_step; sample n is the k1 stage and the state at t_n.
         let k1 = derivatives(md, p, v, z0);
-        let a_wh = weight(&wk_head, k1.a[7]);
-        let a_ws = weight(&wk_sprung, k1.a[1]);
+        let a_wh = weight(&wk_head, k1.a[B_HEAD]);
+        let a_ws = weight(&wk_sprung, k1.a[B_SPRUNG]);
         let awh2 = a_wh * a_wh;
-        let susp = p[1];
-        let tyre = p[0] - z0;
-        let seat = k1.a[3];
-        kahan_add(&sum, &comp, 0u, awh2);
-        kahan_add(&sum, &comp, 1u, awh2 * awh2);
-        kahan_add(&sum, &comp, 2u, k1.a[7] * k1.a[7]);
-        kahan_add(&sum, &comp, 3u, k1.a[6] * k1.a[6]);
-        kahan_add(&sum, &comp, 4u, seat * seat);
-        kahan_add(&sum, &comp, 5u, susp * susp);
-        kahan_add(&sum, &comp, 6u, tyre * tyre);
-        kahan_add(&sum, &comp, 7u, a_ws * a_ws);
-        mx[0] = max(mx[0], abs(a_wh));
-        mx[1] = max(mx[1], abs(seat));
-        mx[2] = max(mx[2], abs(susp));
-        mx[3] = max(mx[3], abs(tyre));
+        let susp = p[B_SPRUNG];
+        let tyre = p[B_UNSPRUNG] - z0;
+        let seat = k1.a[B_SEAT];
+        sum[R_SUM_AWH2] += awh2;
+        sum[R_SUM_AWH4] += awh2 * awh2;
+        sum[R_SUM_AH2] += k1.a[B_HEAD] * k1.a[B_HEAD];
+        sum[R_SUM_AUT2] += k1.a[B_UPPER_TORSO] * k1.a[B_UPPER_TORSO];
+        sum[R_SUM_ASEAT2] += seat * seat;
+        sum[R_SUM_SUSP2] += susp * susp;
+        sum[R_SUM_TYRE2] += tyre * tyre;
+        sum[R_SUM_AWS2] += a_ws * a_ws;
+        // max() may drop a NaN; the sums keep it, and the host refuses a run whose sums are
+        // not finite (Metrics::from_reductions), as for every backend.
+        mx[R_MAX_AWH - SUM_COUNT] = max(mx[R_MAX_AWH - SUM_COUNT], abs(a_wh));
+        mx[R_MAX_ASEAT - SUM_COUNT] = max(mx[R_MAX_ASEAT - SUM_COUNT], abs(seat));
+        mx[R_MAX_SUSP - SUM_COUNT] = max(mx[R_MAX_SUSP - SUM_COUNT], abs(susp));
+        mx[R_MAX_TYRE - SUM_COUNT] = max(mx[R_MAX_TYRE - SUM_COUNT], abs(tyre));
 
-        var p2: array<f32, 8>;
-        var v2: array<f32, 8>;
-        for (var i = 0u; i < 8u; i++) {
-            p2[i] = p[i] + half * k1.dp[i];
-            v2[i] = v[i] + half * k1.a[i];
+        // The rates' sum k1 + 2·k2 + 2·k3 (+ k4 at the end), accumulated stage by stage.
+        var sp = k1.dp;
+        var sv = k1.a;
+        var p2: array<f32, DOF>;
+        var v2: array<f32, DOF>;
+        for (var i = 0u; i < DOF; i++) {
+            p2[i] = half * k1.dp[i] + p[i];
+            v2[i] = half * k1.a[i] + v[i];
         }
-        let k2 = derivatives(md, p2, v2, z_half);
-        for (var i = 0u; i < 8u; i++) {
-            p2[i] = p[i] + half * k2.dp[i];
-            v2[i] = v[i] + half * k2.a[i];
-        }
-        let k3 = derivatives(md, p2, v2, z_half);
-        for (var i = 0u; i < 8u; i++) {
-            p2[i] = p[i] + dt * k3.dp[i];
-            v2[i] = v[i] + dt * k3.a[i];
+        for (var stage = 0u; stage < 2u; stage++) {
+            let k = derivatives(md, p2, v2, z_half);
+            let ahead = select(half, dt, stage == 1u);
+            for (var i = 0u; i < DOF; i++) {
+                sp[i] = 2.0 * k.dp[i] + sp[i];
+                sv[i] = 2.0 * k.a[i] + sv[i];
+                p2[i] = ahead * k.dp[i] + p[i];
+                v2[i] = ahead * k.a[i] + v[i];
+            }
         }
         let k4 = derivatives(md, p2, v2, z1);
-        for (var i = 0u; i < 8u; i++) {
-            p[i] = p[i] + sixth * (k1.dp[i] + 2.0 * k2.dp[i] + 2.0 * k3.dp[i] + k4.dp[i]);
-            v[i] = v[i] + sixth * (k1.a[i] + 2.0 * k2.a[i] + 2.0 * k3.a[i] + k4.a[i]);
+        for (var i = 0u; i < DOF; i++) {
+            p[i] = sixth * (sp[i] + k4.dp[i]) + p[i];
+            v[i] = sixth * (sv[i] + k4.a[i]) + v[i];
         }
         z0 = z1;
     }
 
     progress[job] = n_end;
-    if (n_end < rc.steps) {
-        for (var i = 0u; i < 8u; i++) {
-            state[(W_POS + i) * stride + job] = p[i];
-            state[(W_VEL + i) * stride + job] = v[i];
-            state[(W_WK_HEAD + i) * stride + job] = wk_head[i];
-            state[(W_WK_SPRUNG + i) * stride + job] = wk_sprung[i];
-            state[(W_SUM + i) * stride + job] = sum[i];
-            state[(W_COMP + i) * stride + job] = comp[i];
-        }
-        for (var i = 0u; i < 4u; i++) {
-            state[(W_MAX + i) * stride + job] = mx[i];
-        }
-        return;
+    for (var i = 0u; i < DOF; i++) {
+        state[(W_POS + i) * stride + job] = p[i];
+        state[(W_VEL + i) * stride + job] = v[i];
     }
-    // Finished: the reductions, in metrics.rs's order. The host finishes them in f64 and
-    // flags a run whose sums are not finite as blown up (max() may drop a NaN; sums keep it).
-    let out = job * REDUCTION_COUNT;
-    for (var i = 0u; i < 8u; i++) {
-        reductions[out + i] = sum[i];
+    for (var i = 0u; i < 2u * SECTIONS; i++) {
+        state[(W_WK_HEAD + i) * stride + job] = wk_head[i];
+        state[(W_WK_SPRUNG + i) * stride + job] = wk_sprung[i];
     }
-    for (var i = 0u; i < 4u; i++) {
-        reductions[out + 8u + i] = mx[i];
+    for (var i = 0u; i < MAX_COUNT; i++) {
+        state[(W_MAX + i) * stride + job] = mx[i];
+    }
+    // This dispatch's sums, in its slot; the host adds the slots in f64.
+    let slot = n_start / rc.steps_per_dispatch;
+    for (var i = 0u; i < SUM_COUNT; i++) {
+        partials[(slot * SUM_COUNT + i) * stride + job] = sum[i];
     }
 }

@@ -133,6 +133,19 @@ pub mod p {
 }
 
 /// Index of the masses in storage order (bodies `us, s, f, c, tp, lt, ut, h`).
+/// Index of each body in the state vectors, bottom to top.
+pub mod body {
+    pub const UNSPRUNG: usize = 0;
+    pub const SPRUNG: usize = 1;
+    pub const FRAME: usize = 2;
+    /// The cushion: "the seat" of every metric.
+    pub const SEAT: usize = 3;
+    pub const THIGH_PELVIS: usize = 4;
+    pub const LOWER_TORSO: usize = 5;
+    pub const UPPER_TORSO: usize = 6;
+    pub const HEAD: usize = 7;
+}
+
 pub const MASS_INDEX: [usize; DOF] = [
     p::M_US,
     p::M_S,

@@ -320,6 +320,14 @@ fn a_wait_that_times_out_is_an_error_and_the_evaluator_recovers() {
     let again = gpu.evaluate(&batch).unwrap();
     let cpu = CpuEvaluator::new().evaluate(&batch).unwrap();
     assert_parity(&batch, &again, &cpu, "after a timeout");
+    // The call after the failure started on fresh buffers: the same bits as a new evaluator.
+    let fresh = gpu::GpuEvaluator::new(true)
+        .unwrap()
+        .evaluate(&batch)
+        .unwrap();
+    for (a, b) in again.iter().zip(&fresh) {
+        assert_eq!(a.values, b.values, "after a timeout vs a fresh evaluator");
+    }
 }
 
 #[test]
@@ -362,6 +370,110 @@ fn broken_shader_is_an_error_not_a_panic() {
         .err()
         .expect("garbage must be refused");
     assert!(garbage.to_string().contains("GPU"), "{garbage}");
+}
+
+/// Where the WGSL writes a literal index that should come from the Rust prelude: inside the
+/// brackets of a buffer or reduction array, as an array length, or as a loop bound; and any
+/// `const` of its own. Returns one line per finding.
+fn hard_coded_indices(body: &str) -> Vec<String> {
+    let literal = |t: &str| {
+        t.split(|c: char| !c.is_ascii_alphanumeric() && c != '_' && c != '.')
+            .any(|w| {
+                !w.is_empty()
+                    && w.trim_end_matches('u').chars().all(|c| c.is_ascii_digit())
+                    && w.chars().next().unwrap().is_ascii_digit()
+            })
+    };
+    let mut out = Vec::new();
+    for (n, line) in body.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        if code.trim_start().starts_with("const ") {
+            out.push(format!("line {}: its own constant: {}", n + 1, code.trim()));
+        }
+        for buffer in ["params[", "state[", "partials[", "sum[", "mx[", "rc.wk["] {
+            for (i, _) in code.match_indices(buffer) {
+                if i > 0 && code[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_') {
+                    continue;
+                }
+                let inside = &code[i + buffer.len()..];
+                let inside = &inside[..inside.find(']').unwrap_or(inside.len())];
+                if literal(inside) {
+                    out.push(format!(
+                        "line {}: literal index in {buffer}{inside}]",
+                        n + 1
+                    ));
+                }
+            }
+        }
+        for (i, _) in code.match_indices("array<") {
+            let rest = &code[i..];
+            let args = &rest[..rest.find('>').unwrap_or(rest.len())];
+            if let Some((_, len)) = args.split_once(',') {
+                if literal(len) && !len.contains("SECTIONS") {
+                    out.push(format!("line {}: literal array length {args}>", n + 1));
+                }
+            }
+        }
+        // A loop bound written as a bare number equal to one of the prelude's counts (DOF,
+        // SECTIONS, the sum and max counts, twice SECTIONS…): `i < DOF - 1u` is fine.
+        if code.contains("for (") {
+            let bound = code.split(';').nth(1).unwrap_or("");
+            let limit = bound
+                .split('<')
+                .nth(1)
+                .unwrap_or("")
+                .trim()
+                .trim_start_matches('=');
+            let counts = [
+                ridepop::model::DOF,
+                ridepop::weighting::SECTIONS,
+                2 * ridepop::weighting::SECTIONS,
+                gpu::SUM_COUNT,
+                gpu::MAX_COUNT,
+                ridepop::model::PARAM_COUNT,
+                gpu::STATE_WORDS as usize,
+            ];
+            if let Ok(v) = limit.trim().trim_end_matches('u').parse::<usize>() {
+                if counts.contains(&v) {
+                    out.push(format!(
+                        "line {}: literal loop bound: {}",
+                        n + 1,
+                        bound.trim()
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Every index the shader uses comes from the prelude Rust prepends: the shader as written
+/// holds none of them, and the checker catches planted ones.
+#[test]
+fn the_shader_takes_every_index_from_rust() {
+    let found = hard_coded_indices(gpu::shader_body());
+    assert!(
+        found.is_empty(),
+        "shaders/simulate.wgsl hard-codes:\n{}",
+        found.join("\n")
+    );
+    for planted in [
+        "md.k[1] = params[base + 10u];",
+        "let x = state[(16u + i) * stride + job];",
+        "var wk: array<f32, 8>;",
+        "for (var s = 0u; s < 4u; s++) {",
+        "const W_POS: u32 = 0u;",
+        "sum[3] += x;",
+    ] {
+        assert!(!hard_coded_indices(planted).is_empty(), "missed: {planted}");
+    }
+    // The prelude names each parameter by its slot, and the state words tile STATE_WORDS.
+    let prelude = gpu::shader_prelude();
+    for (i, name) in ridepop::model::PARAM_NAMES.iter().enumerate() {
+        let line = format!("const P_{}: u32 = {i}u;", name.to_uppercase());
+        assert!(prelude.contains(&line), "{line}");
+    }
+    assert_eq!(gpu::STATE_WORDS, gpu::words::MAX + gpu::MAX_COUNT as u32);
 }
 
 /// Shared structs: every member's offset in the WGSL equals the Rust `#[repr(C)]` offset, and
@@ -499,4 +611,50 @@ fn several_devices_split_a_batch_and_keep_its_order() {
         .err()
         .unwrap();
     assert!(e.to_string().contains("--devices 99"), "{e}");
+}
+
+/// An optimisation's generations share one road set: it is uploaded once, not per call, and
+/// a batch with other roads uploads again, with the right results on both.
+#[test]
+fn a_road_set_is_uploaded_once_while_it_is_unchanged() {
+    let Some(own) = private_gpu() else { return };
+    let settings = RunSettings {
+        duration: 0.5,
+        ..Default::default()
+    };
+    let scenarios = vec![Scenario {
+        speed_kmh: 80.0,
+        road_seed: 4,
+    }];
+    let first = Batch::new(
+        random_designs(8, 1),
+        scenarios.clone(),
+        &CLASS_C,
+        0.005,
+        settings,
+    )
+    .unwrap();
+    let cpu = CpuEvaluator::new();
+    for generation in 0..3 {
+        let b = first
+            .with_designs(random_designs(8, 10 + generation))
+            .unwrap();
+        let rows = own.evaluate(&b).unwrap();
+        assert_parity(&b, &rows, &cpu.evaluate(&b).unwrap(), "shared roads");
+    }
+    assert_eq!(own.road_uploads(), 1);
+    let other = Batch::new(
+        random_designs(8, 1),
+        vec![Scenario {
+            speed_kmh: 80.0,
+            road_seed: 5,
+        }],
+        &CLASS_C,
+        0.005,
+        settings,
+    )
+    .unwrap();
+    let rows = own.evaluate(&other).unwrap();
+    assert_parity(&other, &rows, &cpu.evaluate(&other).unwrap(), "new roads");
+    assert_eq!(own.road_uploads(), 2);
 }

@@ -35,6 +35,14 @@ pub struct BenchRow {
     pub peak_flop_s: Option<f64>,
 }
 
+/// One evaluator to measure, with the device's peak (flop/s) where it is known.
+struct Measured {
+    backend: Backend,
+    precision: Precision,
+    evaluator: Box<dyn Evaluator>,
+    peak: Option<f64>,
+}
+
 pub fn run(args: BenchArgs) -> Result<()> {
     super::args::check_outputs(&[("--out", args.out.as_ref())], &[])?;
     if !args.survival.is_empty() {
@@ -64,7 +72,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     // Each backend × precision: the CPU in both precisions unless --precision names one; the
     // GPU computes in f32.
-    let mut evaluators: Vec<(Backend, Precision, Box<dyn Evaluator>, Option<f64>)> = Vec::new();
+    let mut evaluators: Vec<Measured> = Vec::new();
     for &choice in &args.backend {
         match Backend::from(choice) {
             Backend::Auto => {
@@ -78,29 +86,48 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 for p in precisions {
                     let cpu = CpuEvaluator::with_precision(p);
                     let peak = cpu.measured_fma_peak();
-                    evaluators.push((Backend::Cpu, p, Box::new(cpu), Some(peak)));
+                    evaluators.push(Measured {
+                        backend: Backend::Cpu,
+                        precision: p,
+                        evaluator: Box::new(cpu),
+                        peak: Some(peak),
+                    });
                 }
             }
             Backend::Gpu => {
                 let gpu = super::make_evaluator(Backend::Gpu)?;
-                evaluators.push((Backend::Gpu, Precision::F32, gpu, None));
+                evaluators.push(Measured {
+                    backend: Backend::Gpu,
+                    precision: Precision::F32,
+                    evaluator: gpu,
+                    peak: None,
+                });
             }
         }
     }
     let mut rows: Vec<BenchRow> = Vec::new();
     let mut batches: Vec<(usize, Batch)> = Vec::new();
-    for (backend, precision, evaluator, peak) in &evaluators {
+    for Measured {
+        backend,
+        precision,
+        evaluator,
+        peak,
+    } in &evaluators
+    {
         let label = evaluator.describe();
         let flops = crate::equations::count::flops_per_step(*precision == Precision::F32);
         for &n in &args.designs {
             if !batches.iter().any(|(m, _)| *m == n) {
-                let batch =
-                    Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
+                let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
                 batches.push((n, batch));
             }
-            let batch = &batches.iter().find(|(m, _)| *m == n).expect("built above").1;
+            let batch = &batches
+                .iter()
+                .find(|(m, _)| *m == n)
+                .expect("built above")
+                .1;
             evaluator.evaluate(batch)?; // warm-up: pipelines, caches, thread pool
-            // (wall, kernel) per run; the reported pair is the median run's.
+                                        // (wall, kernel) per run; the reported pair is the median run's.
             let mut times = Vec::new();
             for _ in 0..args.repeat.max(1) {
                 let t = Instant::now();
@@ -195,7 +222,11 @@ pub struct BenchArgs {
     #[arg(long, default_value = "cpu", value_delimiter = ',')]
     pub backend: Vec<BackendArg>,
     /// Batch sizes (runs), comma-separated.
-    #[arg(long, default_value = "100,10000,100000,1000000", value_delimiter = ',')]
+    #[arg(
+        long,
+        default_value = "100,10000,100000,1000000",
+        value_delimiter = ','
+    )]
     pub designs: Vec<usize>,
     /// Simulated seconds per run (2 000 RK4 steps at the default dt).
     #[arg(long, default_value_t = 1.0)]

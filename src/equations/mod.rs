@@ -10,7 +10,7 @@
 //! Units: positions in m, velocities in m/s, accelerations in m/s², dt in s.
 
 use crate::metrics::{r, REDUCTION_COUNT};
-use crate::model::{p, Params, DAMPING_INDEX, DOF, MASS_INDEX, STIFFNESS_INDEX};
+use crate::model::{body, p, Params, DAMPING_INDEX, DOF, MASS_INDEX, STIFFNESS_INDEX};
 use crate::weighting::{Biquad, DeltaBiquad, WkFilter, SECTIONS};
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -468,12 +468,12 @@ impl<R: Real> Sample<R> {
     #[inline(always)]
     pub fn of(s: &Motion<R>, a: &[R; DOF], road: R) -> Self {
         Self {
-            a_h: a[7],
-            a_ut: a[6],
-            a_seat: a[3],
-            a_s: a[1],
-            susp: s.pos[1],
-            tyre: s.pos[0] - road,
+            a_h: a[body::HEAD],
+            a_ut: a[body::UPPER_TORSO],
+            a_seat: a[body::SEAT],
+            a_s: a[body::SPRUNG],
+            susp: s.pos[body::SPRUNG],
+            tyre: s.pos[body::UNSPRUNG] - road,
         }
     }
 }

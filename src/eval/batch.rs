@@ -179,6 +179,12 @@ impl Batch {
     }
 
     /// The distinct road profiles (one per road seed of a random road).
+    /// The road set, shared between batches made from this one ([`Batch::with_designs`]):
+    /// the GPU backend keeps it uploaded while the same set comes back.
+    pub fn roads_shared(&self) -> &Arc<Vec<RoadProfile>> {
+        &self.roads
+    }
+
     pub fn roads(&self) -> &[RoadProfile] {
         &self.roads
     }

@@ -169,7 +169,11 @@ macro_rules! peak_kernel {
 #[cfg(target_arch = "x86_64")]
 peak_kernel!(peak_avx512_f64, F64x8, "avx512f,avx512dq,avx512vl,avx2,fma");
 #[cfg(target_arch = "x86_64")]
-peak_kernel!(peak_avx512_f32, F32x16, "avx512f,avx512dq,avx512vl,avx2,fma");
+peak_kernel!(
+    peak_avx512_f32,
+    F32x16,
+    "avx512f,avx512dq,avx512vl,avx2,fma"
+);
 #[cfg(target_arch = "x86_64")]
 peak_kernel!(peak_avx2_f64, F64x4, "avx2,fma");
 #[cfg(target_arch = "x86_64")]
@@ -338,10 +342,7 @@ impl CpuEvaluator {
         let threads = rayon::current_num_threads();
         let timed = |iters: usize| {
             let t = std::time::Instant::now();
-            let sink: f64 = (0..threads)
-                .into_par_iter()
-                .map(|_| run(iters))
-                .sum();
+            let sink: f64 = (0..threads).into_par_iter().map(|_| run(iters)).sum();
             std::hint::black_box(sink);
             t.elapsed().as_secs_f64()
         };

@@ -3,27 +3,49 @@
 //! shared read-only buffer and the W_k coefficients (computed in f64 here) in a uniform.
 //!
 //! Following wgpu's `repeated_compute` example, the device, pipeline and buffers are created
-//! once and reused; a call uploads designs and roads, records dispatches of at most
-//! [`STEPS_PER_DISPATCH`] steps each (the state stays on the device between them), copies the
-//! 12 reductions per run to a staging buffer, maps and reads it. Batches larger than the
-//! device's buffer limits are processed in chunks; grids wider than 65 535 workgroups are laid
-//! out in 2-D. Every wait on the device has a timeout, and validation errors are caught with
-//! error scopes.
+//! once and reused; a call uploads the designs (and the roads only when they changed: an
+//! optimisation's generations share one road set), clears the progress counters on the device,
+//! records dispatches of at most [`STEPS_PER_DISPATCH`] steps each (the state stays on the
+//! device between them), and in the last encoder copies each dispatch's partial sums and the
+//! maxima to a staging buffer and resolves the timestamps; one wait, one map, and the host adds
+//! the partial sums in f64. Batches larger than the device's buffer limits are processed in
+//! chunks; grids wider than 65 535 workgroups are laid out in 2-D. Every wait on the device has
+//! a timeout, validation errors are caught with error scopes, and after any failure the
+//! buffers are dropped so that the next call starts clean.
 
 use super::{Batch, Evaluator};
 use crate::error::{Error, Result};
 use crate::metrics::{Metrics, REDUCTION_COUNT};
 use crate::model::PARAM_COUNT;
-use crate::weighting::DeltaBiquad;
+use crate::weighting::{DeltaBiquad, SECTIONS};
 use bytemuck::{Pod, Zeroable};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// Invocations per workgroup.
 pub const WORKGROUP_SIZE: u32 = 64;
-/// f32 words of per-run state kept between dispatches: 16 states, 2 × 8 W_k delays,
-/// 8 sums, 8 compensations, 4 maxima.
-pub const STATE_WORDS: u32 = 52;
+/// Offsets (× runs: the state buffer is structure-of-arrays) of the words each run keeps on
+/// the device between dispatches.
+pub mod words {
+    use crate::model::DOF;
+    use crate::weighting::SECTIONS;
+    /// The 8 position states.
+    pub const POS: u32 = 0;
+    /// The 8 velocities.
+    pub const VEL: u32 = POS + DOF as u32;
+    /// The head's W_k cascade: ξ1, ξ2 per section.
+    pub const WK_HEAD: u32 = VEL + DOF as u32;
+    /// The sprung mass's W_k cascade.
+    pub const WK_SPRUNG: u32 = WK_HEAD + 2 * SECTIONS as u32;
+    /// The 4 running maxima, in [`crate::metrics::r`] order.
+    pub const MAX: u32 = WK_SPRUNG + 2 * SECTIONS as u32;
+}
+/// f32 words of per-run state kept between dispatches: 16 states, 2 × 8 W_k delays, 4 maxima.
+pub const STATE_WORDS: u32 = words::MAX + MAX_COUNT as u32;
+/// Running sums among the reductions (they come first in [`crate::metrics::r`]).
+pub const SUM_COUNT: usize = 8;
+/// Running maxima among the reductions.
+pub const MAX_COUNT: usize = REDUCTION_COUNT - SUM_COUNT;
 /// RK4 steps per dispatch: 1 s of simulated time at dt = 0.5 ms. Short enough that no single
 /// dispatch trips a display driver's watchdog even for 100 000 runs on a small GPU.
 pub const STEPS_PER_DISPATCH: u32 = 2000;
@@ -32,13 +54,64 @@ const DISPATCHES_PER_SUBMIT: usize = 8;
 /// Workgroups per grid dimension allowed by WebGPU.
 const MAX_WORKGROUPS_PER_DIM: u32 = 65_535;
 
-/// The shader source with the Rust-side constants prepended: the one string that feeds both
-/// the pipeline and the naga validation test.
+/// The constants the shader takes from Rust, as WGSL: every index it uses (parameter slots,
+/// body indices, reduction slots, state words, the W_k section count).
+pub fn shader_prelude() -> String {
+    use crate::metrics::r;
+    use crate::model::{body, DOF, PARAM_NAMES};
+    use crate::weighting::SECTIONS;
+    let mut out = String::new();
+    let mut c = |name: &str, value: usize| {
+        out.push_str(&format!("const {name}: u32 = {value}u;\n"));
+    };
+    c("WORKGROUP_SIZE", WORKGROUP_SIZE as usize);
+    c("DOF", DOF);
+    c("SECTIONS", SECTIONS);
+    c("PARAM_COUNT", PARAM_COUNT);
+    for (i, name) in PARAM_NAMES.iter().enumerate() {
+        c(&format!("P_{}", name.to_uppercase()), i);
+    }
+    for (name, value) in [
+        ("B_UNSPRUNG", body::UNSPRUNG),
+        ("B_SPRUNG", body::SPRUNG),
+        ("B_SEAT", body::SEAT),
+        ("B_UPPER_TORSO", body::UPPER_TORSO),
+        ("B_HEAD", body::HEAD),
+        ("SUM_COUNT", SUM_COUNT),
+        ("MAX_COUNT", MAX_COUNT),
+        ("R_SUM_AWH2", r::SUM_AWH2),
+        ("R_SUM_AWH4", r::SUM_AWH4),
+        ("R_SUM_AH2", r::SUM_AH2),
+        ("R_SUM_AUT2", r::SUM_AUT2),
+        ("R_SUM_ASEAT2", r::SUM_ASEAT2),
+        ("R_SUM_SUSP2", r::SUM_SUSP2),
+        ("R_SUM_TYRE2", r::SUM_TYRE2),
+        ("R_SUM_AWS2", r::SUM_AWS2),
+        ("R_MAX_AWH", r::MAX_AWH),
+        ("R_MAX_ASEAT", r::MAX_ASEAT),
+        ("R_MAX_SUSP", r::MAX_SUSP),
+        ("R_MAX_TYRE", r::MAX_TYRE),
+        ("W_POS", words::POS as usize),
+        ("W_VEL", words::VEL as usize),
+        ("W_WK_HEAD", words::WK_HEAD as usize),
+        ("W_WK_SPRUNG", words::WK_SPRUNG as usize),
+        ("W_MAX", words::MAX as usize),
+        ("STATE_WORDS", STATE_WORDS as usize),
+    ] {
+        c(name, value);
+    }
+    out
+}
+
+/// The shader source with [`shader_prelude`] prepended: the one string that feeds both the
+/// pipeline and the naga validation test.
 pub fn shader_source() -> String {
-    format!(
-        "const WORKGROUP_SIZE: u32 = {WORKGROUP_SIZE}u;\nconst PARAM_COUNT: u32 = {PARAM_COUNT}u;\nconst REDUCTION_COUNT: u32 = {REDUCTION_COUNT}u;\nconst STATE_WORDS: u32 = {STATE_WORDS}u;\n{}",
-        include_str!("../../shaders/simulate.wgsl")
-    )
+    format!("{}{}", shader_prelude(), shader_body())
+}
+
+/// `shaders/simulate.wgsl` as written (without the prelude).
+pub fn shader_body() -> &'static str {
+    include_str!("../../shaders/simulate.wgsl")
 }
 
 /// One W_k section in delta form ([`crate::weighting::DeltaBiquad`]) as the shader reads it,
@@ -61,7 +134,7 @@ pub struct GpuBiquad {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct RunConstants {
-    pub wk: [GpuBiquad; 4],
+    pub wk: [GpuBiquad; SECTIONS],
     /// N, samples per run.
     pub steps: u32,
     pub steps_per_dispatch: u32,
@@ -214,6 +287,8 @@ impl Evaluator for MultiGpu {
 /// Device buffers, reused across calls while large enough.
 struct Buffers {
     jobs: u64,
+    /// Dispatch slots of partial sums per run.
+    slots: u64,
     designs: u64,
     scenarios: u64,
     road: u64,
@@ -221,11 +296,15 @@ struct Buffers {
     params: wgpu::Buffer,
     scenario: wgpu::Buffer,
     road_buf: wgpu::Buffer,
-    /// Kept alive with the bind group that uses it.
-    _state: wgpu::Buffer,
+    /// The road set now in `road_buf` (held, so that the identity test cannot be fooled by a
+    /// freed and reused allocation), with each road's first word there.
+    uploaded_roads: Option<(Arc<Vec<crate::road::RoadProfile>>, Vec<u32>)>,
+    state: wgpu::Buffer,
     progress: wgpu::Buffer,
-    reductions: wgpu::Buffer,
+    partials: wgpu::Buffer,
     staging: wgpu::Buffer,
+    /// Timestamp resolve target and its mappable copy (when the adapter has timestamps).
+    timestamps: Option<(wgpu::Buffer, wgpu::Buffer)>,
     bind_group: wgpu::BindGroup,
 }
 
@@ -242,6 +321,8 @@ pub struct GpuEvaluator {
     last_kernel: Mutex<Option<f64>>,
     lost: Arc<Mutex<Option<String>>>,
     tuning: Mutex<Tuning>,
+    /// Road sets uploaded so far (see [`GpuEvaluator::road_uploads`]).
+    road_uploads: std::sync::atomic::AtomicUsize,
 }
 
 /// Overrides of the device-derived layout, so tests can exercise chunking and the 2-D grid
@@ -431,7 +512,14 @@ impl GpuEvaluator {
             last_kernel: Mutex::new(None),
             lost,
             tuning: Mutex::new(Tuning::default()),
+            road_uploads: Default::default(),
         })
+    }
+
+    /// How many times a road set was uploaded: once per distinct set while the buffers last
+    /// (batches made with [`Batch::with_designs`] share theirs).
+    pub fn road_uploads(&self) -> usize {
+        self.road_uploads.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Sets layout overrides (see [`Tuning`]).
@@ -455,13 +543,14 @@ impl GpuEvaluator {
         &self.info
     }
 
-    /// Largest number of runs one chunk may hold under the device's buffer limits.
-    fn max_chunk_jobs(&self) -> u64 {
+    /// Largest number of runs one chunk may hold under the device's buffer limits, with
+    /// `slots` dispatches' partial sums per run.
+    fn max_chunk_jobs(&self, slots: u64) -> u64 {
         let binding = self
             .limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size);
-        let per_job = STATE_WORDS as u64 * 4;
+        let per_job = (STATE_WORDS as u64).max(slots * SUM_COUNT as u64) * 4;
         let device_max = (binding / per_job)
             .max(1)
             .min(MAX_WORKGROUPS_PER_DIM as u64 * MAX_WORKGROUPS_PER_DIM as u64);
@@ -474,12 +563,17 @@ impl GpuEvaluator {
         &self,
         slot: &mut Option<Buffers>,
         jobs: u64,
+        slots: u64,
         designs: u64,
         scenarios: u64,
         road: u64,
     ) {
         if let Some(b) = slot.as_ref() {
-            if b.jobs >= jobs && b.designs >= designs && b.scenarios >= scenarios && b.road >= road
+            if b.jobs >= jobs
+                && b.slots >= slots
+                && b.designs >= designs
+                && b.scenarios >= scenarios
+                && b.road >= road
             {
                 return;
             }
@@ -487,6 +581,7 @@ impl GpuEvaluator {
         let grow = |have: Option<u64>, need: u64| have.map_or(need, |h| h.max(need));
         let old = slot.as_ref();
         let jobs = grow(old.map(|b| b.jobs), jobs);
+        let slots = grow(old.map(|b| b.slots), slots);
         let designs = grow(old.map(|b| b.designs), designs);
         let scenarios = grow(old.map(|b| b.scenarios), scenarios);
         let road = grow(old.map(|b| b.road), road);
@@ -516,18 +611,28 @@ impl GpuEvaluator {
             U::STORAGE | U::COPY_DST,
         );
         let road_buf = buf("road", road * 4, U::STORAGE | U::COPY_DST);
-        let state = buf("state", jobs * STATE_WORDS as u64 * 4, U::STORAGE);
+        let state = buf(
+            "state",
+            jobs * STATE_WORDS as u64 * 4,
+            U::STORAGE | U::COPY_SRC,
+        );
         let progress = buf("progress", jobs * 4, U::STORAGE | U::COPY_DST);
-        let reductions = buf(
-            "reductions",
-            jobs * REDUCTION_COUNT as u64 * 4 + 16,
+        let partials = buf(
+            "partial sums",
+            slots * SUM_COUNT as u64 * jobs * 4,
             U::STORAGE | U::COPY_SRC,
         );
         let staging = buf(
             "staging",
-            jobs * REDUCTION_COUNT as u64 * 4 + 16,
+            (slots * SUM_COUNT as u64 + MAX_COUNT as u64) * jobs * 4,
             U::MAP_READ | U::COPY_DST,
         );
+        let timestamps = self.timestamps.as_ref().map(|_| {
+            (
+                buf("timestamps", 16, U::QUERY_RESOLVE | U::COPY_SRC),
+                buf("timestamps read", 16, U::MAP_READ | U::COPY_DST),
+            )
+        });
         let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("ridepop"),
             layout: &self.layout,
@@ -558,12 +663,13 @@ impl GpuEvaluator {
                 },
                 wgpu::BindGroupEntry {
                     binding: 6,
-                    resource: reductions.as_entire_binding(),
+                    resource: partials.as_entire_binding(),
                 },
             ],
         });
         *slot = Some(Buffers {
             jobs,
+            slots,
             designs,
             scenarios,
             road,
@@ -571,10 +677,12 @@ impl GpuEvaluator {
             params,
             scenario,
             road_buf,
-            _state: state,
+            uploaded_roads: None,
+            state,
             progress,
-            reductions,
+            partials,
             staging,
+            timestamps,
             bind_group,
         });
     }
@@ -595,7 +703,7 @@ impl GpuEvaluator {
             })
             .map_err(|e| {
                 Error::Gpu(format!(
-                    "waiting for {} failed after at most {:.0} s: {e}",
+                    "waiting for {} failed after at most {:.3} s: {e}",
                     self.info.name,
                     timeout.as_secs_f64()
                 ))
@@ -603,16 +711,17 @@ impl GpuEvaluator {
         self.check_lost()
     }
 
-    /// Runs one chunk of `jobs` runs starting at global run `offset`; returns their reductions.
+    /// Runs one chunk of `jobs` runs starting at global run `offset`; returns their
+    /// reductions (sums added over the dispatches in f64) and the kernel time if timed.
     fn run_chunk(
         &self,
         bufs: &Buffers,
         batch: &Batch,
         offset: u64,
         jobs: u64,
-        wk: [GpuBiquad; 4],
+        wk: [GpuBiquad; SECTIONS],
         timeout: Duration,
-    ) -> Result<(Vec<f32>, Option<f64>)> {
+    ) -> Result<(Vec<[f64; REDUCTION_COUNT]>, Option<f64>)> {
         let groups = (jobs as u32).div_ceil(WORKGROUP_SIZE);
         let max_x = self
             .tuning()
@@ -637,12 +746,9 @@ impl GpuEvaluator {
         };
         self.queue
             .write_buffer(&bufs.uniform, 0, bytemuck::bytes_of(&constants));
-        self.queue.write_buffer(
-            &bufs.progress,
-            0,
-            bytemuck::cast_slice(&vec![0u32; jobs as usize]),
-        );
         let dispatches = batch.steps().div_ceil(STEPS_PER_DISPATCH as usize);
+        let sums_bytes = dispatches as u64 * SUM_COUNT as u64 * jobs * 4;
+        let max_bytes = MAX_COUNT as u64 * jobs * 4;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut last = None;
         let mut done = 0;
@@ -652,6 +758,9 @@ impl GpuEvaluator {
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("simulate"),
                 });
+            if done == 0 {
+                encoder.clear_buffer(&bufs.progress, 0, Some(jobs * 4));
+            }
             let count = DISPATCHES_PER_SUBMIT.min(dispatches - done);
             for i in 0..count {
                 let global = done + i;
@@ -674,8 +783,19 @@ impl GpuEvaluator {
             }
             done += count;
             if done == dispatches {
-                let bytes = jobs * REDUCTION_COUNT as u64 * 4;
-                encoder.copy_buffer_to_buffer(&bufs.reductions, 0, &bufs.staging, 0, bytes);
+                // The results and the kernel time, in the same submission as the last pass.
+                encoder.copy_buffer_to_buffer(&bufs.partials, 0, &bufs.staging, 0, sums_bytes);
+                encoder.copy_buffer_to_buffer(
+                    &bufs.state,
+                    words::MAX as u64 * jobs * 4,
+                    &bufs.staging,
+                    sums_bytes,
+                    max_bytes,
+                );
+                if let (Some(qs), Some((resolve, read))) = (&self.timestamps, &bufs.timestamps) {
+                    encoder.resolve_query_set(qs, 0..2, resolve, 0);
+                    encoder.copy_buffer_to_buffer(resolve, 0, read, 0, 16);
+                }
             }
             last = Some(self.queue.submit([encoder.finish()]));
         }
@@ -685,66 +805,61 @@ impl GpuEvaluator {
                 self.info.name
             )));
         }
+        let map = |buffer: &wgpu::Buffer, bytes: u64| {
+            let (tx, rx) = std::sync::mpsc::channel();
+            buffer
+                .slice(0..bytes)
+                .map_async(wgpu::MapMode::Read, move |r| {
+                    let _ = tx.send(r);
+                });
+            rx
+        };
+        let results = map(&bufs.staging, sums_bytes + max_bytes);
+        let ticks = bufs.timestamps.as_ref().map(|(_, read)| map(read, 16));
         self.wait(last.expect("at least one dispatch"), timeout)?;
-        let kernel = self.read_kernel_time()?;
-        let bytes = jobs * REDUCTION_COUNT as u64 * 4;
-        let slice = bufs.staging.slice(0..bytes);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        let index = self.queue.submit([]);
-        self.wait(index, timeout)?;
-        rx.recv_timeout(timeout)
+        results
+            .recv_timeout(timeout)
             .map_err(|_| Error::Gpu("the readback buffer never mapped".into()))?
             .map_err(|e| Error::Gpu(format!("mapping the readback buffer failed: {e}")))?;
-        let data: Vec<f32> = {
-            let view = slice
+        let words: Vec<f32> = {
+            let view = bufs
+                .staging
+                .slice(0..sums_bytes + max_bytes)
                 .get_mapped_range()
                 .map_err(|e| Error::Gpu(format!("reading the readback buffer failed: {e}")))?;
             bytemuck::cast_slice(&view).to_vec()
         };
         bufs.staging.unmap();
-        Ok((data, kernel))
-    }
-
-    fn read_kernel_time(&self) -> Result<Option<f64>> {
-        let Some(qs) = &self.timestamps else {
-            return Ok(None);
+        let kernel = match (ticks, &bufs.timestamps) {
+            (Some(rx), Some((_, read))) => {
+                let t = matches!(rx.recv_timeout(timeout), Ok(Ok(())))
+                    .then(|| read.slice(0..16).get_mapped_range().ok())
+                    .flatten()
+                    .map(|view| bytemuck::cast_slice::<u8, u64>(&view).to_vec());
+                read.unmap();
+                let period_ns = self.queue.get_timestamp_period() as f64;
+                t.and_then(|t| (t[1] > t[0]).then(|| (t[1] - t[0]) as f64 * period_ns * 1e-9))
+            }
+            _ => None,
         };
-        let resolve = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("timestamps"),
-            size: 16,
-            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let read = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("timestamps read"),
-            size: 16,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = self.device.create_command_encoder(&Default::default());
-        encoder.resolve_query_set(qs, 0..2, &resolve, 0);
-        encoder.copy_buffer_to_buffer(&resolve, 0, &read, 0, 16);
-        self.queue.submit([encoder.finish()]);
-        let (tx, rx) = std::sync::mpsc::channel();
-        read.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        let index = self.queue.submit([]);
-        self.wait(index, Duration::from_secs(10))?;
-        let ok = matches!(rx.recv_timeout(Duration::from_secs(10)), Ok(Ok(())));
-        if !ok {
-            return Ok(None);
-        }
-        let ticks: Vec<u64> = match read.slice(..).get_mapped_range() {
-            Ok(view) => bytemuck::cast_slice(&view).to_vec(),
-            Err(_) => return Ok(None),
-        };
-        read.unmap();
-        let period_ns = self.queue.get_timestamp_period() as f64;
-        Ok((ticks[1] > ticks[0]).then(|| (ticks[1] - ticks[0]) as f64 * period_ns * 1e-9))
+        // Partial sums: slot d, sum i, run j at (d·SUM_COUNT + i)·jobs + j; then the maxima.
+        let jobs = jobs as usize;
+        let maxima = &words[dispatches * SUM_COUNT * jobs..];
+        let rows = (0..jobs)
+            .map(|j| {
+                let mut r = [0.0f64; REDUCTION_COUNT];
+                for d in 0..dispatches {
+                    for i in 0..SUM_COUNT {
+                        r[i] += words[(d * SUM_COUNT + i) * jobs + j] as f64;
+                    }
+                }
+                for i in 0..MAX_COUNT {
+                    r[SUM_COUNT + i] = maxima[i * jobs + j] as f64;
+                }
+                r
+            })
+            .collect();
+        Ok((rows, kernel))
     }
 }
 
@@ -770,6 +885,20 @@ impl Evaluator for GpuEvaluator {
         if batch.is_empty() {
             return Ok(Vec::new());
         }
+        let mut slot = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
+        let result = self.evaluate_with(batch, &mut slot);
+        if result.is_err() {
+            // A failed or timed-out call may leave work and mappings in flight on these
+            // buffers: drop them (wgpu frees them once the device is done), so the next call
+            // starts on fresh ones.
+            *slot = None;
+        }
+        result
+    }
+}
+
+impl GpuEvaluator {
+    fn evaluate_with(&self, batch: &Batch, slot: &mut Option<Buffers>) -> Result<Vec<Metrics>> {
         let total = batch.len() as u64;
         if total > u32::MAX as u64 || batch.steps() > (1 << 23) {
             return Err(Error::Invalid(format!("{total} runs × {} steps exceeds the GPU backend's 32-bit indexing; split the batch", batch.steps())));
@@ -786,18 +915,48 @@ impl Evaluator for GpuEvaluator {
                 ..Default::default()
             }
         });
-        // Designs, scenarios and one concatenated road buffer.
         let params: Vec<f32> = batch
             .designs()
             .iter()
             .flat_map(|d| d.values.map(|v| v as f32))
             .collect();
-        let mut road: Vec<f32> = Vec::new();
-        let mut offsets = Vec::new();
-        for r in batch.roads().iter() {
-            offsets.push(road.len() as u32);
-            road.extend(r.z.iter().map(|&z| z as f32));
+        let road_words: u64 = batch.roads().iter().map(|r| r.z.len() as u64).sum();
+        let max_binding = self.limits.max_storage_buffer_binding_size;
+        for (what, bytes) in [
+            ("road profiles", road_words * 4),
+            ("design parameters", params.len() as u64 * 4),
+        ] {
+            if bytes > max_binding {
+                return Err(Error::Gpu(format!("{what} need {bytes} bytes, more than the device's {max_binding}-byte binding limit")));
+            }
         }
+        let slots = batch.steps().div_ceil(STEPS_PER_DISPATCH as usize) as u64;
+        let chunk = self.max_chunk_jobs(slots).min(total);
+        self.ensure_buffers(
+            slot,
+            chunk,
+            slots,
+            batch.designs().len() as u64,
+            batch.scenarios().len() as u64,
+            road_words,
+        );
+        let bufs = slot.as_mut().expect("buffers were just made");
+        // The roads: uploaded only when this batch's set is not the one already there.
+        let fresh = !matches!(&bufs.uploaded_roads, Some((set, _)) if Arc::ptr_eq(set, batch.roads_shared()));
+        if fresh {
+            let mut road: Vec<f32> = Vec::with_capacity(road_words as usize);
+            let mut offsets = Vec::new();
+            for r in batch.roads().iter() {
+                offsets.push(road.len() as u32);
+                road.extend(r.z.iter().map(|&z| z as f32));
+            }
+            self.queue
+                .write_buffer(&bufs.road_buf, 0, bytemuck::cast_slice(&road));
+            bufs.uploaded_roads = Some((Arc::clone(batch.roads_shared()), offsets));
+            self.road_uploads
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        let offsets = &bufs.uploaded_roads.as_ref().expect("uploaded above").1;
         let scenarios: Vec<ScenarioGpu> = (0..batch.scenarios().len())
             .map(|s| {
                 let (adv_hi, adv_lo) = split_advance(batch.half_step_advance(s));
@@ -810,35 +969,15 @@ impl Evaluator for GpuEvaluator {
                 }
             })
             .collect();
-        let max_binding = self.limits.max_storage_buffer_binding_size;
-        for (what, bytes) in [
-            ("road profiles", road.len() as u64 * 4),
-            ("design parameters", params.len() as u64 * 4),
-        ] {
-            if bytes > max_binding {
-                return Err(Error::Gpu(format!("{what} need {bytes} bytes, more than the device's {max_binding}-byte binding limit")));
-            }
-        }
-        let chunk = self.max_chunk_jobs().min(total);
-        let mut slot = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
-        self.ensure_buffers(
-            &mut slot,
-            chunk,
-            batch.designs().len() as u64,
-            scenarios.len() as u64,
-            road.len() as u64,
-        );
-        let bufs = slot.as_ref().expect("buffers were just made");
         self.queue
             .write_buffer(&bufs.params, 0, bytemuck::cast_slice(&params));
         self.queue
             .write_buffer(&bufs.scenario, 0, bytemuck::cast_slice(&scenarios));
-        self.queue
-            .write_buffer(&bufs.road_buf, 0, bytemuck::cast_slice(&road));
         // Generous: 60 s plus 1 µs per 100 run-steps (lavapipe manages ~1e7 run-steps/s).
         let timeout = self.tuning().timeout.unwrap_or_else(|| {
             Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps() as f64 * 1e-6)
         });
+        let bufs = &*bufs;
         let mut out = Vec::with_capacity(total as usize);
         let mut kernel_total = Some(0.0);
         let mut offset = 0;
@@ -846,10 +985,9 @@ impl Evaluator for GpuEvaluator {
             let jobs = chunk.min(total - offset);
             let (red, kernel) = self.run_chunk(bufs, batch, offset, jobs, wk, timeout)?;
             kernel_total = kernel_total.zip(kernel).map(|(a, b)| a + b);
-            for row in red.chunks_exact(REDUCTION_COUNT).take(jobs as usize) {
-                let r: [f64; REDUCTION_COUNT] = std::array::from_fn(|k| row[k] as f64);
+            for r in &red {
                 out.push(Metrics::from_reductions(
-                    &r,
+                    r,
                     batch.steps(),
                     batch.settings().dt,
                     &batch.settings().limits,
