@@ -101,7 +101,8 @@ pub fn flops_per_step(delta: bool) -> f64 {
             &Steps::new(0.5e-3),
             FLUSH_STEPS,
             &mut FlatRoad,
-            |_, _: &Motion<Counted>, _, _, _| {},
+            |_, _: &Motion<Counted>, _, _| {},
+            |_, _| {},
         );
         (FLOPS.with(Cell::get) - before) as f64 / FLUSH_STEPS as f64
     }

@@ -547,10 +547,16 @@ pub trait RoadSource<R> {
 }
 
 /// Integrates `steps` RK4 steps from rest and returns the reductions, in f64 (SPEC §3, §5).
-/// The road is read a chunk of [`FLUSH_STEPS`] steps at a time into a buffer, so the time
-/// loop itself only reads an array it can index without checks. `probe(n, state, k1, a_wh,
-/// road)` sees every sample at t_n before its step (the reference's time series; the
-/// kernels pass a no-op that compiles away).
+///
+/// It works a chunk of [`FLUSH_STEPS`] steps at a time: the road for the chunk is read into a
+/// buffer (so the time loop only indexes an array it can check at compile time), the RK4 loop
+/// stores each step's [`Sample`], and a second loop runs W_k and the reductions over them.
+/// Split so, each loop's values fit the registers better than the two together (W_k's state
+/// and the reductions are off the RK4 critical path anyway).
+///
+/// `at_sample(n, state, k1, road)` sees the sample at t_n before its step and
+/// `at_weighted(n, a_wh)` its weighted head acceleration (the reference's time series; the
+/// kernels pass no-ops that compile away).
 #[inline(always)]
 pub fn run<R: Real, W: Weighting<R>>(
     co: &Coefficients<R>,
@@ -558,23 +564,37 @@ pub fn run<R: Real, W: Weighting<R>>(
     h: &Steps<R>,
     steps: usize,
     road: &mut impl RoadSource<R>,
-    mut probe: impl FnMut(usize, &Motion<R>, &[R; DOF], R, R),
+    mut at_sample: impl FnMut(usize, &Motion<R>, &[R; DOF], R),
+    mut at_weighted: impl FnMut(usize, R),
 ) -> [R::Wide; REDUCTION_COUNT] {
     let mut buf = [R::splat(0.0); 2 * FLUSH_STEPS + 1];
     road.fill(0, &mut buf[..1]);
     let mut s = Motion::at_rest(buf[0]);
+    let zero = R::splat(0.0);
+    let mut samples = [Sample {
+        a_h: zero,
+        a_ut: zero,
+        a_seat: zero,
+        a_s: zero,
+        susp: zero,
+        tyre: zero,
+    }; FLUSH_STEPS];
     let mut red = Reductions::new(w);
     let mut totals = [<R::Wide as Real>::splat(0.0); REDUCTION_COUNT];
     let mut n = 0;
     while n < steps {
         let len = FLUSH_STEPS.min(steps - n);
         road.fill(2 * n, &mut buf[..2 * len + 1]);
-        for j in 0..len {
+        for (j, sample) in samples.iter_mut().enumerate().take(len) {
             let z = [buf[2 * j], buf[2 * j + 1], buf[2 * j + 2]];
             rk4_step(co, &mut s, z, h, |s, a| {
-                let a_wh = red.push(w, &Sample::of(s, a, z[0]));
-                probe(n + j, s, a, a_wh, z[0]);
+                *sample = Sample::of(s, a, z[0]);
+                at_sample(n + j, s, a, z[0]);
             });
+        }
+        for (j, sample) in samples.iter().enumerate().take(len) {
+            let a_wh = red.push(w, sample);
+            at_weighted(n + j, a_wh);
         }
         red.flush(&mut totals);
         n += len;

@@ -2,9 +2,10 @@
 //! register, rayon spreading blocks of runs over the cores. The time loop allocates nothing
 //! and reads the road from a per-chunk buffer.
 //!
-//! Runs are taken scenario by scenario, so a block's lanes almost always share one road: it is
-//! interpolated once per half step for the whole block and broadcast (a block that straddles
-//! two scenarios samples each lane's road).
+//! Runs are taken scenario by scenario, so a block's lanes almost always share one road. Each
+//! scenario's road is sampled at every half step once, up front, for all its designs (up to
+//! 256 MiB of heights; past that each block samples its own, once for its lanes), and
+//! broadcast; a block that straddles two scenarios samples each lane's road.
 //!
 //! Kernels, compiled once each and chosen at run time: AVX-512 + FMA (f64 × 8, f32 × 16),
 //! AVX2 + FMA (f64 × 4, f32 × 8), and a portable build without fused multiply-adds (f64 × 4,
@@ -49,12 +50,21 @@ struct BlockRoads<'a, const L: usize> {
     advance: [f64; L],
     /// Every lane runs the same scenario.
     shared: bool,
+    /// That scenario's heights at every half step, when the batch sampled them up front.
+    sampled: Option<&'a [f64]>,
 }
+
+/// Most bytes of road heights sampled up front for a batch (beyond, blocks sample their own).
+const MAX_SAMPLED_ROAD_BYTES: usize = 256 << 20;
 
 impl<R: Real, const L: usize> RoadSource<R> for BlockRoads<'_, L> {
     #[inline(always)]
     fn fill(&mut self, first: usize, buf: &mut [R]) {
-        if self.shared {
+        if let (true, Some(heights)) = (self.shared, self.sampled) {
+            for (z, &h) in buf.iter_mut().zip(&heights[first..]) {
+                *z = R::splat(h);
+            }
+        } else if self.shared {
             for (j, z) in buf.iter_mut().enumerate() {
                 *z = R::splat(self.roads[0].at_grid((first + j) as f64 * self.advance[0]));
             }
@@ -84,7 +94,8 @@ fn run_block<R: Real, W: Weighting<R>, const L: usize>(
         &Steps::new(dt),
         steps,
         roads,
-        |_, _, _, _, _| {},
+        |_, _, _, _| {},
+        |_, _| {},
     );
     std::array::from_fn(|l| std::array::from_fn(|k| totals[k].lane(l)))
 }
@@ -241,6 +252,20 @@ fn evaluate_blocks<const L: usize>(
     let total = batch.len();
     let advance: Vec<f64> = (0..n_scen).map(|s| batch.half_step_advance(s)).collect();
     let (steps, dt, limits) = (batch.steps(), batch.settings().dt, &batch.settings().limits);
+    // Each scenario's road at every half step, once for all its designs (when it fits).
+    let half_steps = 2 * steps + 1;
+    let sampled: Option<Vec<Vec<f64>>> =
+        (n_scen * half_steps * 8 <= MAX_SAMPLED_ROAD_BYTES).then(|| {
+            (0..n_scen)
+                .into_par_iter()
+                .map(|s| {
+                    let road = batch.road_of(s);
+                    (0..half_steps)
+                        .map(|m| road.at_grid(m as f64 * advance[s]))
+                        .collect()
+                })
+                .collect()
+        });
     let blocks: Vec<Reductions<L>> = (0..total.div_ceil(L))
         .into_par_iter()
         .map(|block| {
@@ -250,6 +275,7 @@ fn evaluate_blocks<const L: usize>(
                 roads: std::array::from_fn(|l| batch.road_of(scenario(l))),
                 advance: std::array::from_fn(|l| advance[scenario(l)]),
                 shared: (0..L).all(|l| scenario(l) == scenario(0)),
+                sampled: sampled.as_ref().map(|v| &v[scenario(0)][..]),
             };
             kernel(Block {
                 designs: std::array::from_fn(|l| &batch.designs()[job(l) % n_designs]),

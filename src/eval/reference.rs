@@ -53,21 +53,32 @@ pub fn simulate_reference(
         road: batch.road_of(scenario),
         advance: batch.half_step_advance(scenario),
     };
+    // Each chunk's rows wait here for their a_wh, which the reductions compute after the
+    // chunk's RK4 steps.
+    let pending = std::cell::RefCell::new(std::collections::VecDeque::<SeriesRow>::new());
+    let want = series.is_some();
     let totals = equations::run(
         &Coefficients::of(&batch.designs()[design]),
         &DirectForm::new(batch.filter()),
         &Steps::new(dt),
         batch.steps(),
         &mut road,
-        |n, state: &State, a, a_wh, z| {
-            if let Some(cb) = series.as_mut() {
-                cb(&SeriesRow {
+        |n, state: &State, a, z| {
+            if want {
+                pending.borrow_mut().push_back(SeriesRow {
                     t: n as f64 * dt,
                     road: z,
                     x: state.displacements(),
                     a: *a,
-                    a_wh,
+                    a_wh: f64::NAN,
                 });
+            }
+        },
+        |_, a_wh| {
+            let next = pending.borrow_mut().pop_front();
+            if let (Some(cb), Some(mut row)) = (series.as_mut(), next) {
+                row.a_wh = a_wh;
+                cb(&row);
             }
         },
     );
