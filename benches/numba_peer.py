@@ -98,7 +98,9 @@ def wk(sos, st, x):
 
 
 @numba.njit(parallel=True)
-def run_all(P, z, adv, dt, steps, sos):
+def run_all(P, z, adv, k, steps, sos):
+    # k = (dt, dt/2, dt/6, 2) in the loop's precision, so f32 arithmetic stays f32.
+    dt, h, sixth, two = k[0], k[1], k[2], k[3]
     n = P.shape[0]
     red = np.zeros((n, 12))
     for d in numba.prange(n):
@@ -119,7 +121,6 @@ def run_all(P, z, adv, dt, steps, sos):
         head = np.zeros((4, 2), dtype=P.dtype)
         sprung = np.zeros((4, 2), dtype=P.dtype)
         r = np.zeros(12)
-        h = dt / 2
         for s in range(steps):
             z0 = road_at(z, (2 * s) * adv)
             zh = road_at(z, (2 * s + 1) * adv)
@@ -166,8 +167,8 @@ def run_all(P, z, adv, dt, steps, sos):
             for i in range(1, 8):
                 q4[i] = sv[i] - sv[i - 1]
             for i in range(8):
-                pos[i] += dt / 6 * (q1[i] + 2 * q2[i] + 2 * q3[i] + q4[i])
-                vel[i] += dt / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+                pos[i] += sixth * (q1[i] + two * q2[i] + two * q3[i] + q4[i])
+                vel[i] += sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i])
         red[d] = r
     return red
 
@@ -217,11 +218,12 @@ def main():
         dtype = np.float64 if a.precision == "f64" else np.float32
         Pn, zn, sos = P.astype(dtype), z.astype(dtype), wk_biquads(1 / dt).astype(dtype)
         adv = speed / 3.6 * dt / (2 * dx)
-        run_all(Pn[:16], zn, adv, dt, 20, sos)  # compile outside the timing
+        k = np.array([dt, dt / 2, dt / 6, 2.0], dtype=dtype)
+        run_all(Pn[:16], zn, adv, k, 20, sos)  # compile outside the timing
         numba_t, ridepop_t = [], []
         for _ in range(a.repeat):  # interleaved, medians
             t = time.perf_counter()
-            red = run_all(Pn, zn, adv, dt, steps, sos)
+            red = run_all(Pn, zn, adv, k, steps, sos)
             numba_t.append(time.perf_counter() - t)
             t = time.perf_counter()
             subprocess.run(cmd, check=True)
