@@ -11,9 +11,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use ridepop::config::Config;
 use ridepop::error::Error;
-use ridepop::eval::{make_evaluator, simulate_reference, Backend};
+use ridepop::eval::{make_evaluator, simulate_reference, Backend, Batch, Evaluator, Scenario};
 use ridepop::metrics::{Metrics, METRIC_NAMES};
-use ridepop::model::PARAM_NAMES;
+use ridepop::model::{Params, PARAM_NAMES};
 use ridepop::optim::directions::Partitions;
 use ridepop::optim::pareto::{hypervolume, igd};
 use ridepop::optim::{mopso, nsga2, nsga3, Control, Evaluation, Front, GenerationStats, Problem};
@@ -22,6 +22,7 @@ use ridepop::problems::suspension::SuspensionProblem;
 use ridepop::problems::TestProblem;
 use ridepop::road::{RoadKind, RoadProfile};
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 
 /// A library error as the Python exception a user expects: OSError for files, else
 /// ValueError, with the CLI's message.
@@ -101,6 +102,53 @@ fn config(
     Ok(cfg)
 }
 
+/// The last call's scenarios with their roads built (a template batch without designs), keyed
+/// by everything that decides the roads: repeated calls on the same scenarios (a pymoo run's
+/// generations) reuse the roads instead of synthesising them again, and a GPU backend keeps
+/// them uploaded.
+static TEMPLATE: Mutex<Option<(String, Batch)>> = Mutex::new(None);
+
+/// What decides a call's roads and settings: the resolved config and scenarios, and for a
+/// road file its size and modification time (so an edited file is read again).
+fn template_key(cfg: &Config, scenarios: &[Scenario]) -> String {
+    let mut key = format!("{cfg:?}|{scenarios:?}");
+    if let (RoadKind::File, Some(file)) = (cfg.road.kind, &cfg.road.file) {
+        if let Ok(meta) = std::fs::metadata(file) {
+            key.push_str(&format!("|{:?}|{}", meta.modified().ok(), meta.len()));
+        }
+    }
+    key
+}
+
+/// The batch of `designs` on `scenarios`, with the roads of the last call when they match.
+fn batch_for(cfg: &Config, designs: Vec<Params>, scenarios: Vec<Scenario>) -> Result<Batch, Error> {
+    let key = template_key(cfg, &scenarios);
+    let mut slot = TEMPLATE.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((k, template)) = slot.as_ref() {
+        if *k == key {
+            return template.with_designs(designs);
+        }
+    }
+    let template = cfg.batch(Vec::new(), scenarios)?;
+    let batch = template.with_designs(designs)?;
+    *slot = Some((key, template));
+    Ok(batch)
+}
+
+/// One evaluator per backend name for the life of the process: a GPU device is opened once,
+/// not on every call.
+static EVALUATORS: Mutex<Vec<(Backend, Arc<dyn Evaluator>)>> = Mutex::new(Vec::new());
+
+fn evaluator_for(kind: Backend) -> PyResult<Arc<dyn Evaluator>> {
+    let mut cache = EVALUATORS.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, e)) = cache.iter().find(|(k, _)| *k == kind) {
+        return Ok(Arc::clone(e));
+    }
+    let e: Arc<dyn Evaluator> = Arc::from(make_evaluator(kind).map_err(py_err)?.evaluator);
+    cache.push((kind, Arc::clone(&e)));
+    Ok(e)
+}
+
 /// Metric rows of every design (columns `names` × rows of `values`) × speed × seed, in the
 /// CLI's row order, as a dict of column name → array (speed_kmh, road_seed, the metrics,
 /// violation, feasible). Parameter columns only; the wrapper carries other columns.
@@ -172,7 +220,7 @@ fn evaluate_columns<'py>(
         designs.push(d);
     }
     let scenarios = cfg.scenario_list();
-    let batch = cfg.batch(designs, scenarios.clone()).map_err(|e| match e {
+    let batch = batch_for(&cfg, designs, scenarios.clone()).map_err(|e| match e {
         Error::Design { row, inner } => {
             PyValueError::new_err(format!("designs row {}: {inner}", row - 1))
         }
@@ -183,12 +231,12 @@ fn evaluate_columns<'py>(
     // chunks of designs with a check for Ctrl-C between them.
     const CHUNK: usize = 4096;
     let metrics = py.detach(|| -> PyResult<Vec<Metrics>> {
-        let selected = make_evaluator(kind).map_err(py_err)?;
+        let evaluator = evaluator_for(kind)?;
         let n = batch.designs().len();
         let mut rows = Vec::with_capacity(batch.len());
         for start in (0..n).step_by(CHUNK) {
             let part = batch.design_range(start..(start + CHUNK).min(n));
-            rows.extend(selected.evaluator.evaluate(&part).map_err(py_err)?);
+            rows.extend(evaluator.evaluate(&part).map_err(py_err)?);
             Python::attach(|py| py.check_signals())?;
         }
         Ok(rows)
@@ -508,7 +556,7 @@ fn optimize<'py>(
     )?;
     let kind = self::backend(backend)?;
     let partitions = parse_partitions(partitions)?;
-    let evaluator = make_evaluator(kind).map_err(py_err)?.evaluator;
+    let evaluator = evaluator_for(kind)?;
     let template = cfg.batch(Vec::new(), cfg.scenario_list()).map_err(py_err)?;
     let mut problem = SuspensionProblem::new(
         cfg.suspension_spec().map_err(py_err)?,

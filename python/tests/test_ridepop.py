@@ -100,7 +100,7 @@ def test_pymoo_nsga2_drives_the_suspension_problem():
 
 
 def test_a_second_thread_runs_while_evaluate_is_in_progress():
-    designs = {"k_s": np.linspace(12000.0, 35000.0, 400)}
+    designs = {"k_s": np.linspace(12000.0, 35000.0, 3000)}
     ticks = []
     done = threading.Event()
 
