@@ -58,13 +58,13 @@ def _list(value: Any, kind: type, name: str) -> list:
 def evaluate(
     designs: Any,
     *,
-    speeds_kmh: Union[float, Sequence[float]] = 80.0,
-    road_seeds: Union[int, Sequence[int]] = 0,
-    road: str = "iso8608",
-    road_class: str = "C",
+    speeds_kmh: Optional[Union[float, Sequence[float]]] = None,
+    road_seeds: Optional[Union[int, Sequence[int]]] = None,
+    road: Optional[str] = None,
+    road_class: Optional[str] = None,
     road_profile: Optional["tuple[np.ndarray, np.ndarray]"] = None,
-    duration: float = 10.0,
-    dt: float = 5e-4,
+    duration: Optional[float] = None,
+    dt: Optional[float] = None,
     linear: bool = False,
     backend: str = "auto",
     config: Optional[Union[str, os.PathLike]] = None,
@@ -75,7 +75,9 @@ def evaluate(
 
     Columns named after parameters (SPEC §1) set them; the rest come from `config` (default:
     the paper's values). Other columns are carried through. `road_profile=(x, z)` (m) drives
-    a measured road. The GIL is released while the batch runs."""
+    a measured road. A scenario keyword left at None takes the config's value, and without a
+    config the paper's: 80 km/h, road seed 0, ISO 8608 class C, 10 s at dt 0.5 ms. The GIL is
+    released while the batch runs."""
     cols = _columns(designs)
     n = len(next(iter(cols.values()))) if cols else 0
     params = {k: v for k, v in cols.items() if k in PARAMETERS}
@@ -87,8 +89,8 @@ def evaluate(
         values = [np.ascontiguousarray(cols[k], dtype=np.float64) for k in names]
     except (TypeError, ValueError) as e:
         raise ValueError(f"designs: a parameter column is not numeric: {e}") from None
-    speeds = _list(speeds_kmh, float, "speeds_kmh")
-    seeds = _list(road_seeds, int, "road_seeds")
+    speeds = None if speeds_kmh is None else _list(speeds_kmh, float, "speeds_kmh")
+    seeds = None if road_seeds is None else _list(road_seeds, int, "road_seeds")
     road_file = None
     tmp = None
     try:
@@ -107,13 +109,14 @@ def evaluate(
             )
         out = _ridepop.evaluate_columns(
             names, values, speeds, seeds, road, road_class, road_file,
-            float(duration), float(dt), bool(linear), backend,
+            None if duration is None else float(duration), None if dt is None else float(dt),
+            bool(linear), backend,
             None if config is None else os.fspath(config),
         )
     finally:
         if tmp is not None:
             os.unlink(tmp.name)
-    per = len(speeds) * len(seeds)
+    per = len(out["speed_kmh"]) // max(n, 1)
     result: "dict[str, np.ndarray]" = {}
     for k, v in cols.items():  # the design's columns, in the order given
         result[k] = np.repeat(np.asarray(v), per)
@@ -126,15 +129,16 @@ def evaluate(
 
 
 def road(
-    road: str = "iso8608",
+    road: Optional[str] = None,
     *,
-    road_class: str = "C",
+    road_class: Optional[str] = None,
     seed: int = 0,
     length: float = 250.0,
     dx: float = 0.005,
     config: Optional[Union[str, os.PathLike]] = None,
 ) -> "tuple[np.ndarray, np.ndarray]":
-    """One road profile `(x, z)` in m, as `ridepop road` exports it."""
+    """One road profile `(x, z)` in m, as `ridepop road` exports it (road and class from
+    `config` when not given; without a config ISO 8608 class C)."""
     return _ridepop.road_profile(
         road, road_class, int(seed), float(length), float(dx),
         None if config is None else os.fspath(config),

@@ -17,16 +17,17 @@ class SuspensionProblem(Problem):
     k_s, c_s, k_c, c_c within Table 3's bounds), with G holding the three constraints as
     g = value / limit - 1 <= 0 (max_a_seat, max_susp, max_tyre). Over several speeds or seeds
     an objective is the mean (a `max_*` metric the worst) and a constraint the worst. A run
-    that blows up is infeasible (G = +inf) with objectives +inf."""
+    that blows up is infeasible (G = +inf) with objectives +inf. Scenario keywords left at
+    None take `config`'s values (without a config the paper's: 10 s, 80 km/h, seed 0)."""
 
     def __init__(
         self,
         *,
         variables: Optional["dict[str, tuple[float, float]]"] = None,
         objectives: Optional[Sequence[str]] = None,
-        duration: float = 10.0,
-        speeds_kmh: Any = 80.0,
-        road_seeds: Any = 0,
+        duration: Optional[float] = None,
+        speeds_kmh: Any = None,
+        road_seeds: Any = None,
         backend: str = "auto",
         config: Optional[str] = None,
         **scenario: Any,
@@ -41,7 +42,6 @@ class SuspensionProblem(Problem):
             duration=duration, speeds_kmh=speeds_kmh, road_seeds=road_seeds,
             backend=backend, config=config, **scenario,
         )
-        self.per_design = np.atleast_1d(speeds_kmh).size * np.atleast_1d(road_seeds).size
         lower = np.array([variables[v][0] for v in self.variables], dtype=float)
         upper = np.array([variables[v][1] for v in self.variables], dtype=float)
         super().__init__(
@@ -51,7 +51,8 @@ class SuspensionProblem(Problem):
 
     def _evaluate(self, x: np.ndarray, out: dict, *args: Any, **kwargs: Any) -> None:
         rows = evaluate({v: x[:, k] for k, v in enumerate(self.variables)}, **self.options)
-        n, s = x.shape[0], self.per_design
+        n = x.shape[0]
+        s = len(rows["speed_kmh"]) // n  # scenarios per design
 
         def per_design(name: str, worst: bool) -> np.ndarray:
             v = np.asarray(rows[name], dtype=float).reshape(n, s)

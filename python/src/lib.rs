@@ -69,34 +69,47 @@ fn backend(name: &str) -> PyResult<Backend> {
     }
 }
 
-/// The config of a call: the file (or the paper's defaults), then the keyword arguments.
+/// The config of a call: the file (or the paper's defaults, `configs/paper.toml`), then the
+/// keyword arguments that were given (`None`: not given, the config's value stands).
 #[allow(clippy::too_many_arguments)]
 fn config(
     config: Option<PathBuf>,
-    road: &str,
-    road_class: &str,
+    road: Option<&str>,
+    road_class: Option<&str>,
     road_file: Option<PathBuf>,
-    duration: f64,
-    dt: f64,
+    duration: Option<f64>,
+    dt: Option<f64>,
     linear: bool,
-    speeds: Vec<f64>,
-    seeds: Vec<u64>,
+    speeds: Option<Vec<f64>>,
+    seeds: Option<Vec<u64>>,
 ) -> PyResult<Config> {
     let mut cfg = match &config {
         Some(p) => Config::load(p).map_err(py_err)?,
         None => Config::default(),
     };
-    cfg.road.kind = road_kind(road)?;
-    cfg.road.class = road_class.to_string();
+    if let Some(road) = road {
+        cfg.road.kind = road_kind(road)?;
+    }
+    if let Some(class) = road_class {
+        cfg.road.class = class.to_string();
+    }
     if let Some(f) = road_file {
         cfg.road.kind = RoadKind::File;
         cfg.road.file = Some(f);
     }
-    cfg.simulation.duration = duration;
-    cfg.simulation.dt = dt;
+    if let Some(duration) = duration {
+        cfg.simulation.duration = duration;
+    }
+    if let Some(dt) = dt {
+        cfg.simulation.dt = dt;
+    }
     cfg.simulation.linear |= linear;
-    cfg.scenarios.speeds_kmh = speeds;
-    cfg.scenarios.road_seeds = seeds;
+    if let Some(speeds) = speeds {
+        cfg.scenarios.speeds_kmh = speeds;
+    }
+    if let Some(seeds) = seeds {
+        cfg.scenarios.road_seeds = seeds;
+    }
     cfg.validate()
         .map_err(|e| PyValueError::new_err(e.to_string().replace("config key", "argument")))?;
     Ok(cfg)
@@ -109,12 +122,15 @@ fn config(
 static TEMPLATE: Mutex<Option<(String, Batch)>> = Mutex::new(None);
 
 /// What decides a call's roads and settings: the resolved config and scenarios, and for a
-/// road file its size and modification time (so an edited file is read again).
+/// road file a hash of its bytes (so an edited file is read again; hashing costs far less
+/// than parsing it).
 fn template_key(cfg: &Config, scenarios: &[Scenario]) -> String {
     let mut key = format!("{cfg:?}|{scenarios:?}");
     if let (RoadKind::File, Some(file)) = (cfg.road.kind, &cfg.road.file) {
-        if let Ok(meta) = std::fs::metadata(file) {
-            key.push_str(&format!("|{:?}|{}", meta.modified().ok(), meta.len()));
+        match std::fs::read(file) {
+            Ok(bytes) => key.push_str(&ridepop::output::shard::inputs_hash(&[&bytes])),
+            // Unreadable: no reuse; building the batch reports the error.
+            Err(_) => key.push_str(&format!("|unreadable {:?}", std::time::Instant::now())),
         }
     }
     key
@@ -159,13 +175,13 @@ fn evaluate_columns<'py>(
     py: Python<'py>,
     names: Vec<String>,
     values: Vec<PyReadonlyArray1<'py, f64>>,
-    speeds: Vec<f64>,
-    seeds: Vec<u64>,
-    road: &str,
-    road_class: &str,
+    speeds: Option<Vec<f64>>,
+    seeds: Option<Vec<u64>>,
+    road: Option<&str>,
+    road_class: Option<&str>,
     road_file: Option<PathBuf>,
-    duration: f64,
-    dt: f64,
+    duration: Option<f64>,
+    dt: Option<f64>,
     linear: bool,
     backend_name: &str,
     config_path: Option<PathBuf>,
@@ -267,8 +283,8 @@ type Profile<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 #[pyo3(signature = (road, road_class, seed, length, dx, config_path))]
 fn road_profile<'py>(
     py: Python<'py>,
-    road: &str,
-    road_class: &str,
+    road: Option<&str>,
+    road_class: Option<&str>,
     seed: u64,
     length: f64,
     dx: f64,
@@ -279,11 +295,11 @@ fn road_profile<'py>(
         road,
         road_class,
         None,
-        10.0,
-        5e-4,
+        None,
+        None,
         false,
-        vec![80.0],
-        vec![seed],
+        None,
+        Some(vec![seed]),
     )?;
     cfg.road.dx = dx;
     let spec = cfg.road_spec().map_err(py_err)?;
@@ -531,7 +547,7 @@ fn problem<'py>(
 /// columns), every metric over the front (mean over scenarios, `max_*` the worst),
 /// violation, feasible, evaluations and history.
 #[pyfunction]
-#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=vec![80.0], road_seeds=vec![0], road="iso8608", road_class="C", duration=10.0, dt=5e-4, linear=false, backend="auto", config=None, partitions=None, archive=100))]
+#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100))]
 #[allow(clippy::too_many_arguments)]
 fn optimize<'py>(
     py: Python<'py>,
@@ -539,12 +555,12 @@ fn optimize<'py>(
     pop: usize,
     generations: usize,
     seed: u64,
-    speeds_kmh: Vec<f64>,
-    road_seeds: Vec<u64>,
-    road: &str,
-    road_class: &str,
-    duration: f64,
-    dt: f64,
+    speeds_kmh: Option<Vec<f64>>,
+    road_seeds: Option<Vec<u64>>,
+    road: Option<&str>,
+    road_class: Option<&str>,
+    duration: Option<f64>,
+    dt: Option<f64>,
     linear: bool,
     backend: &str,
     config: Option<PathBuf>,
@@ -606,17 +622,17 @@ fn optimize<'py>(
 /// `ridepop simulate --series`: one design's time series on one scenario (arrays t, road,
 /// x_us … x_h, a_us … a_h, a_wh) and its metrics.
 #[pyfunction]
-#[pyo3(signature = (design, *, speed_kmh=80.0, road_seed=0, road="iso8608", road_class="C", duration=10.0, dt=5e-4, linear=false, config=None))]
+#[pyo3(signature = (design, *, speed_kmh=None, road_seed=None, road=None, road_class=None, duration=None, dt=None, linear=false, config=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
     design: std::collections::HashMap<String, f64>,
-    speed_kmh: f64,
-    road_seed: u64,
-    road: &str,
-    road_class: &str,
-    duration: f64,
-    dt: f64,
+    speed_kmh: Option<f64>,
+    road_seed: Option<u64>,
+    road: Option<&str>,
+    road_class: Option<&str>,
+    duration: Option<f64>,
+    dt: Option<f64>,
     linear: bool,
     config: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -628,8 +644,8 @@ fn simulate<'py>(
         duration,
         dt,
         linear,
-        vec![speed_kmh],
-        vec![road_seed],
+        speed_kmh.map(|v| vec![v]),
+        road_seed.map(|v| vec![v]),
     )?;
     let mut d = cfg.base_design();
     for (name, v) in &design {

@@ -71,6 +71,31 @@ def test_a_measured_road_profile_drives_the_runs():
     assert np.allclose(a["a_wh"], b["a_wh"], rtol=1e-12)
 
 
+def test_a_config_sets_what_the_keywords_leave_out(tmp_path):
+    config = tmp_path / "c.toml"
+    config.write_text('[scenarios]\nspeeds_kmh = [50.0, 90.0]\n[simulation]\nduration = 0.5\n')
+    from_config = ridepop.evaluate({"k_s": [20000.0]}, config=config, backend="cpu")
+    assert from_config["speed_kmh"].tolist() == [50.0, 90.0]
+    spelled = ridepop.evaluate({"k_s": [20000.0]}, speeds_kmh=[50.0, 90.0], duration=0.5, backend="cpu")
+    assert np.array_equal(from_config["a_wh"], spelled["a_wh"])
+    # A keyword overrides the config.
+    one = ridepop.evaluate({"k_s": [20000.0]}, config=config, speeds_kmh=70.0, backend="cpu")
+    assert one["speed_kmh"].tolist() == [70.0]
+
+
+def test_an_edited_road_file_is_read_again(tmp_path):
+    # Repeated calls reuse their roads; a road file rewritten in place must not be served stale.
+    road = tmp_path / "road.csv"
+    config = tmp_path / "c.toml"
+    config.write_text(f'[road]\nkind = "file"\nfile = "{road}"\n')
+    x, bump = ridepop.road("bump", length=50.0)
+    results = []
+    for z in (bump, 2.0 * bump, bump):
+        road.write_text("x,z\n" + "".join(f"{a!r},{b!r}\n" for a, b in zip(x.tolist(), z.tolist())))
+        results.append(ridepop.evaluate({"k_s": [20000.0]}, config=config, duration=1.0, backend="cpu")["a_wh"][0])
+    assert results[1] != results[0] and results[2] == results[0], results
+
+
 def test_refused_values_raise_naming_the_column():
     with pytest.raises(ValueError, match=r"column `k_s`.*physical range"):
         ridepop.evaluate({"k_s": [1e150]}, backend="cpu")
