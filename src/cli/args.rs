@@ -37,7 +37,7 @@ macro_rules! value_enum {
 value_enum! {
     /// `--backend`.
     BackendArg => Backend {
-        /// The multithreaded f64 CPU backend.
+        /// The multithreaded CPU backend (f64; f32 with --precision f32).
         Cpu,
         /// A GPU adapter through wgpu (fails if none is usable).
         Gpu,
