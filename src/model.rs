@@ -383,7 +383,7 @@ const RK4_HALF_DISC_RADIUS: f64 = 2.6;
 /// and `κ = y*K̃y` (`C̃ = M^-½·C·M^-½`, likewise K̃), real numbers within the eigenvalue ranges
 /// of C̃ and K̃, which Gershgorin's discs bound. A complex root then has `|λ|² = κ ≤ k_hi`; a
 /// real root with Re λ ≤ 0 has `|λ| ≤ (c_hi + √(c_hi² + 4·k_neg))/2`. When the larger of the
-/// two, times dt, is within [`RK4_HALF_DISC_RADIUS`], every mode with Re λ ≤ 0 is stable.
+/// two, times dt, is within `RK4_HALF_DISC_RADIUS` (2.6), every mode with Re λ ≤ 0 is stable.
 /// Otherwise (a step near the limit, or a design far from physical) the exact check decides.
 pub fn certainly_stable(params: &Params, dt: f64, max_tyre: f64, max_susp: f64) -> bool {
     let v = &params.values;
