@@ -72,30 +72,40 @@ fn lexicographic(a: &[f64], b: &[f64]) -> Ordering {
 }
 
 /// Non-dominated fronts of `idx` by plain Pareto dominance of the objectives.
-pub fn objective_fronts(pop: &[Evaluation], mut idx: Vec<usize>) -> Vec<Vec<usize>> {
+pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>) -> Vec<Vec<usize>> {
+    use rayon::prelude::*;
     if idx.is_empty() {
         return Vec::new();
     }
     let m = pop[idx[0]].objectives.len();
-    idx.sort_by(|&a, &b| lexicographic(&pop[a].objectives, &pop[b].objectives));
+    // The objectives copied once into one contiguous matrix (-0.0 made 0.0, as `<=` in
+    // dominance has it): every later pass reads rows in order instead of chasing each
+    // solution's own allocation, a cache miss per comparison at 10⁵ solutions.
+    let flat: Vec<f64> = idx
+        .iter()
+        .flat_map(|&i| pop[i].objectives.iter().map(|v| v + 0.0))
+        .collect();
+    let row = |r: u32| &flat[r as usize * m..(r as usize + 1) * m];
+    let mut perm: Vec<u32> = (0..idx.len() as u32).collect();
+    // Stable: identical vectors keep their order in `idx`.
+    perm.par_sort_by(|&a, &b| lexicographic(row(a), row(b)));
+    let sorted: Vec<f64> = perm.iter().flat_map(|&r| row(r).iter().copied()).collect();
+    let ids: Vec<usize> = perm.iter().map(|&r| idx[r as usize]).collect();
     if m <= 2 {
-        sweep_2d(pop, &idx)
+        sweep_2d(&sorted, m, &ids)
     } else {
-        bitset_fronts(pop, &idx, m)
+        bitset_fronts(&sorted, m, &ids)
     }
 }
 
-/// Two objectives, `idx` in lexicographic order: front k dominates p iff its last member q
-/// (the smallest f2 so far) has q.f2 < p.f2, or q.f2 == p.f2 with q.f1 < p.f1.
-fn sweep_2d(pop: &[Evaluation], idx: &[usize]) -> Vec<Vec<usize>> {
+/// Two objectives, rows of `obj` (`m` wide, solution `ids[r]`) in lexicographic order: front k
+/// dominates p iff its last member q (the smallest f2 so far) has q.f2 < p.f2, or q.f2 == p.f2
+/// with q.f1 < p.f1.
+fn sweep_2d(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
     let mut fronts: Vec<Vec<usize>> = Vec::new();
     let mut last: Vec<[f64; 2]> = Vec::new();
-    let at = |i: usize| {
-        let o = &pop[i].objectives;
-        [o[0], if o.len() > 1 { o[1] } else { 0.0 }]
-    };
-    for &i in idx {
-        let p = at(i);
+    for (r, &i) in ids.iter().enumerate() {
+        let p = [obj[r * m], if m > 1 { obj[r * m + 1] } else { 0.0 }];
         let dominated_by = |q: &[f64; 2]| q[1] < p[1] || (q[1] == p[1] && q[0] < p[0]);
         // First front whose last member does not dominate p.
         let k = last.partition_point(dominated_by);
@@ -110,13 +120,107 @@ fn sweep_2d(pop: &[Evaluation], idx: &[usize]) -> Vec<Vec<usize>> {
     fronts
 }
 
+/// A u64 that orders as `f64::total_cmp` does.
+fn total_order_key(v: f64) -> u64 {
+    let b = v.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | (1 << 63)
+    }
+}
+
 /// Bits per word of the dominator sets.
 const WORD: usize = 64;
 
+/// The two word loops the bit-set sort spends its time in, compiled for the widest vector
+/// unit this CPU has (the library's baseline build uses 128-bit SSE2 only).
+struct WordOps {
+    /// `a[i] &= b[i]` over the shorter length.
+    and_into: fn(&mut [u64], &[u64]),
+    /// Whether `a[i] & b[i] != 0` for some i.
+    intersects: fn(&[u64], &[u64]) -> bool,
+}
+
+#[inline(always)]
+fn and_into_generic(a: &mut [u64], b: &[u64]) {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x &= *y;
+    }
+}
+
+#[inline(always)]
+fn intersects_generic(a: &[u64], b: &[u64]) -> bool {
+    // In blocks of 8 words, so that the test vectorises and still stops early.
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        if x.iter().zip(y).fold(0, |acc, (p, q)| acc | (p & q)) != 0 {
+            return true;
+        }
+    }
+    ca.remainder()
+        .iter()
+        .zip(cb.remainder())
+        .any(|(p, q)| p & q != 0)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod wide_words {
+    #[target_feature(enable = "avx512f,avx512bw,avx2")]
+    pub unsafe fn and_into_avx512(a: &mut [u64], b: &[u64]) {
+        super::and_into_generic(a, b)
+    }
+    #[target_feature(enable = "avx512f,avx512bw,avx2")]
+    pub unsafe fn intersects_avx512(a: &[u64], b: &[u64]) -> bool {
+        super::intersects_generic(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn and_into_avx2(a: &mut [u64], b: &[u64]) {
+        super::and_into_generic(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn intersects_avx2(a: &[u64], b: &[u64]) -> bool {
+        super::intersects_generic(a, b)
+    }
+}
+
+static WORDS: std::sync::LazyLock<WordOps> = std::sync::LazyLock::new(|| {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use wide_words::*;
+        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512bw") {
+            // SAFETY: the features were just detected.
+            return WordOps {
+                and_into: |a, b| unsafe { and_into_avx512(a, b) },
+                intersects: |a, b| unsafe { intersects_avx512(a, b) },
+            };
+        }
+        if is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return WordOps {
+                and_into: |a, b| unsafe { and_into_avx2(a, b) },
+                intersects: |a, b| unsafe { intersects_avx2(a, b) },
+            };
+        }
+    }
+    WordOps {
+        and_into: and_into_generic,
+        intersects: intersects_generic,
+    }
+});
+
 /// Dominator sets of `b` consecutive solutions (in lexicographic order) at a time: `b·N/64`
-/// words, so memory stays O(N) however large N grows.
+/// words (half that on average: only earlier solutions can dominate), so memory stays O(N)
+/// however large N grows. About 16 MB of sets per batch: small enough that the AND passes
+/// run from cache rather than memory, large enough that each batch's prefix sweeps (O(N) per
+/// objective) stay cheap. Measured on 200 000 suspension candidates: 4 096 (the old cap) 3.6 s
+/// a sort pair, 1 024 3.1 s, 512 3.4 s.
 fn batch_size(n: usize) -> usize {
-    (n / 32).clamp(256, 4096)
+    const BUDGET_BYTES: usize = 16 << 20;
+    (BUDGET_BYTES * 16 / n.max(1)).clamp(256, 4096)
 }
 
 /// Word-parallel sort for three or more objectives, `idx` in lexicographic order. Solutions
@@ -127,14 +231,14 @@ fn batch_size(n: usize) -> usize {
 /// lexicographic order, p joins the first front with no member in `D(p)` (binary search, as
 /// in ENS-BS: a dominator in front k+1 implies one in front k). O(M·N²/64) word operations,
 /// in parallel over batches; identical vectors share a front.
-fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>> {
+fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
-    let n = idx.len();
-    let obj = |pos: usize, k: usize| pop[idx[pos]].objectives[k] + 0.0;
+    let n = ids.len();
+    let row = |pos: usize| &obj[pos * m..(pos + 1) * m];
     // First lexicographic position of each solution's group of identical vectors.
     let mut same_start = vec![0usize; n];
     for pos in 1..n {
-        let same = pop[idx[pos]].objectives == pop[idx[pos - 1]].objectives;
+        let same = row(pos) == row(pos - 1);
         same_start[pos] = if same { same_start[pos - 1] } else { pos };
     }
     // Per objective k ≥ 1: positions sorted by objective k, and for each position the index
@@ -142,23 +246,24 @@ fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>>
     let orders: Vec<(Vec<u32>, Vec<u32>)> = (1..m)
         .into_par_iter()
         .map(|k| {
-            let mut order: Vec<u32> = (0..n as u32).collect();
-            order.sort_by(|&a, &b| obj(a as usize, k).total_cmp(&obj(b as usize, k)));
+            let mut keyed: Vec<(u64, u32)> = (0..n)
+                .map(|pos| (total_order_key(obj[pos * m + k]), pos as u32))
+                .collect();
+            keyed.sort_unstable();
             let mut end = vec![0u32; n];
             let mut t = n;
             while t > 0 {
                 let last = t - 1;
-                let v = obj(order[last] as usize, k);
                 let mut first = last;
-                while first > 0 && obj(order[first - 1] as usize, k).total_cmp(&v).is_eq() {
+                while first > 0 && keyed[first - 1].0 == keyed[last].0 {
                     first -= 1;
                 }
-                for &p in &order[first..=last] {
+                for &(_, p) in &keyed[first..=last] {
                     end[p as usize] = last as u32;
                 }
                 t = first;
             }
-            (order, end)
+            (keyed.into_iter().map(|(_, p)| p).collect(), end)
         })
         .collect();
     let b = batch_size(n);
@@ -180,10 +285,7 @@ fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>>
                 let d = &dom[pos - s];
                 let hits = |k: usize| {
                     let from = first_word[k].min(d.len());
-                    d[from..]
-                        .iter()
-                        .zip(&members[k][from..])
-                        .any(|(a, b)| a & b != 0)
+                    (WORDS.intersects)(&d[from..], &members[k][from..])
                 };
                 // First front none of whose members is in D(pos).
                 let (mut lo, mut hi) = (0, fronts.len());
@@ -200,7 +302,7 @@ fn bitset_fronts(pop: &[Evaluation], idx: &[usize], m: usize) -> Vec<Vec<usize>>
                     members.push(vec![0; words_all]);
                     first_word.push(pos / WORD);
                 }
-                fronts[lo].push(idx[pos]);
+                fronts[lo].push(ids[pos]);
                 members[lo][pos / WORD] |= 1 << (pos % WORD);
             }
         }
@@ -245,9 +347,7 @@ fn batch_dominators(
                 }
                 t += 1;
             }
-            for (a, w) in dom[p - s].iter_mut().zip(&prefix) {
-                *a &= *w;
-            }
+            (WORDS.and_into)(&mut dom[p - s], &prefix);
         }
     }
     dom
