@@ -216,11 +216,12 @@ static WORDS: std::sync::LazyLock<WordOps> = std::sync::LazyLock::new(|| {
 /// words (half that on average: only earlier solutions can dominate), so memory stays O(N)
 /// however large N grows. About 16 MB of sets per batch: small enough that the AND passes
 /// run from cache rather than memory, large enough that each batch's prefix sweeps (O(N) per
-/// objective) stay cheap. Measured on 200 000 suspension candidates: 4 096 (the old cap) 3.6 s
-/// a sort pair, 1 024 3.1 s, 512 3.4 s.
+/// objective) stay cheap; and at least four batches. Measured on 200 000 suspension
+/// candidates (two sorts): 4 096 rows a batch (the old cap) 3.6 s, 1 024 3.1 s, 512 3.4 s.
 fn batch_size(n: usize) -> usize {
     const BUDGET_BYTES: usize = 16 << 20;
-    (BUDGET_BYTES * 16 / n.max(1)).clamp(256, 4096)
+    // At least four batches, so that the cores share the work.
+    (BUDGET_BYTES * 16 / n.max(1)).min(n / 4).clamp(256, 4096)
 }
 
 /// Word-parallel sort for three or more objectives, `idx` in lexicographic order. Solutions
