@@ -1,6 +1,6 @@
 //! ridepop evaluates thousands of quarter-car suspension + seat + driver designs at once, on
 //! the GPU (WGSL through wgpu) or a multithreaded f64 CPU backend that gives the same
-//! numbers, and optimises them with NSGA-II and MOPSO-CD.
+//! numbers, and optimises them with NSGA-II, NSGA-III and MOPSO-CD.
 //!
 //! ```
 //! use ridepop::eval::{cpu::CpuEvaluator, Batch, Evaluator, RunSettings, Scenario};
