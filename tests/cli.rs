@@ -909,3 +909,47 @@ fn a_sharded_sweep_merges_into_the_single_process_output() {
         .success();
     assert_eq!(fs::read(&full).unwrap(), fs::read(&merged).unwrap());
 }
+
+/// `--precision`: f32 runs on the CPU and differs from f64 only within the GPU's tolerance;
+/// an explicit f64 keeps `auto` on the CPU and is refused for `gpu`.
+#[test]
+fn precision_picks_the_cpu_number_type() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s,c_c\n20000,300\n30000,900\n");
+    let run = |extra: &[&str]| {
+        let out = dir.path().join("r.csv");
+        let mut c = ridepop();
+        c.args(["evaluate", "--designs"])
+            .arg(&designs)
+            .args(["--duration", "1", "--quiet", "--out"])
+            .arg(&out)
+            .args(extra);
+        let assert = c.assert().success();
+        let stderr = String::from_utf8_lossy(&assert.get_output().stderr).to_string();
+        let text = fs::read_to_string(&out).unwrap();
+        let a_wh: Vec<f64> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(5).unwrap().parse().unwrap())
+            .collect();
+        (a_wh, stderr)
+    };
+    let (f64_rows, _) = run(&["--backend", "cpu"]);
+    let (f32_rows, _) = run(&["--backend", "cpu", "--precision", "f32"]);
+    for (a, b) in f32_rows.iter().zip(&f64_rows) {
+        assert!(a != b && ((a - b) / b).abs() < 1e-3, "{a} vs {b}");
+    }
+    let (auto_rows, stderr) = run(&["--backend", "auto", "--precision", "f64"]);
+    assert_eq!(auto_rows, f64_rows);
+    assert!(
+        stderr.contains("backend: CPU, because f64 precision"),
+        "{stderr}"
+    );
+    ridepop()
+        .args(["evaluate", "--designs"])
+        .arg(&designs)
+        .args(["--backend", "gpu", "--precision", "f64", "--duration", "1"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("computes in f32"));
+}

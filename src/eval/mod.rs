@@ -106,7 +106,9 @@ pub fn make_evaluator(backend: Backend) -> Result<Selected> {
 }
 
 /// As [`make_evaluator`]; a GPU backend uses every adapter of the best kind (or the ones
-/// `devices` names), splitting each batch across them when there are several.
+/// `devices` names), splitting each batch across them when there are several. `precision`
+/// is the CPU backend's number type (default f64); asking for f64 explicitly makes `auto`
+/// choose the CPU and `gpu` an error, since the GPU computes in f32.
 pub fn make_evaluator_on(
     backend: Backend,
     devices: Option<&[usize]>,
@@ -114,7 +116,7 @@ pub fn make_evaluator_on(
 ) -> Result<Selected> {
     if backend == Backend::Gpu && precision == Some(cpu::Precision::F64) {
         return Err(crate::error::Error::Invalid(
-            "--precision f64 is a CPU backend setting: the GPU backend computes in f32 (with f64 totals); use --backend cpu for f64".into(),
+            "f64 precision is a CPU backend setting: the GPU backend computes in f32 (with f64 totals); choose the CPU backend for f64".into(),
         ));
     }
     let cpu = || cpu::CpuEvaluator::with_precision(precision.unwrap_or_default());
@@ -129,6 +131,11 @@ pub fn make_evaluator_on(
     let (evaluator, choice): (Box<dyn Evaluator>, _) = match backend {
         Backend::Cpu => (Box::new(cpu()), None),
         Backend::Gpu => (gpus(true)?, None),
+        // An explicit f64 is a CPU-only number type: auto honours it rather than running f32.
+        Backend::Auto if precision == Some(cpu::Precision::F64) => (
+            Box::new(cpu()),
+            Some("backend: CPU, because f64 precision was asked for and the GPU backend computes in f32".to_string()),
+        ),
         Backend::Auto => match gpus(false) {
             Ok(g) => {
                 let why = format!(
