@@ -69,6 +69,7 @@ def evaluate(
     backend: str = "auto",
     config: Optional[Union[str, os.PathLike]] = None,
     as_frame: bool = False,
+    precision: Optional[str] = None,
 ) -> Any:
     """Every design x speed x seed, one row each, in `ridepop evaluate`'s column and row order:
     the design's columns, speed_kmh, road_seed, the 12 metrics, violation, feasible.
@@ -76,8 +77,10 @@ def evaluate(
     Columns named after parameters (SPEC §1) set them; the rest come from `config` (default:
     the paper's values). Other columns are carried through. `road_profile=(x, z)` (m) drives
     a measured road. A scenario keyword left at None takes the config's value, and without a
-    config the paper's: 80 km/h, road seed 0, ISO 8608 class C, 10 s at dt 0.5 ms. The GIL is
-    released while the batch runs."""
+    config the paper's: 80 km/h, road seed 0, ISO 8608 class C, 10 s at dt 0.5 ms.
+    `precision="f32"` runs the CPU backend in f32 (twice the SIMD lanes, the GPU's accuracy);
+    "f64" (the CPU default) keeps `backend="auto"` on the CPU. The GIL is released while the
+    batch runs."""
     cols = _columns(designs)
     n = len(next(iter(cols.values()))) if cols else 0
     params = {k: v for k, v in cols.items() if k in PARAMETERS}
@@ -111,7 +114,7 @@ def evaluate(
             names, values, speeds, seeds, road, road_class, road_file,
             None if duration is None else float(duration), None if dt is None else float(dt),
             bool(linear), backend,
-            None if config is None else os.fspath(config),
+            None if config is None else os.fspath(config), precision,
         )
     finally:
         if tmp is not None:

@@ -21,6 +21,7 @@ def evaluate(
     backend: str = ...,
     config: Optional[Union[str, os.PathLike[str]]] = ...,
     as_frame: bool = ...,
+    precision: Optional[str] = ...,
 ) -> Any: ...
 def road(
     road: Optional[str] = ...,
@@ -61,6 +62,7 @@ def optimize(
     config: Optional[str] = ...,
     partitions: Optional[Sequence[int]] = ...,
     archive: int = ...,
+    precision: Optional[str] = ...,
 ) -> dict[str, Any]: ...
 def problem(
     name: str,

@@ -11,7 +11,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use ridepop::config::Config;
 use ridepop::error::Error;
-use ridepop::eval::{make_evaluator, simulate_reference, Backend, Batch, Evaluator, Scenario};
+use ridepop::eval::cpu::Precision;
+use ridepop::eval::{make_evaluator_on, simulate_reference, Backend, Batch, Evaluator, Scenario};
 use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::model::{Params, PARAM_NAMES};
 use ridepop::optim::directions::Partitions;
@@ -151,17 +152,33 @@ fn batch_for(cfg: &Config, designs: Vec<Params>, scenarios: Vec<Scenario>) -> Re
     Ok(batch)
 }
 
-/// One evaluator per backend name for the life of the process: a GPU device is opened once,
-/// not on every call.
-static EVALUATORS: Mutex<Vec<(Backend, Arc<dyn Evaluator>)>> = Mutex::new(Vec::new());
+/// One evaluator per backend and precision for the life of the process: a GPU device is
+/// opened once, not on every call.
+type EvaluatorKey = (Backend, Option<Precision>);
+static EVALUATORS: Mutex<Vec<(EvaluatorKey, Arc<dyn Evaluator>)>> = Mutex::new(Vec::new());
 
-fn evaluator_for(kind: Backend) -> PyResult<Arc<dyn Evaluator>> {
+fn evaluator_for(kind: Backend, precision: Option<&str>) -> PyResult<Arc<dyn Evaluator>> {
+    let precision = match precision {
+        None => None,
+        Some("f64") => Some(Precision::F64),
+        Some("f32") => Some(Precision::F32),
+        Some(other) => {
+            return Err(PyValueError::new_err(format!(
+                "precision = {other:?} is not valid: expected \"f64\" or \"f32\""
+            )))
+        }
+    };
+    let key = (kind, precision);
     let mut cache = EVALUATORS.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some((_, e)) = cache.iter().find(|(k, _)| *k == kind) {
+    if let Some((_, e)) = cache.iter().find(|(k, _)| *k == key) {
         return Ok(Arc::clone(e));
     }
-    let e: Arc<dyn Evaluator> = Arc::from(make_evaluator(kind).map_err(py_err)?.evaluator);
-    cache.push((kind, Arc::clone(&e)));
+    let e: Arc<dyn Evaluator> = Arc::from(
+        make_evaluator_on(kind, None, precision)
+            .map_err(py_err)?
+            .evaluator,
+    );
+    cache.push((key, Arc::clone(&e)));
     Ok(e)
 }
 
@@ -169,7 +186,7 @@ fn evaluator_for(kind: Backend) -> PyResult<Arc<dyn Evaluator>> {
 /// CLI's row order, as a dict of column name → array (speed_kmh, road_seed, the metrics,
 /// violation, feasible). Parameter columns only; the wrapper carries other columns.
 #[pyfunction]
-#[pyo3(signature = (names, values, speeds, seeds, road, road_class, road_file, duration, dt, linear, backend_name, config_path))]
+#[pyo3(signature = (names, values, speeds, seeds, road, road_class, road_file, duration, dt, linear, backend_name, config_path, precision=None))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate_columns<'py>(
     py: Python<'py>,
@@ -185,6 +202,7 @@ fn evaluate_columns<'py>(
     linear: bool,
     backend_name: &str,
     config_path: Option<PathBuf>,
+    precision: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = config(
         config_path,
@@ -247,7 +265,7 @@ fn evaluate_columns<'py>(
     // chunks of designs with a check for Ctrl-C between them.
     const CHUNK: usize = 4096;
     let metrics = py.detach(|| -> PyResult<Vec<Metrics>> {
-        let evaluator = evaluator_for(kind)?;
+        let evaluator = evaluator_for(kind, precision)?;
         let n = batch.designs().len();
         let mut rows = Vec::with_capacity(batch.len());
         for start in (0..n).step_by(CHUNK) {
@@ -547,7 +565,7 @@ fn problem<'py>(
 /// columns), every metric over the front (mean over scenarios, `max_*` the worst),
 /// violation, feasible, evaluations and history.
 #[pyfunction]
-#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100))]
+#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, precision=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize<'py>(
     py: Python<'py>,
@@ -566,13 +584,14 @@ fn optimize<'py>(
     config: Option<PathBuf>,
     partitions: Option<Vec<usize>>,
     archive: usize,
+    precision: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = self::config(
         config, road, road_class, None, duration, dt, linear, speeds_kmh, road_seeds,
     )?;
     let kind = self::backend(backend)?;
     let partitions = parse_partitions(partitions)?;
-    let evaluator = evaluator_for(kind)?;
+    let evaluator = evaluator_for(kind, precision)?;
     let template = cfg.batch(Vec::new(), cfg.scenario_list()).map_err(py_err)?;
     let mut problem = SuspensionProblem::new(
         cfg.suspension_spec().map_err(py_err)?,

@@ -83,6 +83,16 @@ def test_a_config_sets_what_the_keywords_leave_out(tmp_path):
     assert one["speed_kmh"].tolist() == [70.0]
 
 
+def test_precision_f32_is_close_to_f64_and_a_bad_value_is_refused():
+    designs = {"k_s": [15000.0, 30000.0], "c_c": [200.0, 1200.0]}
+    f64 = ridepop.evaluate(designs, duration=1.0, backend="cpu")
+    f32 = ridepop.evaluate(designs, duration=1.0, backend="cpu", precision="f32")
+    assert not np.array_equal(f32["a_wh"], f64["a_wh"])
+    assert np.allclose(f32["a_wh"], f64["a_wh"], rtol=1e-3)
+    with pytest.raises(ValueError, match=r"precision = \"f16\".*\"f32\""):
+        ridepop.evaluate(designs, duration=1.0, backend="cpu", precision="f16")
+
+
 def test_an_edited_road_file_is_read_again(tmp_path):
     # Repeated calls reuse their roads; a road file rewritten in place must not be served stale.
     road = tmp_path / "road.csv"
