@@ -4,10 +4,12 @@
 
 use rand::{Rng, SeedableRng};
 use ridepop::eval::{cpu::CpuEvaluator, gpu, Batch, Evaluator, RunSettings, Scenario};
-use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::model::{p, Params, MASS_INDEX, PARAM_COUNT};
 use ridepop::road::RoadSpec;
 use std::sync::OnceLock;
+
+mod common;
+use common::assert_parity;
 
 /// The shared GPU evaluator (CPU-type adapters allowed: lavapipe is the CI GPU), or `None`
 /// outside CI when there is no adapter.
@@ -34,46 +36,6 @@ fn gpu() -> Option<&'static gpu::GpuEvaluator> {
 fn private_gpu() -> Option<gpu::GpuEvaluator> {
     gpu()?;
     Some(gpu::GpuEvaluator::new(true).expect("the adapter that opened once opens again"))
-}
-
-/// Relative tolerances (issue #3): RMS/VDV-type metrics 1e-3, max-type metrics 1e-2.
-fn tolerance(name: &str) -> f64 {
-    if name.starts_with("max_") || name == "cf" {
-        1e-2
-    } else {
-        1e-3
-    }
-}
-
-fn assert_parity(batch: &Batch, gpu_rows: &[Metrics], cpu_rows: &[Metrics], what: &str) {
-    let mut worst = vec![0.0f64; METRIC_NAMES.len()];
-    for (row, (g, c)) in gpu_rows.iter().zip(cpu_rows).enumerate() {
-        // Feasibility may only differ for a run that sits on a constraint limit.
-        assert!(
-            g.feasible == c.feasible || g.violation.max(c.violation) < 1e-2,
-            "{what} row {row}: feasible {} (violation {}) vs {} ({})",
-            g.feasible,
-            g.violation,
-            c.feasible,
-            c.violation
-        );
-        for (k, name) in METRIC_NAMES.iter().enumerate() {
-            let (a, b) = (g.values[k], c.values[k]);
-            let rel = (a - b).abs() / b.abs().max(1e-12);
-            worst[k] = worst[k].max(rel);
-            assert!(
-                rel <= tolerance(name),
-                "{what} row {row} ({:?}): {name} gpu {a} vs cpu {b} (rel {rel:e})",
-                batch.scenarios()[row % batch.scenarios().len()]
-            );
-        }
-    }
-    let summary: Vec<String> = METRIC_NAMES
-        .iter()
-        .zip(&worst)
-        .map(|(n, w)| format!("{n} {w:.1e}"))
-        .collect();
-    eprintln!("{what}: worst relative differences: {}", summary.join(", "));
 }
 
 /// Random designs: every parameter ±50 % around the paper's, masses ±30 %, and the four

@@ -5,43 +5,17 @@
 
 use ridepop::eval::cpu::{CpuEvaluator, KernelChoice, Precision};
 use ridepop::eval::{Batch, Evaluator, RunSettings, Scenario};
-use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::problems::suspension::random_designs;
 use ridepop::road::RoadSpec;
+
+mod common;
+use common::assert_parity;
 
 const CLASS_C: RoadSpec = RoadSpec::Iso8608 {
     gd_n0: 256e-6,
     n0: 0.1,
     n00: 0.011,
 };
-
-fn tolerance(name: &str) -> f64 {
-    if name.starts_with("max_") || name == "cf" {
-        1e-2
-    } else {
-        1e-3
-    }
-}
-
-fn assert_close(f32_rows: &[Metrics], f64_rows: &[Metrics], what: &str) {
-    assert_eq!(f32_rows.len(), f64_rows.len());
-    for (row, (a, b)) in f32_rows.iter().zip(f64_rows).enumerate() {
-        assert!(
-            a.feasible == b.feasible || a.violation.max(b.violation) < 1e-2,
-            "{what} row {row}: feasible {} vs {}",
-            a.feasible,
-            b.feasible
-        );
-        for (k, name) in METRIC_NAMES.iter().enumerate() {
-            let (x, y) = (a.values[k], b.values[k]);
-            let rel = (x - y).abs() / y.abs().max(1e-12);
-            assert!(
-                rel <= tolerance(name),
-                "{what} row {row}: {name} f32 {x} vs f64 {y} (rel {rel:e})"
-            );
-        }
-    }
-}
 
 fn compare(batch: &Batch, what: &str) {
     let f64_rows = CpuEvaluator::new().evaluate(batch).unwrap();
@@ -54,7 +28,7 @@ fn compare(batch: &Batch, what: &str) {
             continue;
         };
         let rows = cpu.evaluate(batch).unwrap();
-        assert_close(&rows, &f64_rows, &format!("{what}, {kernel:?}"));
+        assert_parity(batch, &rows, &f64_rows, &format!("{what}, {kernel:?}"));
     }
 }
 

@@ -16,8 +16,11 @@ use ridepop::eval::{make_evaluator_on, simulate_reference, Backend, Batch, Evalu
 use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::model::{Params, PARAM_NAMES};
 use ridepop::optim::directions::Partitions;
+use ridepop::optim::mopso::MopsoSettings;
 use ridepop::optim::pareto::{hypervolume, igd};
-use ridepop::optim::{mopso, nsga2, nsga3, Control, Evaluation, Front, GenerationStats, Problem};
+use ridepop::optim::{
+    self as optim, Algorithm, Control, Evaluation, Front, GenerationStats, Problem,
+};
 use ridepop::output::table::parameter_column;
 use ridepop::problems::suspension::SuspensionProblem;
 use ridepop::problems::TestProblem;
@@ -378,59 +381,34 @@ struct Plan<'a> {
 /// Runs `plan` on `problem`, stoppable by Ctrl-C; returns the front and every generation's
 /// statistics.
 fn run_optimiser(problem: &mut dyn Problem, plan: Plan) -> PyResult<(Front, Vec<GenerationStats>)> {
-    let Plan {
-        algorithm,
-        pop,
-        generations,
-        seed,
-        archive,
-        partitions,
-    } = plan;
-    let problem = &mut Interruptible(problem);
-    let control = Control::default();
-    let mut history = Vec::new();
-    let mut record = |s: &GenerationStats| history.push(s.clone());
-    let front = match algorithm {
-        "nsga2" => nsga2::run(
-            problem,
-            &nsga2::Nsga2Settings {
-                pop,
-                generations,
-                seed,
-                ..Default::default()
-            },
-            &control,
-            &mut record,
-        ),
-        "nsga3" => nsga3::run(
-            problem,
-            &nsga3::Nsga3Settings {
-                pop,
-                generations,
-                seed,
-                partitions,
-                ..Default::default()
-            },
-            &control,
-            &mut record,
-        ),
-        "mopso-cd" => mopso::run(
-            problem,
-            &mopso::MopsoSettings {
-                pop,
-                generations,
-                seed,
-                archive,
-                ..Default::default()
-            },
-            &control,
-            &mut record,
-        ),
-        other => Err(Error::Invalid(format!(
-            "algorithm = {other:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
-        ))),
+    let algorithm = match plan.algorithm {
+        "nsga2" => Algorithm::Nsga2,
+        "nsga3" => Algorithm::Nsga3,
+        "mopso-cd" => Algorithm::MopsoCd,
+        other => {
+            return Err(optimiser_error(Error::Invalid(format!(
+                "algorithm = {other:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
+            ))))
+        }
     };
-    front.map(|f| (f, history)).map_err(optimiser_error)
+    let plan = optim::Plan {
+        algorithm,
+        pop: plan.pop,
+        generations: plan.generations,
+        seed: plan.seed,
+        archive: plan.archive,
+        encoding: Default::default(),
+        constraints: MopsoSettings::default().constraints,
+        partitions: plan.partitions,
+    };
+    let mut history = Vec::new();
+    plan.run(
+        &mut Interruptible(problem),
+        &Control::default(),
+        |s: &GenerationStats| history.push(s.clone()),
+    )
+    .map(|f| (f, history))
+    .map_err(optimiser_error)
 }
 
 /// A problem that stops at Ctrl-C: each population first lets Python handle its signals.

@@ -10,8 +10,8 @@ use crate::optim::directions::Partitions;
 use crate::optim::nsga2::Encoding;
 use crate::optim::pareto::{hypervolume, igd};
 use crate::optim::{
-    directions, mopso, nsga2, nsga3, Algorithm, ConstraintHandling, Control, Front,
-    GenerationStats, Problem,
+    directions, nsga3, Algorithm, ConstraintHandling, Control, Front, GenerationStats, Plan,
+    Problem,
 };
 use crate::output::plot::{self, FrontFigure};
 use crate::output::report::{render_all, Format, Table};
@@ -140,46 +140,17 @@ fn run_algorithm(
         resume: opt.resume.clone(),
         track_hypervolume: opt.history.is_some(),
     };
-    let front = match algorithm {
-        Algorithm::Nsga2 => nsga2::run(
-            problem,
-            &nsga2::Nsga2Settings {
-                pop,
-                generations,
-                seed,
-                encoding,
-                ..Default::default()
-            },
-            &control,
-            |s| monitor.update(s),
-        )?,
-        Algorithm::MopsoCd => mopso::run(
-            problem,
-            &mopso::MopsoSettings {
-                pop,
-                generations,
-                seed,
-                archive,
-                constraints,
-                ..Default::default()
-            },
-            &control,
-            |s| monitor.update(s),
-        )?,
-        Algorithm::Nsga3 => nsga3::run(
-            problem,
-            &nsga3::Nsga3Settings {
-                pop,
-                generations,
-                seed,
-                partitions,
-                ..Default::default()
-            },
-            &control,
-            |s| monitor.update(s),
-        )?,
+    let plan = Plan {
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        encoding,
+        constraints,
+        partitions,
     };
-    Ok(front)
+    Ok(plan.run(problem, &control, |s| monitor.update(s))?)
 }
 
 /// `--out`, `--history`, `--plot` and `--checkpoint` are checked before generation 0

@@ -236,6 +236,75 @@ impl Algorithm {
     }
 }
 
+/// One optimiser run as the CLI and the Python module ask for it: the algorithm and the
+/// settings that some of the three read; everything else is at its default.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub algorithm: Algorithm,
+    pub pop: usize,
+    pub generations: usize,
+    pub seed: u64,
+    /// MOPSO-CD's archive capacity.
+    pub archive: usize,
+    /// NSGA-II's chromosome.
+    pub encoding: nsga2::Encoding,
+    /// MOPSO-CD's constraint handling.
+    pub constraints: ConstraintHandling,
+    /// NSGA-III's reference directions (`None`: its default for the objective count).
+    pub partitions: Option<directions::Partitions>,
+}
+
+impl Plan {
+    /// Runs the plan's algorithm on `problem`.
+    pub fn run(
+        &self,
+        problem: &mut dyn Problem,
+        control: &Control,
+        on_generation: impl FnMut(&GenerationStats),
+    ) -> Result<Front> {
+        let (pop, generations, seed) = (self.pop, self.generations, self.seed);
+        match self.algorithm {
+            Algorithm::Nsga2 => nsga2::run(
+                problem,
+                &nsga2::Nsga2Settings {
+                    pop,
+                    generations,
+                    seed,
+                    encoding: self.encoding,
+                    ..Default::default()
+                },
+                control,
+                on_generation,
+            ),
+            Algorithm::MopsoCd => mopso::run(
+                problem,
+                &mopso::MopsoSettings {
+                    pop,
+                    generations,
+                    seed,
+                    archive: self.archive,
+                    constraints: self.constraints,
+                    ..Default::default()
+                },
+                control,
+                on_generation,
+            ),
+            Algorithm::Nsga3 => nsga3::run(
+                problem,
+                &nsga3::Nsga3Settings {
+                    pop,
+                    generations,
+                    seed,
+                    partitions: self.partitions,
+                    ..Default::default()
+                },
+                control,
+                on_generation,
+            ),
+        }
+    }
+}
+
 /// The name as the literature writes it (`NSGA-II`, `MOPSO-CD`), for logs, tables and titles.
 impl std::fmt::Display for Algorithm {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
