@@ -211,6 +211,24 @@ impl Front {
     }
 }
 
+/// `pop` points drawn uniformly in the box `[lo, hi]`, variable after variable: the initial
+/// population of every optimiser here (the same draws from the same stream).
+pub(crate) fn uniform_population(
+    rng: &mut impl rand::Rng,
+    pop: usize,
+    lo: &[f64],
+    hi: &[f64],
+) -> Vec<Vec<f64>> {
+    (0..pop)
+        .map(|_| {
+            lo.iter()
+                .zip(hi)
+                .map(|(&l, &h)| rng.random_range(l..=h))
+                .collect()
+        })
+        .collect()
+}
+
 /// Which optimiser runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 pub enum Algorithm {

@@ -247,9 +247,7 @@ pub fn run(
             }
             None => {
                 let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-                let x: Vec<Vec<f64>> = (0..s.pop)
-                    .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
-                    .collect();
+                let x = super::uniform_population(&mut rng, s.pop, &lo, &hi);
                 let v = vec![vec![0.0; n]; s.pop];
                 let raw = problem.evaluate(&x)?;
                 let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();

@@ -165,9 +165,7 @@ pub fn run(
                 let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
                 let mut chroms: Vec<Vec<bool>> = Vec::new();
                 let xs: Vec<Vec<f64>> = match s.encoding {
-                    Encoding::Real => (0..s.pop)
-                        .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
-                        .collect(),
+                    Encoding::Real => super::uniform_population(&mut rng, s.pop, &lo, &hi),
                     Encoding::Binary => {
                         chroms = (0..s.pop)
                             .map(|_| (0..total_bits).map(|_| rng.random_bool(0.5)).collect())

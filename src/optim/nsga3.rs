@@ -441,9 +441,7 @@ pub fn run(
         }
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-            let xs: Vec<Vec<f64>> = (0..s.pop)
-                .map(|_| (0..n).map(|k| rng.random_range(lo[k]..=hi[k])).collect())
-                .collect();
+            let xs = super::uniform_population(&mut rng, s.pop, &lo, &hi);
             let evals = problem.evaluate(&xs)?;
             if let Some(e) = evals.iter().find(|e| e.objectives.len() != m) {
                 return Err(Error::Invalid(format!(
