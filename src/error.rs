@@ -75,6 +75,26 @@ impl Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// A CSV cell read as a finite number, or the error that names the file, the 1-based row,
+/// the column and what the cell should hold (its `unit`).
+pub fn finite_cell(
+    path: &std::path::Path,
+    row: usize,
+    column: &str,
+    cell: &str,
+    unit: &str,
+) -> Result<f64> {
+    cell.parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .ok_or_else(|| Error::Csv {
+            path: path.to_path_buf(),
+            row,
+            column: column.into(),
+            message: format!("`{cell}` is not a finite number ({unit})"),
+        })
+}
+
 /// A number as a person reads it in a message: plain where that is short (`0.0005`,
 /// `23500`), in exponent form where plain would be long (`1e150`, `5e-324`).
 pub fn number(v: f64) -> String {

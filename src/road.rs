@@ -290,17 +290,7 @@ impl RoadProfile {
             let record = record.map_err(|e| file_err(format!("row {row}: {e}")))?;
             for (col, out) in [(0, &mut xs), (1, &mut zs)] {
                 let cell = record.get(col).unwrap_or("");
-                let v: f64 = cell
-                    .parse()
-                    .ok()
-                    .filter(|v: &f64| v.is_finite())
-                    .ok_or_else(|| Error::Csv {
-                        path: path.to_path_buf(),
-                        row,
-                        column: cols[col].into(),
-                        message: format!("`{cell}` is not a finite number (m)"),
-                    })?;
-                out.push(v);
+                out.push(crate::error::finite_cell(path, row, cols[col], cell, "m")?);
             }
         }
         if xs.len() < 2 {

@@ -106,7 +106,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
         }
     }
     let mut rows: Vec<BenchRow> = Vec::new();
-    let mut batches: Vec<(usize, Batch)> = Vec::new();
+    // One batch per size, built once (outside the timings) and measured on every evaluator.
+    let batches: Vec<Batch> = args
+        .designs
+        .iter()
+        .map(|&n| Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings))
+        .collect::<Result<_, _>>()?;
     for Measured {
         backend,
         precision,
@@ -116,16 +121,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     {
         let label = evaluator.describe();
         let flops = crate::equations::count::flops_per_step(*precision == Precision::F32);
-        for &n in &args.designs {
-            if !batches.iter().any(|(m, _)| *m == n) {
-                let batch = Batch::new(random_designs(n, 7), scen.clone(), &road, 0.005, settings)?;
-                batches.push((n, batch));
-            }
-            let batch = &batches
-                .iter()
-                .find(|(m, _)| *m == n)
-                .expect("built above")
-                .1;
+        for (&n, batch) in args.designs.iter().zip(&batches) {
             evaluator.evaluate(batch)?; // warm-up: pipelines, caches, thread pool
                                         // (wall, kernel) per run; the reported pair is the median run's.
             let mut times = Vec::new();

@@ -2,7 +2,7 @@
 //! set the design, other columns are carried through) and writing metric rows with floats
 //! that round-trip.
 
-use crate::error::{Error, Result};
+use crate::error::{finite_cell, Error, Result};
 use crate::eval::Scenario;
 use crate::metrics::{Metrics, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
@@ -148,20 +148,8 @@ impl DesignTable {
             let mut design = *base;
             for &(col, pi) in &param_cols {
                 let cell = record.get(col).unwrap_or("");
-                let value: f64 = cell
-                    .parse()
-                    .ok()
-                    .filter(|v: &f64| v.is_finite())
-                    .ok_or_else(|| Error::Csv {
-                        path: path.to_path_buf(),
-                        row,
-                        column: header[col].clone(),
-                        message: format!(
-                            "`{cell}` is not a finite number ({})",
-                            crate::model::PARAM_UNITS[pi]
-                        ),
-                    })?;
-                design.set(pi, value);
+                let unit = crate::model::PARAM_UNITS[pi];
+                design.set(pi, finite_cell(path, row, &header[col], cell, unit)?);
             }
             design.validate().map_err(|e| {
                 // Name the column of the refused parameter where it is one of this file's
