@@ -8,7 +8,7 @@ Sections (run all, or name some):
   mopso     MOPSO-CD median hypervolume against pymoo NSGA-II's on CONSTR/TNK/BNH/SRN
 
 Usage: python3 benches/pymoo_compare.py [--ridepop target/release/ridepop] [--seeds 1-11]
-       [--quick] [section ...]
+       [--quick] [--set-size K] [--problems tnk,...] [section ...]
 Needs: pip install pymoo (numpy comes with it). Build ridepop first: cargo build --release.
 Both sides' fronts are scored with pymoo's own IGD/HV indicators against the same reference
 sets, so the numbers compare like for like. Ratios are ridepop / pymoo.
@@ -107,8 +107,8 @@ def section_nsga3(exe, seeds, quick):
     from pymoo.util.ref_dirs import get_reference_directions
 
     print("\n## NSGA-III: median IGD over seeds against pymoo's Pareto front at the same directions")
-    print("| problem | M | pop × gen | P | ridepop IGD | pymoo IGD | ridepop s | pymoo s | pymoo / ridepop time |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| problem | M | pop × gen | P | ridepop IGD | pymoo IGD | ridepop better on | rank-sum p | ridepop s | pymoo s | pymoo / ridepop time |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     cases = NSGA3_CASES[:2] if quick else NSGA3_CASES
     for name, m, pop, gens, parts in cases:
         ref = get_reference_directions("das-dennis", m, n_partitions=parts)
@@ -135,7 +135,14 @@ def section_nsga3(exe, seeds, quick):
                 theirs.append(indicator(res.F))
         mo, mt = statistics.median(ours), statistics.median(theirs)
         to, tt = statistics.median(t_ours), statistics.median(t_theirs)
-        print(f"| {name.upper()} | {m} | {pop} × {gens} | {parts} | {mo:.5f} | {mt:.5f} | {to:.3f} | {tt:.2f} | {tt / to:.0f}x |", flush=True)
+        # How often each side wins, and whether the IGD samples differ at all (two-sided
+        # Mann–Whitney U from scipy, which pymoo installs): a median gap with a large p is
+        # seed noise, not a difference between the algorithms.
+        wins = sum(a < b for a, b in zip(ours, theirs))
+        from scipy.stats import mannwhitneyu
+
+        p = mannwhitneyu(ours, theirs).pvalue
+        print(f"| {name.upper()} | {m} | {pop} × {gens} | {parts} | {mo:.5f} | {mt:.5f} | {wins}/{len(seeds)} | {p:.2f} | {to:.3f} | {tt:.2f} | {tt / to:.0f}x |", flush=True)
 
 
 def constrained_problems():
@@ -172,15 +179,18 @@ def constrained_problems():
     ]
 
 
-def section_mopso(exe, seeds):
+def section_mopso(exe, seeds, set_size=None, only=None):
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.indicators.hv import HV
     from pymoo.optimize import minimize
 
     print("\n## MOPSO-CD (pop 100, archive 100, 100 iterations) against pymoo NSGA-II (100 × 100): median hypervolume")
-    print("| problem | ridepop MOPSO-CD | ridepop NSGA-II | pymoo NSGA-II | MOPSO-CD / pymoo | NSGA-II / pymoo |")
-    print("|---|---|---|---|---|---|")
+    print("| problem | seeds | ridepop MOPSO-CD | ridepop NSGA-II | pymoo NSGA-II | MOPSO-CD / pymoo | NSGA-II / pymoo |")
+    print("|---|---|---|---|---|---|---|")
+    size = set_size or len(seeds)
     for name, problem, ref in constrained_problems():
+        if only and name not in only:
+            continue
         hv = HV(ref_point=ref)
         scores = {"mopso-cd": [], "nsga2": []}
         theirs = []
@@ -193,8 +203,15 @@ def section_mopso(exe, seeds):
                     scores[alg].append(hv(front) if len(front) else 0.0)
                 res = minimize(problem, NSGA2(pop_size=100), ("n_gen", 100), seed=seed, verbose=False)
                 theirs.append(hv(res.F) if res.F is not None else 0.0)
-        mo, mn, mt = (statistics.median(v) for v in (scores["mopso-cd"], scores["nsga2"], theirs))
-        print(f"| {name.upper()} | {mo:.5f} | {mn:.5f} | {mt:.5f} | {mo / mt:.4f} | {mn / mt:.4f} |", flush=True)
+        # One row per consecutive set of `size` seeds (the target holds for any seed set),
+        # then one over all of them when there are several sets.
+        sets = [(k, min(k + size, len(seeds))) for k in range(0, len(seeds), size)]
+        if len(sets) > 1:
+            sets.append((0, len(seeds)))
+        for a, b in sets:
+            mo, mn, mt = (statistics.median(v[a:b]) for v in (scores["mopso-cd"], scores["nsga2"], theirs))
+            label = f"{seeds[a]}–{seeds[b - 1]}"
+            print(f"| {name.upper()} | {label} | {mo:.5f} | {mn:.5f} | {mt:.5f} | {mo / mt:.4f} | {mn / mt:.4f} |", flush=True)
 
 
 def main():
@@ -202,6 +219,8 @@ def main():
     ap.add_argument("--ridepop", default="target/release/ridepop")
     ap.add_argument("--seeds", default="1-11", help="seed range a-b (inclusive) or a comma list")
     ap.add_argument("--quick", action="store_true", help="skip the largest cases")
+    ap.add_argument("--set-size", type=int, help="mopso: also report medians over consecutive sets of this many seeds")
+    ap.add_argument("--problems", help="mopso: only these problems (comma list of constr, tnk, bnh, srn)")
     ap.add_argument("sections", nargs="*", default=["zdt1", "survival", "nsga3", "mopso"])
     a = ap.parse_args()
     if "-" in a.seeds:
@@ -220,7 +239,8 @@ def main():
         elif s == "nsga3":
             section_nsga3(a.ridepop, seeds, a.quick)
         elif s == "mopso":
-            section_mopso(a.ridepop, seeds)
+            only = set(a.problems.split(",")) if a.problems else None
+            section_mopso(a.ridepop, seeds, a.set_size, only)
         else:
             sys.exit(f"unknown section `{s}`: expected zdt1, survival, nsga3 or mopso")
 

@@ -2,9 +2,12 @@
 //! feasible non-dominated solutions, pruned and searched by crowding distance. Defaults follow
 //! the authors' algorithm: velocity 0 at start; `v = w·v + c1·r1·(pbest − x) + c2·r2·(gbest − x)`
 //! with w = 0.4, c1 = c2 = 1 and r drawn per dimension; gbest drawn uniformly from the top
-//! 10 % of the archive by crowding distance; a particle leaving the box is put on the bound
-//! and its velocity reversed; Coello's mutation only during the first `pm = 0.5` share of the
-//! run; pbest replaced when dominated, kept when dominating, else a coin flip.
+//! 10 % of the archive by crowding distance (the first ⌊(n − 1)/10⌋ + 1 of n members, as the
+//! authors' code counts them); a particle leaving the box is put on the bound and its
+//! velocity reversed; Coello's mutation only during the first `pm = 0.5` share of the run
+//! (one variable of a particle, with probability s = (1 − t/(pm·T))^1.5, redrawn uniformly
+//! within ± s/2 of its range, as in the authors' code); pbest replaced when dominated, kept
+//! when dominating, else a coin flip.
 //!
 //! Differences from the original, stated: crowding distance is normalised per objective (the
 //! suspension objectives span five orders of magnitude, which would otherwise let one
@@ -268,7 +271,7 @@ pub fn run(
     while t < s.generations && !control.should_stop(used, started) {
         t += 1;
         let order = archive.by_crowding();
-        let top = (order.len() / 10).max(1);
+        let top = order.len().saturating_sub(1) / 10 + 1;
         // Without a feasible solution yet, every particle follows the least-violating pbest.
         let fallback = (0..s.pop)
             .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
@@ -293,13 +296,14 @@ pub fn run(
                     v[i][k] = -v[i][k];
                 }
             }
-            // Coello's mutation on a shrinking share of the swarm and range.
+            // Coello's mutation on a shrinking share of the swarm and range (± half the range
+            // times the strength).
             let tt = t as f64;
             if tt < t_mut {
                 let strength = (1.0 - tt / t_mut).powf(1.5);
                 if rng.random_bool(strength.clamp(0.0, 1.0)) {
                     let k = rng.random_range(0..n);
-                    let range = (hi[k] - lo[k]) * strength;
+                    let range = (hi[k] - lo[k]) * strength / 2.0;
                     let (a, b) = ((x[i][k] - range).max(lo[k]), (x[i][k] + range).min(hi[k]));
                     x[i][k] = if b > a { rng.random_range(a..=b) } else { a };
                 }
