@@ -159,6 +159,26 @@ impl Archive {
     }
 }
 
+/// How many of the archive's `n` members, least crowded first, a leader is drawn from: the
+/// top 10 %, counted as the authors' code counts it (⌊(n − 1)/10⌋ + 1, at least one).
+fn leader_pool(n: usize) -> usize {
+    n.saturating_sub(1) / 10 + 1
+}
+
+/// Coello's mutation, as MOPSO-CD uses it: with probability `strength`, one variable of `x`
+/// is redrawn uniformly within ± `strength`/2 of its range around its value, clipped to the
+/// bounds. `strength` = (1 − t/(pm·T))^1.5 shrinks the share of particles and the range
+/// together over the first `pm` share of the run.
+fn mutate(x: &mut [f64], lo: &[f64], hi: &[f64], strength: f64, rng: &mut ChaCha8Rng) {
+    if !rng.random_bool(strength.clamp(0.0, 1.0)) {
+        return;
+    }
+    let k = rng.random_range(0..x.len());
+    let range = (hi[k] - lo[k]) * strength / 2.0;
+    let (a, b) = ((x[k] - range).max(lo[k]), (x[k] + range).min(hi[k]));
+    x[k] = if b > a { rng.random_range(a..=b) } else { a };
+}
+
 /// The whole state of a swarm between iterations (what a checkpoint holds).
 #[derive(Serialize, Deserialize)]
 struct Snapshot {
@@ -271,7 +291,7 @@ pub fn run(
     while t < s.generations && !control.should_stop(used, started) {
         t += 1;
         let order = archive.by_crowding();
-        let top = order.len().saturating_sub(1) / 10 + 1;
+        let top = leader_pool(order.len());
         // Without a feasible solution yet, every particle follows the least-violating pbest.
         let fallback = (0..s.pop)
             .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
@@ -296,17 +316,9 @@ pub fn run(
                     v[i][k] = -v[i][k];
                 }
             }
-            // Coello's mutation on a shrinking share of the swarm and range (± half the range
-            // times the strength).
             let tt = t as f64;
             if tt < t_mut {
-                let strength = (1.0 - tt / t_mut).powf(1.5);
-                if rng.random_bool(strength.clamp(0.0, 1.0)) {
-                    let k = rng.random_range(0..n);
-                    let range = (hi[k] - lo[k]) * strength / 2.0;
-                    let (a, b) = ((x[i][k] - range).max(lo[k]), (x[i][k] + range).min(hi[k]));
-                    x[i][k] = if b > a { rng.random_range(a..=b) } else { a };
-                }
+                mutate(&mut x[i], &lo, &hi, (1.0 - tt / t_mut).powf(1.5), &mut rng);
             }
         }
         let raw = problem.evaluate(&x)?;
@@ -360,4 +372,54 @@ pub fn run(
         evaluations: keep.iter().map(|&i| archive.raw[i].clone()).collect(),
         evaluations_used: used,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leaders_come_from_the_top_tenth_as_the_authors_count_it() {
+        for (n, pool) in [
+            (0, 1),
+            (1, 1),
+            (10, 1),
+            (11, 2),
+            (88, 9),
+            (100, 10),
+            (10_000, 1_000),
+        ] {
+            assert_eq!(leader_pool(n), pool, "archive of {n}");
+        }
+    }
+
+    #[test]
+    fn mutation_stays_within_half_the_range_times_the_strength() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (lo, hi) = ([0.0, -10.0], [4.0, 10.0]);
+        for strength in [1.0, 0.5, 0.1] {
+            let mut widest = [0.0f64; 2];
+            let mut mutated = 0;
+            for _ in 0..20_000 {
+                let before = [2.0, 0.0];
+                let mut x = before;
+                mutate(&mut x, &lo, &hi, strength, &mut rng);
+                for k in 0..2 {
+                    let moved = (x[k] - before[k]).abs();
+                    let half = (hi[k] - lo[k]) * strength / 2.0;
+                    assert!(moved <= half * (1.0 + 1e-12), "moved {moved} > {half}");
+                    assert!((lo[k]..=hi[k]).contains(&x[k]));
+                    widest[k] = widest[k].max(moved / half);
+                }
+                mutated += usize::from(x != before);
+            }
+            // The draws reach the ends of the window, and the share mutated is the strength.
+            assert!(widest.iter().all(|&w| w > 0.99), "{widest:?}");
+            let share = mutated as f64 / 20_000.0;
+            assert!(
+                (share - strength).abs() < 0.02,
+                "share {share} for strength {strength}"
+            );
+        }
+    }
 }
