@@ -268,15 +268,16 @@ impl RoadProfile {
             path: path.to_path_buf(),
             message,
         };
+        // Cells are trimmed here rather than by the reader (`csv::Trim` copies every record
+        // into a new allocation to trim it).
         let mut reader = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
             .from_path(path)
             .map_err(|e| file_err(format!("cannot read road file: {e}")))?;
         let headers = reader
             .headers()
             .map_err(|e| file_err(format!("cannot read header: {e}")))?
             .clone();
-        let cols: Vec<&str> = headers.iter().collect();
+        let cols: Vec<&str> = headers.iter().map(str::trim).collect();
         if cols != ["x", "z"] {
             return Err(file_err(format!(
                 "header is `{}`: a road file needs exactly the header `x,z` (m)",
@@ -285,11 +286,19 @@ impl RoadProfile {
         }
         let mut xs = Vec::new();
         let mut zs = Vec::new();
-        for (i, record) in reader.records().enumerate() {
-            let row = i + 2; // 1-based, after the header line
-            let record = record.map_err(|e| file_err(format!("row {row}: {e}")))?;
+        // One record reused for every row: a road file has up to millions of rows, and a
+        // fresh allocation per row was most of the time spent reading it.
+        let mut record = csv::StringRecord::new();
+        for row in 2.. {
+            // 1-based, after the header line.
+            let more = reader
+                .read_record(&mut record)
+                .map_err(|e| file_err(format!("row {row}: {e}")))?;
+            if !more {
+                break;
+            }
             for (col, out) in [(0, &mut xs), (1, &mut zs)] {
-                let cell = record.get(col).unwrap_or("");
+                let cell = record.get(col).unwrap_or("").trim();
                 out.push(crate::error::finite_cell(path, row, cols[col], cell, "m")?);
             }
         }
@@ -367,6 +376,20 @@ impl RoadProfile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn road_files_may_pad_their_cells_with_spaces() {
+        let dir = std::env::temp_dir().join(format!("ridepop-road-trim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.csv");
+        std::fs::write(&path, " x , z \n 0 , 0.5\n0.25,  -0.5 \n\t0.5\t,0\n").unwrap();
+        let road = RoadProfile::from_csv(&path).unwrap();
+        assert_eq!((road.dx, road.z.clone()), (0.25, vec![0.5, -0.5, 0.0]));
+        std::fs::write(&path, "x,z\n0,0\n0.25, 1e \n").unwrap();
+        let err = RoadProfile::from_csv(&path).unwrap_err().to_string();
+        assert!(err.contains("row 3") && err.contains("`1e`"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn class_letters() {

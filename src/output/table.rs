@@ -87,15 +87,16 @@ impl DesignTable {
             path: path.to_path_buf(),
             message,
         };
+        // Cells are trimmed here rather than by the reader (`csv::Trim` copies every record
+        // into a new allocation to trim it).
         let mut reader = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
             .from_path(path)
             .map_err(|e| file_err(format!("cannot read designs: {e}")))?;
         let header: Vec<String> = reader
             .headers()
             .map_err(|e| file_err(format!("cannot read header: {e}")))?
             .iter()
-            .map(String::from)
+            .map(|h| h.trim().to_string())
             .collect();
         let mut param_cols = Vec::new();
         for (col, name) in header.iter().enumerate() {
@@ -142,12 +143,18 @@ impl DesignTable {
             header: header.clone(),
             ..Default::default()
         };
-        for (i, record) in reader.records().enumerate() {
-            let row = i + 2;
-            let record = record.map_err(|e| file_err(format!("row {row}: {e}")))?;
+        // One record reused for every row (no allocation per row but the cells kept).
+        let mut record = csv::StringRecord::new();
+        for row in 2.. {
+            let more = reader
+                .read_record(&mut record)
+                .map_err(|e| file_err(format!("row {row}: {e}")))?;
+            if !more {
+                break;
+            }
             let mut design = *base;
             for &(col, pi) in &param_cols {
-                let cell = record.get(col).unwrap_or("");
+                let cell = record.get(col).unwrap_or("").trim();
                 let unit = crate::model::PARAM_UNITS[pi];
                 design.set(pi, finite_cell(path, row, &header[col], cell, unit)?);
             }
@@ -166,7 +173,9 @@ impl DesignTable {
                     message: e.to_string(),
                 }
             })?;
-            table.cells.push(record.iter().map(String::from).collect());
+            table
+                .cells
+                .push(record.iter().map(|c| c.trim().to_string()).collect());
             table.designs.push(design);
         }
         if table.designs.is_empty() {
@@ -202,16 +211,27 @@ pub fn metrics_header() -> Vec<String> {
     h
 }
 
-/// The metric cells of one row (scenario, metrics, violation, feasible).
-pub fn metrics_cells(scenario: &Scenario, m: &Metrics) -> Vec<String> {
-    let mut cells = vec![
-        format!("{}", scenario.speed_kmh),
-        scenario.road_seed.to_string(),
-    ];
-    cells.extend(m.values.iter().map(|v| format!("{v}")));
-    cells.push(format!("{}", m.violation));
-    cells.push(m.feasible.to_string());
-    cells
+/// Writes the metric cells of one row (scenario, metrics, violation, feasible) as fields of
+/// the current record, each formatted into `buf` (reused: no allocation per cell).
+fn write_metrics_cells<W: Write>(
+    w: &mut csv::Writer<W>,
+    buf: &mut String,
+    scenario: &Scenario,
+    m: &Metrics,
+) -> csv::Result<()> {
+    use std::fmt::Write as _;
+    let mut field = |value: &dyn std::fmt::Display| {
+        buf.clear();
+        write!(buf, "{value}").expect("formatting into a String cannot fail");
+        w.write_field(buf.as_bytes())
+    };
+    field(&scenario.speed_kmh)?;
+    field(&scenario.road_seed)?;
+    for v in &m.values {
+        field(v)?;
+    }
+    field(&m.violation)?;
+    field(&m.feasible)
 }
 
 /// Writes one row per design × scenario (design-major, as the evaluator returns them).
@@ -241,14 +261,20 @@ pub fn write_metrics_rows(
     header.extend(metrics_header());
     w.write_record(&header).map_err(io)?;
     let n = scenarios.len();
+    let mut buf = String::new();
     for r in range {
         let (d, s) = (r / n, r % n);
-        let mut record = table.cells[d].clone();
-        record.extend(metrics_cells(
+        for cell in &table.cells[d] {
+            w.write_field(cell).map_err(io)?;
+        }
+        write_metrics_cells(
+            &mut w,
+            &mut buf,
             &scenarios[s],
             &rows[(d - first_design) * n + s],
-        ));
-        w.write_record(&record).map_err(io)?;
+        )
+        .map_err(io)?;
+        w.write_record(None::<&[u8]>).map_err(io)?;
     }
     w.flush()
         .map_err(|e| Error::Invalid(format!("cannot write metrics: {e}")))
@@ -257,6 +283,23 @@ pub fn write_metrics_rows(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn design_files_may_pad_their_cells_with_spaces() {
+        let dir = std::env::temp_dir().join(format!("ridepop-table-trim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("d.csv");
+        std::fs::write(&path, " k_s , label \n 12000 , front left \n").unwrap();
+        let base = Params::default();
+        let table = DesignTable::read(&path, &base).unwrap();
+        assert_eq!(table.header, vec!["k_s", "label"]);
+        assert_eq!(
+            table.cells,
+            vec![vec!["12000".to_string(), "front left".into()]]
+        );
+        assert_eq!(table.designs[0].get(crate::model::p::K_S), 12000.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn typo_columns_are_refused_and_others_carried() {
