@@ -286,8 +286,8 @@ impl RoadProfile {
         }
         let mut xs = Vec::new();
         let mut zs = Vec::new();
-        // One record reused for every row: a road file has up to millions of rows, and a
-        // fresh allocation per row was most of the time spent reading it.
+        // One record reused for every row (a road file has up to millions of rows): with the
+        // reader's own trimming off, reading a row allocates nothing.
         let mut record = csv::StringRecord::new();
         for row in 2.. {
             // 1-based, after the header line.
