@@ -132,7 +132,6 @@ pub mod p {
     pub const C_H: usize = 24;
 }
 
-/// Index of the masses in storage order (bodies `us, s, f, c, tp, lt, ut, h`).
 /// Index of each body in the state vectors, bottom to top.
 pub mod body {
     pub const UNSPRUNG: usize = 0;
@@ -146,6 +145,7 @@ pub mod body {
     pub const HEAD: usize = 7;
 }
 
+/// Index of the masses in storage order (bodies `us, s, f, c, tp, lt, ut, h`).
 pub const MASS_INDEX: [usize; DOF] = [
     p::M_US,
     p::M_S,
@@ -408,11 +408,16 @@ pub fn certainly_stable(params: &Params, dt: f64, max_tyre: f64, max_susp: f64) 
         }
         (lo, hi)
     };
-    let (_, c, _) = linear_matrices(params, 0.0, 0.0);
+    // C does not depend on the linearisation point; K at rest comes with it.
+    let (_, c, k_rest) = linear_matrices(params, 0.0, 0.0);
     let c_hi = bounds(&c).1.max(0.0);
     let (mut k_hi, mut k_neg) = (0.0f64, 0.0f64);
-    for (d_t, d_s) in [(0.0, 0.0), (-max_tyre, max_susp), (max_tyre, max_susp)] {
-        let (lo, hi) = bounds(&linear_matrices(params, d_t, d_s).2);
+    for k in [
+        k_rest,
+        linear_matrices(params, -max_tyre, max_susp).2,
+        linear_matrices(params, max_tyre, max_susp).2,
+    ] {
+        let (lo, hi) = bounds(&k);
         k_hi = k_hi.max(hi);
         k_neg = k_neg.max(-lo);
     }

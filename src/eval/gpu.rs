@@ -42,8 +42,9 @@ pub mod words {
 }
 /// f32 words of per-run state kept between dispatches: 16 states, 2 × 8 W_k delays, 4 maxima.
 pub const STATE_WORDS: u32 = words::MAX + MAX_COUNT as u32;
-/// Running sums among the reductions (they come first in [`crate::metrics::r`]).
-pub const SUM_COUNT: usize = 8;
+/// Running sums among the reductions: they come first in [`crate::metrics::r`], up to the
+/// first maximum.
+pub const SUM_COUNT: usize = crate::metrics::r::MAX_AWH;
 /// Running maxima among the reductions.
 pub const MAX_COUNT: usize = REDUCTION_COUNT - SUM_COUNT;
 /// RK4 steps per dispatch: 1 s of simulated time at dt = 0.5 ms. Short enough that no single
