@@ -111,45 +111,6 @@ struct Block<'a, const L: usize> {
 
 type Reductions<const L: usize> = [[f64; REDUCTION_COUNT]; L];
 
-/// Declares a kernel: `run_block` on lane type `$r` (`$l` lanes) with W_k in `$form`,
-/// compiled with the given target features.
-macro_rules! kernel {
-    ($name:ident, $r:ty, $l:literal, $form:ident, $($feature:literal)?) => {
-        $(#[target_feature(enable = $feature)])?
-        fn $name(mut b: Block<'_, $l>) -> Reductions<$l> {
-            let w = kernel!(@form $form, b);
-            run_block::<$r, _, $l>(&b.designs, &mut b.roads, &w, b.steps, b.dt)
-        }
-    };
-    (@form direct, $b:ident) => { DirectForm::new($b.filter) };
-    (@form delta, $b:ident) => { DeltaForm::new($b.filter, $b.dt) };
-}
-
-#[cfg(target_arch = "x86_64")]
-use crate::equations::x86::{F32x16, F32x8, F64x4, F64x8};
-#[cfg(target_arch = "x86_64")]
-kernel!(
-    avx512_f64,
-    F64x8,
-    8,
-    direct,
-    "avx512f,avx512dq,avx512vl,avx2,fma"
-);
-#[cfg(target_arch = "x86_64")]
-kernel!(
-    avx512_f32,
-    F32x16,
-    16,
-    delta,
-    "avx512f,avx512dq,avx512vl,avx2,fma"
-);
-#[cfg(target_arch = "x86_64")]
-kernel!(avx2_f64, F64x4, 4, direct, "avx2,fma");
-#[cfg(target_arch = "x86_64")]
-kernel!(avx2_f32, F32x8, 8, delta, "avx2,fma");
-kernel!(portable_f64, Lanes<f64, 4, false>, 4, direct,);
-kernel!(portable_f32, Lanes<f32, 8, false>, 8, delta,);
-
 /// Independent multiply-add chains per thread in the peak measurement: enough to cover the
 /// FMA latency (4 cycles) on two ports.
 const PEAK_CHAINS: usize = 12;
@@ -168,29 +129,51 @@ fn fma_chains<R: Real>(iters: usize) -> f64 {
     acc.iter().map(|x| x.lane(0)).sum()
 }
 
-/// Declares the peak-measurement loop for one kernel's lane type and target features.
-macro_rules! peak_kernel {
-    ($name:ident, $r:ty, $($feature:literal)?) => {
+/// Declares a kernel, `run_block` on lane type `$r` (`$l` lanes) with W_k in `$form`, and
+/// `$peak`, the peak-measurement loop on the same lane type, both compiled with the given
+/// target features (stated once, so the peak is measured on the kernel's own instructions).
+macro_rules! kernel {
+    ($name:ident, $peak:ident, $r:ty, $l:literal, $form:ident, $($feature:literal)?) => {
         $(#[target_feature(enable = $feature)])?
-        fn $name(iters: usize) -> f64 {
+        fn $name(mut b: Block<'_, $l>) -> Reductions<$l> {
+            let w = kernel!(@form $form, b);
+            run_block::<$r, _, $l>(&b.designs, &mut b.roads, &w, b.steps, b.dt)
+        }
+        $(#[target_feature(enable = $feature)])?
+        fn $peak(iters: usize) -> f64 {
             fma_chains::<$r>(iters)
         }
     };
+    (@form direct, $b:ident) => { DirectForm::new($b.filter) };
+    (@form delta, $b:ident) => { DeltaForm::new($b.filter, $b.dt) };
 }
+
 #[cfg(target_arch = "x86_64")]
-peak_kernel!(peak_avx512_f64, F64x8, "avx512f,avx512dq,avx512vl,avx2,fma");
+use crate::equations::x86::{F32x16, F32x8, F64x4, F64x8};
 #[cfg(target_arch = "x86_64")]
-peak_kernel!(
-    peak_avx512_f32,
-    F32x16,
+kernel!(
+    avx512_f64,
+    peak_avx512_f64,
+    F64x8,
+    8,
+    direct,
     "avx512f,avx512dq,avx512vl,avx2,fma"
 );
 #[cfg(target_arch = "x86_64")]
-peak_kernel!(peak_avx2_f64, F64x4, "avx2,fma");
+kernel!(
+    avx512_f32,
+    peak_avx512_f32,
+    F32x16,
+    16,
+    delta,
+    "avx512f,avx512dq,avx512vl,avx2,fma"
+);
 #[cfg(target_arch = "x86_64")]
-peak_kernel!(peak_avx2_f32, F32x8, "avx2,fma");
-peak_kernel!(peak_portable_f64, Lanes<f64, 4, false>,);
-peak_kernel!(peak_portable_f32, Lanes<f32, 8, false>,);
+kernel!(avx2_f64, peak_avx2_f64, F64x4, 4, direct, "avx2,fma");
+#[cfg(target_arch = "x86_64")]
+kernel!(avx2_f32, peak_avx2_f32, F32x8, 8, delta, "avx2,fma");
+kernel!(portable_f64, peak_portable_f64, Lanes<f64, 4, false>, 4, direct,);
+kernel!(portable_f32, peak_portable_f32, Lanes<f32, 8, false>, 8, delta,);
 
 /// Which compiled kernel this CPU runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
