@@ -75,6 +75,30 @@ impl Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// Reads the data rows of a CSV input file, calling `each(row, record)` for each with `row`
+/// as the file numbers it (the header is row 1), all into one reused record. Cells come as
+/// written: `csv::Trim` would copy every record to trim it, so callers trim the cells they
+/// read. A read error names its row.
+pub fn for_each_csv_row<R: std::io::Read>(
+    reader: &mut csv::Reader<R>,
+    path: &std::path::Path,
+    mut each: impl FnMut(usize, &csv::StringRecord) -> Result<()>,
+) -> Result<()> {
+    let mut record = csv::StringRecord::new();
+    let mut row = 1;
+    loop {
+        row += 1;
+        let more = reader.read_record(&mut record).map_err(|e| Error::File {
+            path: path.to_path_buf(),
+            message: format!("row {row}: {e}"),
+        })?;
+        if !more {
+            return Ok(());
+        }
+        each(row, &record)?;
+    }
+}
+
 /// A CSV cell read as a finite number, or the error that names the file, the 1-based row,
 /// the column and what the cell should hold (its `unit`).
 pub fn finite_cell(

@@ -268,8 +268,7 @@ impl RoadProfile {
             path: path.to_path_buf(),
             message,
         };
-        // Cells are trimmed here rather than by the reader (`csv::Trim` copies every record
-        // into a new allocation to trim it).
+        // Cells are trimmed here, not by the reader (see `for_each_csv_row`).
         let mut reader = csv::ReaderBuilder::new()
             .from_path(path)
             .map_err(|e| file_err(format!("cannot read road file: {e}")))?;
@@ -286,22 +285,14 @@ impl RoadProfile {
         }
         let mut xs = Vec::new();
         let mut zs = Vec::new();
-        // One record reused for every row (a road file has up to millions of rows): with the
-        // reader's own trimming off, reading a row allocates nothing.
-        let mut record = csv::StringRecord::new();
-        for row in 2.. {
-            // 1-based, after the header line.
-            let more = reader
-                .read_record(&mut record)
-                .map_err(|e| file_err(format!("row {row}: {e}")))?;
-            if !more {
-                break;
-            }
+        // A road file has up to millions of rows: reading one allocates nothing.
+        crate::error::for_each_csv_row(&mut reader, path, |row, record| {
             for (col, out) in [(0, &mut xs), (1, &mut zs)] {
                 let cell = record.get(col).unwrap_or("").trim();
                 out.push(crate::error::finite_cell(path, row, cols[col], cell, "m")?);
             }
-        }
+            Ok(())
+        })?;
         if xs.len() < 2 {
             return Err(file_err(format!(
                 "{} data rows: a road file needs at least 2",

@@ -2,7 +2,7 @@
 //! set the design, other columns are carried through) and writing metric rows with floats
 //! that round-trip.
 
-use crate::error::{finite_cell, Error, Result};
+use crate::error::{finite_cell, for_each_csv_row, Error, Result};
 use crate::eval::Scenario;
 use crate::metrics::{Metrics, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
@@ -87,8 +87,7 @@ impl DesignTable {
             path: path.to_path_buf(),
             message,
         };
-        // Cells are trimmed here rather than by the reader (`csv::Trim` copies every record
-        // into a new allocation to trim it).
+        // Cells are trimmed here, not by the reader (see `for_each_csv_row`).
         let mut reader = csv::ReaderBuilder::new()
             .from_path(path)
             .map_err(|e| file_err(format!("cannot read designs: {e}")))?;
@@ -143,15 +142,7 @@ impl DesignTable {
             header: header.clone(),
             ..Default::default()
         };
-        // One record reused for every row (no allocation per row but the cells kept).
-        let mut record = csv::StringRecord::new();
-        for row in 2.. {
-            let more = reader
-                .read_record(&mut record)
-                .map_err(|e| file_err(format!("row {row}: {e}")))?;
-            if !more {
-                break;
-            }
+        for_each_csv_row(&mut reader, path, |row, record| {
             let mut design = *base;
             for &(col, pi) in &param_cols {
                 let cell = record.get(col).unwrap_or("").trim();
@@ -177,7 +168,8 @@ impl DesignTable {
                 .cells
                 .push(record.iter().map(|c| c.trim().to_string()).collect());
             table.designs.push(design);
-        }
+            Ok(())
+        })?;
         if table.designs.is_empty() {
             return Err(file_err("no design rows below the header".into()));
         }
