@@ -163,13 +163,16 @@ static EVALUATORS: Mutex<Vec<(EvaluatorKey, Arc<dyn Evaluator>)>> = Mutex::new(V
 fn evaluator_for(kind: Backend, precision: Option<&str>) -> PyResult<Arc<dyn Evaluator>> {
     let precision = match precision {
         None => None,
-        Some("f64") => Some(Precision::F64),
-        Some("f32") => Some(Precision::F32),
-        Some(other) => {
-            return Err(PyValueError::new_err(format!(
-                "precision = {other:?} is not valid: expected \"f64\" or \"f32\""
-            )))
-        }
+        Some(name) => Some(
+            [Precision::F64, Precision::F32]
+                .into_iter()
+                .find(|p| p.name() == name)
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "precision = {name:?} is not valid: expected \"f64\" or \"f32\""
+                    ))
+                })?,
+        ),
     };
     let key = (kind, precision);
     let mut cache = EVALUATORS.lock().unwrap_or_else(|p| p.into_inner());
@@ -368,39 +371,39 @@ fn _ridepop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// Which optimiser runs, and how long.
-struct Plan<'a> {
-    algorithm: &'a str,
+/// The optimiser run a call asks for: `algorithm` by the name the CLI uses, everything the
+/// call does not set at its default.
+fn plan(
+    algorithm: &str,
     pop: usize,
     generations: usize,
     seed: u64,
     archive: usize,
     partitions: Option<Partitions>,
+) -> PyResult<optim::Plan> {
+    let Some(algorithm) = Algorithm::ALL.into_iter().find(|a| a.key() == algorithm) else {
+        return Err(PyValueError::new_err(format!(
+            "algorithm = {algorithm:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
+        )));
+    };
+    Ok(optim::Plan {
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        encoding: Default::default(),
+        constraints: MopsoSettings::default().constraints,
+        partitions,
+    })
 }
 
 /// Runs `plan` on `problem`, stoppable by Ctrl-C; returns the front and every generation's
 /// statistics.
-fn run_optimiser(problem: &mut dyn Problem, plan: Plan) -> PyResult<(Front, Vec<GenerationStats>)> {
-    let algorithm = match plan.algorithm {
-        "nsga2" => Algorithm::Nsga2,
-        "nsga3" => Algorithm::Nsga3,
-        "mopso-cd" => Algorithm::MopsoCd,
-        other => {
-            return Err(optimiser_error(Error::Invalid(format!(
-                "algorithm = {other:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
-            ))))
-        }
-    };
-    let plan = optim::Plan {
-        algorithm,
-        pop: plan.pop,
-        generations: plan.generations,
-        seed: plan.seed,
-        archive: plan.archive,
-        encoding: Default::default(),
-        constraints: MopsoSettings::default().constraints,
-        partitions: plan.partitions,
-    };
+fn run_optimiser(
+    problem: &mut dyn Problem,
+    plan: &optim::Plan,
+) -> PyResult<(Front, Vec<GenerationStats>)> {
     let mut history = Vec::new();
     plan.run(
         &mut Interruptible(problem),
@@ -517,14 +520,7 @@ fn problem<'py>(
     let partitions = parse_partitions(partitions)?;
     let (front, history) = run_optimiser(
         &mut p,
-        Plan {
-            algorithm,
-            pop,
-            generations,
-            seed,
-            archive,
-            partitions,
-        },
+        &plan(algorithm, pop, generations, seed, archive, partitions)?,
     )?;
     let objs = front.objectives();
     let d = PyDict::new(py);
@@ -580,14 +576,7 @@ fn optimize<'py>(
     problem.check_bounds().map_err(py_err)?;
     let (front, history) = run_optimiser(
         &mut problem,
-        Plan {
-            algorithm,
-            pop,
-            generations,
-            seed,
-            archive,
-            partitions,
-        },
+        &plan(algorithm, pop, generations, seed, archive, partitions)?,
     )?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     let rows = problem.metrics(designs).map_err(py_err)?;

@@ -244,6 +244,9 @@ pub enum Algorithm {
 }
 
 impl Algorithm {
+    /// Every algorithm, in the order the CLI lists them.
+    pub const ALL: [Self; 3] = [Self::Nsga2, Self::MopsoCd, Self::Nsga3];
+
     /// The name users write on the command line and in configs (`nsga2`, `mopso-cd`).
     pub fn key(self) -> &'static str {
         match self {
