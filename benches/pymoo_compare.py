@@ -105,6 +105,7 @@ def section_nsga3(exe, seeds, quick):
     from pymoo.optimize import minimize
     from pymoo.problems import get_problem
     from pymoo.util.ref_dirs import get_reference_directions
+    from scipy.stats import mannwhitneyu  # pymoo installs scipy
 
     print("\n## NSGA-III: median IGD over seeds against pymoo's Pareto front at the same directions")
     print("| problem | M | pop × gen | P | ridepop IGD | pymoo IGD | ridepop better on | rank-sum p | ridepop s | pymoo s | pymoo / ridepop time |")
@@ -136,11 +137,9 @@ def section_nsga3(exe, seeds, quick):
         mo, mt = statistics.median(ours), statistics.median(theirs)
         to, tt = statistics.median(t_ours), statistics.median(t_theirs)
         # How often each side wins, and whether the IGD samples differ at all (two-sided
-        # Mann–Whitney U from scipy, which pymoo installs): a median gap with a large p is
-        # seed noise, not a difference between the algorithms.
+        # Mann–Whitney U): a median gap with a large p is seed noise, not a difference
+        # between the algorithms.
         wins = sum(a < b for a, b in zip(ours, theirs))
-        from scipy.stats import mannwhitneyu
-
         p = mannwhitneyu(ours, theirs).pvalue
         print(f"| {name.upper()} | {m} | {pop} × {gens} | {parts} | {mo:.5f} | {mt:.5f} | {wins}/{len(seeds)} | {p:.2f} | {to:.3f} | {tt:.2f} | {tt / to:.0f}x |", flush=True)
 

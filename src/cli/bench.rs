@@ -35,6 +35,13 @@ pub struct BenchRow {
     pub peak_flop_s: Option<f64>,
 }
 
+impl BenchRow {
+    /// The counted flop rate as a share of the device's peak (%), where the peak is known.
+    fn peak_share_pct(&self) -> Option<f64> {
+        self.peak_flop_s.map(|p| 100.0 * self.flop_s / p)
+    }
+}
+
 /// One evaluator to measure, with the device's peak (flop/s) where it is known.
 struct Measured {
     backend: Backend,
@@ -122,8 +129,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let label = evaluator.describe();
         let flops = crate::equations::count::flops_per_step(*precision == Precision::F32);
         for (&n, batch) in args.designs.iter().zip(&batches) {
-            evaluator.evaluate(batch)?; // warm-up: pipelines, caches, thread pool
-                                        // (wall, kernel) per run; the reported pair is the median run's.
+            // Warm-up: pipelines, caches, thread pool. Then (wall, kernel) per run; the
+            // reported pair is the median run's.
+            evaluator.evaluate(batch)?;
             let mut times = Vec::new();
             for _ in 0..args.repeat.max(1) {
                 let t = Instant::now();
@@ -154,8 +162,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 wall,
                 row.designs_per_s,
                 row.steps_per_s,
-                row.peak_flop_s
-                    .map(|p| format!("  {:.0} % of the measured FMA peak", 100.0 * row.flop_s / p))
+                row.peak_share_pct()
+                    .map(|pct| format!("  {pct:.0} % of the measured FMA peak"))
                     .unwrap_or_default()
             );
             rows.push(row);
@@ -193,8 +201,8 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             r.peak_flop_s
                 .map(|p| format!("{:.2}", p / 1e9))
                 .unwrap_or_default(),
-            r.peak_flop_s
-                .map(|p| format!("{:.1}", 100.0 * r.flop_s / p))
+            r.peak_share_pct()
+                .map(|pct| format!("{pct:.1}"))
                 .unwrap_or_default(),
             speedup
         ));
