@@ -1,5 +1,7 @@
 //! The library's error type. Every message says what was wrong, where (file, row, column,
-//! key) and what would be valid, so the CLI can print it as it is.
+//! key) and what would be valid, so the CLI can print it as it is. Also the two pieces every
+//! CSV input reader shares because they make those located errors: the row loop and the
+//! finite-number cell.
 
 use std::path::PathBuf;
 
