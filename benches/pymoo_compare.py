@@ -58,7 +58,9 @@ def section_zdt1(exe, quick):
             exe, ["problem", "zdt1", "--algorithm", "nsga2", "--pop", str(pop), "--generations", "10"]
         )
         t = time.perf_counter()
-        minimize(get_problem("zdt1"), NSGA2(pop_size=pop), ("n_gen", 10), seed=1, verbose=False)
+        # n_gen counts the initial population in pymoo: 11 gives ridepop's 10 offspring
+        # generations after it, the same number of evaluations.
+        minimize(get_problem("zdt1"), NSGA2(pop_size=pop), ("n_gen", 11), seed=1, verbose=False)
         py = time.perf_counter() - t
         print(f"| {pop} | {wall:.3f} | {rss:.0f} | {py:.2f} | {py / wall:.0f}x |", flush=True)
 
@@ -183,7 +185,7 @@ def section_mopso(exe, seeds, set_size=None, only=None):
     from pymoo.indicators.hv import HV
     from pymoo.optimize import minimize
 
-    print("\n## MOPSO-CD (pop 100, archive 100, 100 iterations) against pymoo NSGA-II (100 × 100): median hypervolume")
+    print("\n## MOPSO-CD (pop 100, archive 100, 100 iterations) against pymoo NSGA-II (pop 100, 100 offspring generations): median hypervolume")
     print("| problem | seeds | ridepop MOPSO-CD | ridepop NSGA-II | pymoo NSGA-II | MOPSO-CD / pymoo | NSGA-II / pymoo |")
     print("|---|---|---|---|---|---|---|")
     size = set_size or len(seeds)
@@ -200,7 +202,9 @@ def section_mopso(exe, seeds, set_size=None, only=None):
                     ridepop_run(exe, ["problem", name, "--algorithm", alg, "--seed", str(seed), "--out", out])
                     front = read_front(out, 2)
                     scores[alg].append(hv(front) if len(front) else 0.0)
-                res = minimize(problem, NSGA2(pop_size=100), ("n_gen", 100), seed=seed, verbose=False)
+                # 101: the initial population and 100 offspring generations, the 10 100
+                # evaluations that ridepop's initial swarm and 100 iterations spend.
+                res = minimize(problem, NSGA2(pop_size=100), ("n_gen", 101), seed=seed, verbose=False)
                 theirs.append(hv(res.F) if res.F is not None else 0.0)
         # One row per consecutive set of `size` seeds (the target holds for any seed set),
         # then one over all of them when there are several sets.
