@@ -269,46 +269,101 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
         .collect();
     let b = batch_size(n);
     let batches: Vec<(usize, usize)> = (0..n).step_by(b).map(|s| (s, (s + b).min(n))).collect();
+    // Chunks of a few batches per core. While the cores form one chunk's dominator sets, one
+    // of them places the previous chunk's solutions into fronts (that pass is serial: each
+    // placement depends on the ones before it), and steals batches when it is done.
     let group = rayon::current_num_threads().max(1);
-    let mut fronts: Vec<Vec<usize>> = Vec::new();
-    // Each front's members as a bit set over lexicographic positions, and the word of its
-    // first member (members arrive in increasing position, so no earlier word has a bit).
-    let mut members: Vec<Vec<u64>> = Vec::new();
-    let mut first_word: Vec<usize> = Vec::new();
-    let words_all = n.div_ceil(WORD);
+    let mut placer = FrontPlacer::new(n);
+    let mut pending: Option<FormedChunk> = None;
     for chunk in batches.chunks(group) {
-        let dominators: Vec<Vec<Vec<u64>>> = chunk
-            .par_iter()
-            .map(|&(s, e)| batch_dominators(s, e, &same_start, &orders))
-            .collect();
-        for (&(s, e), dom) in chunk.iter().zip(dominators) {
+        let previous = pending.take();
+        let (dominators, ()) = rayon::join(
+            || {
+                chunk
+                    .par_iter()
+                    .map(|&(s, e)| batch_dominators(s, e, &same_start, &orders))
+                    .collect()
+            },
+            || {
+                if let Some((done, sets)) = previous {
+                    placer.place_chunk(done, &sets, ids);
+                }
+            },
+        );
+        pending = Some((chunk, dominators));
+    }
+    if let Some((done, sets)) = pending {
+        placer.place_chunk(done, &sets, ids);
+    }
+    placer.fronts
+}
+
+/// The dominator sets of one batch, one per position.
+type BatchSets = Vec<Vec<u64>>;
+
+/// A chunk's batches (start and end positions) and their dominator sets.
+type FormedChunk<'a> = (&'a [(usize, usize)], Vec<BatchSets>);
+
+/// The fronts being built, solutions placed one by one in lexicographic order.
+struct FrontPlacer {
+    fronts: Vec<Vec<usize>>,
+    /// Each front's members as a bit set over lexicographic positions.
+    members: Vec<Vec<u64>>,
+    /// The words of each front's first and latest members: members arrive in increasing
+    /// position, so no word outside that span has a bit.
+    span: Vec<(usize, usize)>,
+    words: usize,
+}
+
+impl FrontPlacer {
+    fn new(n: usize) -> Self {
+        Self {
+            fronts: Vec::new(),
+            members: Vec::new(),
+            span: Vec::new(),
+            words: n.div_ceil(WORD),
+        }
+    }
+
+    /// Places the solutions of `batches` (their dominator sets in `sets`, solution ids by
+    /// position in `ids`).
+    fn place_chunk(&mut self, batches: &[(usize, usize)], sets: &[BatchSets], ids: &[usize]) {
+        for (&(s, e), dom) in batches.iter().zip(sets) {
             for pos in s..e {
-                let d = &dom[pos - s];
-                let hits = |k: usize| {
-                    let from = first_word[k].min(d.len());
-                    (WORDS.intersects)(&d[from..], &members[k][from..])
-                };
-                // First front none of whose members is in D(pos).
-                let (mut lo, mut hi) = (0, fronts.len());
-                while lo < hi {
-                    let mid = (lo + hi) / 2;
-                    if hits(mid) {
-                        lo = mid + 1;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                if lo == fronts.len() {
-                    fronts.push(Vec::new());
-                    members.push(vec![0; words_all]);
-                    first_word.push(pos / WORD);
-                }
-                fronts[lo].push(ids[pos]);
-                members[lo][pos / WORD] |= 1 << (pos % WORD);
+                self.place(pos, &dom[pos - s], ids[pos]);
             }
         }
     }
-    fronts
+
+    /// Puts the solution at lexicographic position `pos` (dominator set `d`) into the first
+    /// front none of whose members is in `d`: binary search, as in ENS-BS (a dominator in
+    /// front k+1 implies one in front k).
+    fn place(&mut self, pos: usize, d: &[u64], id: usize) {
+        let hits = |k: usize| {
+            let (first, latest) = self.span[k];
+            let to = (latest + 1).min(d.len());
+            let from = first.min(to);
+            (WORDS.intersects)(&d[from..to], &self.members[k][from..to])
+        };
+        let (mut lo, mut hi) = (0, self.fronts.len());
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if hits(mid) {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        let word = pos / WORD;
+        if lo == self.fronts.len() {
+            self.fronts.push(Vec::new());
+            self.members.push(vec![0; self.words]);
+            self.span.push((word, word));
+        }
+        self.span[lo].1 = word;
+        self.fronts[lo].push(id);
+        self.members[lo][word] |= 1 << (pos % WORD);
+    }
 }
 
 /// `D(p)` for the lexicographic positions `s..e`: one bit set per position, each as long as
@@ -318,22 +373,17 @@ fn batch_dominators(
     e: usize,
     same_start: &[usize],
     orders: &[(Vec<u32>, Vec<u32>)],
-) -> Vec<Vec<u64>> {
-    // Bits below same_start[p]: full words, then a partial one.
-    let mut dom: Vec<Vec<u64>> = (s..e)
-        .map(|p| {
-            let limit = same_start[p];
-            let mut d = vec![u64::MAX; limit.div_ceil(WORD)];
-            if !limit.is_multiple_of(WORD) {
-                *d.last_mut().expect("limit > 0") = (1u64 << (limit % WORD)) - 1;
-            }
-            d
-        })
-        .collect();
-    let words = e.div_ceil(WORD);
+) -> BatchSets {
+    // Filled by the first objective's pass: a copy of its prefix cut at same_start[p] (the
+    // write-only pass saves one read and write of every set against AND-ing into all ones).
+    let mut dom: Vec<Vec<u64>> = vec![Vec::new(); e - s];
+    // The prefixes hold every solution, also those at or after e: no set is longer than its
+    // limit, so their bits are never read, and the sweep below needs no branch per step
+    // (whether q < e is a coin flip in the middle batches).
+    let words = same_start.len().div_ceil(WORD);
     let mut prefix = vec![0u64; words];
     let mut batch: Vec<(u32, usize)> = Vec::with_capacity(e - s);
-    for (order, end) in orders {
+    for (k, (order, end)) in orders.iter().enumerate() {
         prefix.iter_mut().for_each(|w| *w = 0);
         batch.clear();
         batch.extend((s..e).filter(|&p| same_start[p] > 0).map(|p| (end[p], p)));
@@ -341,14 +391,24 @@ fn batch_dominators(
         let mut t = 0usize;
         for &(end_p, p) in &batch {
             // Grow the prefix of objective k's order to its position end[p].
-            while t <= end_p as usize {
-                let q = order[t] as usize;
-                if q < e {
-                    prefix[q / WORD] |= 1 << (q % WORD);
+            let to = end_p as usize + 1;
+            if t < to {
+                for &q in &order[t..to] {
+                    prefix[q as usize / WORD] |= 1 << (q as usize % WORD);
                 }
-                t += 1;
+                t = to;
             }
-            (WORDS.and_into)(&mut dom[p - s], &prefix);
+            let d = &mut dom[p - s];
+            if k == 0 {
+                // Bits below same_start[p]: full words, then a partial one.
+                let limit = same_start[p];
+                d.extend_from_slice(&prefix[..limit.div_ceil(WORD)]);
+                if !limit.is_multiple_of(WORD) {
+                    *d.last_mut().expect("limit > 0") &= (1u64 << (limit % WORD)) - 1;
+                }
+            } else {
+                (WORDS.and_into)(d, &prefix);
+            }
         }
     }
     dom
