@@ -953,3 +953,34 @@ fn precision_picks_the_cpu_number_type() {
         .failure()
         .stderr(predicate::str::contains("computes in f32"));
 }
+
+/// `bench --survival` writes one CSV row per size; `--correlation` near 1 makes the many
+/// fronts of an optimiser's population (the cube gives a few), and 1 itself is refused.
+#[test]
+fn survival_bench_reports_the_fronts_of_its_candidates() {
+    let dir = tempfile::tempdir().unwrap();
+    let fronts = |correlation: &str| -> usize {
+        let out = dir.path().join(format!("s{correlation}.csv"));
+        ridepop()
+            .args(["bench", "--survival", "2000", "--objectives", "5"])
+            .args(["--correlation", correlation, "--repeat", "1", "--out"])
+            .arg(&out)
+            .assert()
+            .success();
+        let text = fs::read_to_string(&out).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("candidates,objectives,correlation,survivors,fronts,fronts_used,wall_s")
+        );
+        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(&row[..4], &["2000", "5", correlation, "1000"]);
+        row[4].parse().unwrap()
+    };
+    let (cube, correlated) = (fronts("0"), fronts("0.9"));
+    assert!(correlated > 3 * cube, "{cube} fronts, then {correlated}");
+    refuses(
+        &["bench", "--survival", "100", "--correlation", "1"],
+        &["--correlation 1", "[0, 1)"],
+    );
+}

@@ -248,9 +248,16 @@ pub struct BenchArgs {
     /// truncation to half) of this many random candidates, comma-separated, e.g. 10000,40000.
     #[arg(long, value_delimiter = ',', value_name = "N,...")]
     pub survival: Vec<usize>,
-    /// Objectives of the --survival candidates (uniform in the unit cube).
+    /// Objectives of the --survival candidates (uniform in the unit cube unless
+    /// --correlation is given).
     #[arg(long, default_value_t = 7, value_name = "M")]
     pub objectives: usize,
+    /// Share of each --survival objective common to all of them, in [0, 1): objective j is
+    /// `F·t + (1 − F)·u_j` with t and u_j uniform on [0, 1). 0 (the default) gives the unit
+    /// cube, where a few fronts hold everything; near 1 the objectives move together and the
+    /// candidates form many fronts, as an optimiser's population of correlated objectives does.
+    #[arg(long, default_value_t = 0.0, value_name = "F")]
+    pub correlation: f64,
 }
 
 /// `--survival`: median wall time of [`survival`] over `--repeat` runs per size.
@@ -262,7 +269,12 @@ fn bench_survival(args: &BenchArgs) -> Result<()> {
             args.objectives
         );
     }
-    let mut lines = vec!["candidates,objectives,survivors,fronts_used,wall_s".to_string()];
+    let f = args.correlation;
+    if !(0.0..1.0).contains(&f) {
+        bail!("--correlation {f} is not valid: expected a share in [0, 1)");
+    }
+    let mut lines =
+        vec!["candidates,objectives,correlation,survivors,fronts,fronts_used,wall_s".to_string()];
     for &n in &args.survival {
         if !(2..=crate::optim::MAX_POPULATION).contains(&n) {
             bail!(
@@ -273,10 +285,14 @@ fn bench_survival(args: &BenchArgs) -> Result<()> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let pop: Vec<Evaluation> = (0..n)
             .map(|_| {
-                let o = (0..args.objectives).map(|_| rng.random::<f64>()).collect();
+                let t: f64 = rng.random();
+                let o = (0..args.objectives)
+                    .map(|_| f * t + (1.0 - f) * rng.random::<f64>())
+                    .collect();
                 Evaluation::new(o, 0.0)
             })
             .collect();
+        let fronts = crate::optim::sorting::sort_fronts(&pop).len();
         let mut times = Vec::new();
         let mut fronts_used = 0;
         for _ in 0..args.repeat.max(1) {
@@ -288,11 +304,12 @@ fn bench_survival(args: &BenchArgs) -> Result<()> {
         times.sort_by(f64::total_cmp);
         let wall = times[times.len() / 2];
         eprintln!(
-            "survival {n:>8} candidates × {} objectives  {wall:>9.4} s  ({fronts_used} fronts)",
+            "survival {n:>8} candidates × {} objectives  {wall:>9.4} s  ({fronts} fronts, \
+             {fronts_used} to fill the survivors)",
             args.objectives
         );
         lines.push(format!(
-            "{n},{},{},{fronts_used},{wall:.6}",
+            "{n},{},{f},{},{fronts},{fronts_used},{wall:.6}",
             args.objectives,
             n / 2
         ));
