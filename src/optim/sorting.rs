@@ -10,7 +10,8 @@
 //!   solution joins the first front none of whose members dominates it, found by binary
 //!   search as in ENS-BS (Zhang, Tian, Cheng & Jin 2015). The dominators of each solution are
 //!   found word-parallel as bit sets (intersections of per-objective prefixes), in batches and
-//!   in parallel: O(M·N²/64) word operations whatever the front structure. ENS's member-by-
+//!   in parallel, while one core places the previous batches' solutions into fronts:
+//!   O(M·N²/64) word operations whatever the front structure. ENS's member-by-
 //!   member test degrades to O(M·N²) comparisons when a few fronts hold everything, which is
 //!   what random many-objective populations look like (40 000 points in 7 objectives make 3
 //!   fronts).
@@ -218,6 +219,7 @@ static WORDS: std::sync::LazyLock<WordOps> = std::sync::LazyLock::new(|| {
 /// run from cache rather than memory, large enough that each batch's prefix sweeps (O(N) per
 /// objective) stay cheap; and at least four batches. Measured on 200 000 suspension
 /// candidates (two sorts): 4 096 rows a batch (the old cap) 3.6 s, 1 024 3.1 s, 512 3.4 s.
+/// Budgets of 4 and 8 MB measured the same as 16 MB once the passes were cheaper (session 5).
 fn batch_size(n: usize) -> usize {
     const BUDGET_BYTES: usize = 16 << 20;
     // At least four batches, so that the cores share the work.
@@ -377,9 +379,10 @@ fn batch_dominators(
     // Filled by the first objective's pass: a copy of its prefix cut at same_start[p] (the
     // write-only pass saves one read and write of every set against AND-ing into all ones).
     let mut dom: Vec<Vec<u64>> = vec![Vec::new(); e - s];
-    // The prefixes hold every solution, also those at or after e: no set is longer than its
-    // limit, so their bits are never read, and the sweep below needs no branch per step
-    // (whether q < e is a coin flip in the middle batches).
+    // The prefixes hold every solution, also those at or after e: a set ends in the word of
+    // its limit (same_start[p] ≤ p < e), the first pass clears its bits from the limit on,
+    // and AND keeps them clear. So the sweep below needs no branch per step (whether q < e
+    // is a coin flip in the middle batches).
     let words = same_start.len().div_ceil(WORD);
     let mut prefix = vec![0u64; words];
     let mut batch: Vec<(u32, usize)> = Vec::with_capacity(e - s);
