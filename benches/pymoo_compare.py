@@ -8,7 +8,7 @@ Sections (run all, or name some):
   mopso     MOPSO-CD median hypervolume against pymoo NSGA-II's on CONSTR/TNK/BNH/SRN
 
 Usage: python3 benches/pymoo_compare.py [--ridepop target/release/ridepop] [--seeds 1-11]
-       [--quick] [--set-size K] [--problems tnk,...] [section ...]
+       [--quick] [--set-size K] [--problems tnk,dtlz1,...] [--igd-csv FILE] [section ...]
 Needs: pip install pymoo (numpy comes with it). Build ridepop first: cargo build --release.
 Both sides' fronts are scored with pymoo's own IGD/HV indicators against the same reference
 sets, so the numbers compare like for like. Ratios are ridepop / pymoo.
@@ -101,7 +101,7 @@ NSGA3_CASES = [
 ]
 
 
-def section_nsga3(exe, seeds, quick):
+def section_nsga3(exe, seeds, quick, only=None, igd_csv=None):
     from pymoo.algorithms.moo.nsga3 import NSGA3
     from pymoo.indicators.igd import IGD
     from pymoo.optimize import minimize
@@ -113,7 +113,10 @@ def section_nsga3(exe, seeds, quick):
     print("| problem | M | pop × gen | P | ridepop IGD | pymoo IGD | ridepop better on | rank-sum p | ridepop s | pymoo s | pymoo / ridepop time |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     cases = NSGA3_CASES[:2] if quick else NSGA3_CASES
+    per_seed = []
     for name, m, pop, gens, parts in cases:
+        if only and name not in only:
+            continue
         ref = get_reference_directions("das-dennis", m, n_partitions=parts)
         # pymoo's defaults have 7 (DTLZ1) and 10 (DTLZ2) variables whatever M is; Deb & Jain's
         # settings, and ridepop's, are M + 4 and M + 9.
@@ -136,6 +139,7 @@ def section_nsga3(exe, seeds, quick):
                 res = minimize(problem, NSGA3(ref_dirs=ref, pop_size=pop), ("n_gen", gens + 1), seed=seed, verbose=False)
                 t_theirs.append(time.perf_counter() - t)
                 theirs.append(indicator(res.F))
+                per_seed.append((name, m, seed, ours[-1], theirs[-1]))
         mo, mt = statistics.median(ours), statistics.median(theirs)
         to, tt = statistics.median(t_ours), statistics.median(t_theirs)
         # How often each side wins, and whether the IGD samples differ at all (two-sided
@@ -144,6 +148,11 @@ def section_nsga3(exe, seeds, quick):
         wins = sum(a < b for a, b in zip(ours, theirs))
         p = mannwhitneyu(ours, theirs).pvalue
         print(f"| {name.upper()} | {m} | {pop} × {gens} | {parts} | {mo:.5f} | {mt:.5f} | {wins}/{len(seeds)} | {p:.2f} | {to:.3f} | {tt:.2f} | {tt / to:.0f}x |", flush=True)
+    if igd_csv:
+        with open(igd_csv, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["problem", "objectives", "seed", "ridepop_igd", "pymoo_igd"])
+            w.writerows(per_seed)
 
 
 def constrained_problems():
@@ -223,7 +232,8 @@ def main():
     ap.add_argument("--seeds", default="1-11", help="seed range a-b (inclusive) or a comma list")
     ap.add_argument("--quick", action="store_true", help="skip the largest cases")
     ap.add_argument("--set-size", type=int, help="mopso: also report medians over consecutive sets of this many seeds")
-    ap.add_argument("--problems", help="mopso: only these problems (comma list of constr, tnk, bnh, srn)")
+    ap.add_argument("--problems", help="mopso, nsga3: only these problems (comma list of constr, tnk, bnh, srn; dtlz1, dtlz2)")
+    ap.add_argument("--igd-csv", help="nsga3: also write every seed's IGD on both sides to this CSV")
     ap.add_argument("sections", nargs="*", default=["zdt1", "survival", "nsga3", "mopso"])
     a = ap.parse_args()
     if "-" in a.seeds:
@@ -234,15 +244,15 @@ def main():
     import pymoo
 
     print(f"pymoo {pymoo.__version__}, numpy {np.__version__}, {os.cpu_count()} cores, seeds {a.seeds}")
+    only = set(a.problems.split(",")) if a.problems else None
     for s in a.sections:
         if s == "zdt1":
             section_zdt1(a.ridepop, a.quick)
         elif s == "survival":
             section_survival(a.ridepop, a.quick)
         elif s == "nsga3":
-            section_nsga3(a.ridepop, seeds, a.quick)
+            section_nsga3(a.ridepop, seeds, a.quick, only, a.igd_csv)
         elif s == "mopso":
-            only = set(a.problems.split(",")) if a.problems else None
             section_mopso(a.ridepop, seeds, a.set_size, only)
         else:
             sys.exit(f"unknown section `{s}`: expected zdt1, survival, nsga3 or mopso")

@@ -215,13 +215,14 @@ static WORDS: std::sync::LazyLock<WordOps> = std::sync::LazyLock::new(|| {
 
 /// Dominator sets of `b` consecutive solutions (in lexicographic order) at a time: `b·N/64`
 /// words (half that on average: only earlier solutions can dominate), so memory stays O(N)
-/// however large N grows. About 16 MB of sets per batch: small enough that the AND passes
-/// run from cache rather than memory, large enough that each batch's prefix sweeps (O(N) per
-/// objective) stay cheap; and at least four batches. Measured on 200 000 suspension
-/// candidates (two sorts): 4 096 rows a batch (the old cap) 3.6 s, 1 024 3.1 s, 512 3.4 s.
-/// Budgets of 4 and 8 MB measured the same as 16 MB once the passes were cheaper (session 5).
+/// however large N grows. About 8 MB of sets per batch, so that with two chunks alive at
+/// once (placement runs one chunk behind) a core holds 16 MB at most, and at least four
+/// batches. Large enough that each batch's prefix sweeps (O(N) per objective) stay cheap.
+/// Measured on 200 000 suspension candidates: in session 3 (two sorts), 4 096 rows a batch
+/// (the old cap) 3.6 s, 1 024 3.1 s, 512 3.4 s; in session 5 (one sort), budgets of 4, 8
+/// and 16 MB 0.97–0.99, 0.88–0.95 and 0.92–0.98 s.
 fn batch_size(n: usize) -> usize {
-    const BUDGET_BYTES: usize = 16 << 20;
+    const BUDGET_BYTES: usize = 8 << 20;
     // At least four batches, so that the cores share the work.
     (BUDGET_BYTES * 16 / n.max(1)).min(n / 4).clamp(256, 4096)
 }
