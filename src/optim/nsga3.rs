@@ -170,6 +170,74 @@ impl Normalisation {
     }
 }
 
+/// Directions per block of [`largest_projection`]'s accumulators. Measured on DTLZ2 with
+/// 7 objectives, pop 10 000 (8 008 directions): blocks of 256 took the whole run from
+/// 2.0–2.3 s to 1.4–1.5 s; blocks of 32 held in registers were slower (1.6 s), since
+/// `f64::max` over each block does not vectorise and dominated.
+const PROJECTION_BLOCK: usize = 256;
+
+/// The direction with the largest projection `z·u_j` (first of equals) and that projection,
+/// over `d` unit directions stored component-major in `units`. Each projection is summed
+/// over the components in order, `((0 + z₀u₀) + z₁u₁) + …`, so every build gives the same
+/// bits.
+#[inline(always)]
+fn largest_projection(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
+    let mut best = (0, f64::NEG_INFINITY);
+    let mut acc = [0.0f64; PROJECTION_BLOCK];
+    for start in (0..d).step_by(PROJECTION_BLOCK) {
+        let len = PROJECTION_BLOCK.min(d - start);
+        let acc = &mut acc[..len];
+        acc.fill(0.0);
+        for (k, &zk) in z.iter().enumerate() {
+            let column = &units[k * d + start..k * d + start + len];
+            for (a, &u) in acc.iter_mut().zip(column) {
+                *a += zk * u;
+            }
+        }
+        let top = acc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if top > best.1 {
+            let at = acc
+                .iter()
+                .position(|&a| a == top)
+                .expect("top is in the block");
+            best = (start + at, top);
+        }
+    }
+    best
+}
+
+/// [`largest_projection`]'s signature: `(z, units, d) → (direction, projection)`.
+type ProjectionFn = fn(&[f64], &[f64], usize) -> (usize, f64);
+
+#[cfg(target_arch = "x86_64")]
+mod wide_projection {
+    #[target_feature(enable = "avx512f,avx2")]
+    pub unsafe fn avx512(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
+        super::largest_projection(z, units, d)
+    }
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn avx2(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
+        super::largest_projection(z, units, d)
+    }
+}
+
+/// [`largest_projection`] compiled for the widest vector unit this CPU has (the library's
+/// baseline build has 128-bit SSE2 only).
+static LARGEST_PROJECTION: std::sync::LazyLock<ProjectionFn> = std::sync::LazyLock::new(|| {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature was just detected.
+            return |z, u, d| unsafe { wide_projection::avx512(z, u, d) };
+        }
+        if is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return |z, u, d| unsafe { wide_projection::avx2(z, u, d) };
+        }
+    }
+    largest_projection
+});
+
 /// Each point's closest reference line (index) and its perpendicular distance, in the space
 /// normalised by `ideal` and `nadir`.
 pub fn associate(
@@ -189,15 +257,18 @@ pub fn associate(
             }
         })
         .collect();
-    // Unit directions, flat: the closest line is the one with the largest projection z·u
-    // (d² = |z|² − (z·u)²), one dot product per direction.
-    let units: Vec<f64> = dirs
-        .iter()
-        .flat_map(|w| {
-            let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
-            w.iter().map(move |v| v / n)
-        })
-        .collect();
+    // Unit directions, component-major (`units[k·D + j]` is component k of direction j): the
+    // closest line is the one with the largest projection z·u (d² = |z|² − (z·u)²), and
+    // the projections onto a block of directions are one multiply and one add per
+    // component over contiguous memory, which vectorises across the directions.
+    let d = dirs.len();
+    let mut units = vec![0.0; m * d];
+    for (j, w) in dirs.iter().enumerate() {
+        let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        for k in 0..m {
+            units[k * d + j] = w[k] / n;
+        }
+    }
     let one = |f: &&[f64]| {
         let mut z = [0.0f64; 64];
         let z = if m <= 64 {
@@ -209,14 +280,8 @@ pub fn associate(
             z[k] = (f[k] - ideal[k]) / denom[k];
         }
         let norm2: f64 = z.iter().map(|v| v * v).sum();
-        let mut best = (0, f64::NEG_INFINITY);
-        for (j, u) in units.chunks_exact(m).enumerate() {
-            let along: f64 = z.iter().zip(u).map(|(a, b)| a * b).sum();
-            if along > best.1 {
-                best = (j, along);
-            }
-        }
-        (best.0, (norm2 - best.1 * best.1).max(0.0).sqrt())
+        let (j, along) = (*LARGEST_PROJECTION)(z, &units, d);
+        (j, (norm2 - along * along).max(0.0).sqrt())
     };
     // Threads pay off only on large populations.
     if points.len() * dirs.len() * m < 1 << 16 {
@@ -610,6 +675,44 @@ mod tests {
         assert!(nadir.iter().all(|v| v.is_finite()));
         assert_eq!(nadir[0], 1.0);
         assert_eq!(nadir[1], 1.0);
+    }
+
+    /// The blocked, vectorised search gives the plain loop's direction and bits, across
+    /// several blocks and a partial one, with repeated directions (first of equals wins).
+    #[test]
+    fn blocked_projection_matches_the_plain_argmax() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for (m, d) in [(3, 91), (7, 600), (5, 257)] {
+            let mut dirs: Vec<Vec<f64>> = (0..d)
+                .map(|_| (0..m).map(|_| rng.random::<f64>()).collect())
+                .collect();
+            dirs[d - 1] = dirs[d / 2].clone();
+            let mut units = vec![0.0; m * d];
+            for (j, w) in dirs.iter().enumerate() {
+                let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+                for k in 0..m {
+                    units[k * d + j] = w[k] / n;
+                }
+            }
+            for trial in 0..200 {
+                let z: Vec<f64> = if trial == 0 {
+                    dirs[d / 2].clone()
+                } else {
+                    (0..m).map(|_| rng.random::<f64>() * 2.0).collect()
+                };
+                let mut plain = (0, f64::NEG_INFINITY);
+                for j in 0..d {
+                    let along: f64 = (0..m).map(|k| z[k] * units[k * d + j]).sum();
+                    if along > plain.1 {
+                        plain = (j, along);
+                    }
+                }
+                let fast = (*LARGEST_PROJECTION)(&z, &units, d);
+                assert_eq!(fast.0, plain.0, "m {m}, d {d}, trial {trial}");
+                assert_eq!(fast.1.to_bits(), plain.1.to_bits());
+            }
+        }
     }
 
     #[test]
