@@ -2,6 +2,39 @@
 //! population per call, so one backend call per generation), the optimisers' shared result
 //! and per-generation statistics, and the algorithms (NSGA-II, NSGA-III, MOPSO-CD).
 
+/// Declares `static $name: LazyLock<fn(..) -> ..>` holding `$body` (an `#[inline(always)]`
+/// function) compiled for the widest vector unit this CPU has: AVX-512, else AVX2, else the
+/// library's baseline build (128-bit SSE2 on x86-64). For the few loops in the optimisers
+/// that run over long arrays and pay for wider registers.
+macro_rules! widest_build {
+    ($(#[$doc:meta])* static $name:ident: fn($($arg:ident: $t:ty),*) $(-> $ret:ty)? = $body:path;) => {
+        $(#[$doc])*
+        static $name: std::sync::LazyLock<fn($($t),*) $(-> $ret)?> =
+            std::sync::LazyLock::new(|| {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    #[target_feature(enable = "avx512f,avx2")]
+                    unsafe fn avx512($($arg: $t),*) $(-> $ret)? {
+                        $body($($arg),*)
+                    }
+                    #[target_feature(enable = "avx2")]
+                    unsafe fn avx2($($arg: $t),*) $(-> $ret)? {
+                        $body($($arg),*)
+                    }
+                    if is_x86_feature_detected!("avx512f") {
+                        // SAFETY: the feature was just detected.
+                        return |$($arg),*| unsafe { avx512($($arg),*) };
+                    }
+                    if is_x86_feature_detected!("avx2") {
+                        // SAFETY: as above.
+                        return |$($arg),*| unsafe { avx2($($arg),*) };
+                    }
+                }
+                $body
+            });
+    };
+}
+
 pub mod checkpoint;
 pub mod directions;
 pub mod mopso;

@@ -206,37 +206,11 @@ fn largest_projection(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
     best
 }
 
-/// [`largest_projection`]'s signature: `(z, units, d) → (direction, projection)`.
-type ProjectionFn = fn(&[f64], &[f64], usize) -> (usize, f64);
-
-#[cfg(target_arch = "x86_64")]
-mod wide_projection {
-    #[target_feature(enable = "avx512f,avx2")]
-    pub unsafe fn avx512(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
-        super::largest_projection(z, units, d)
-    }
-    #[target_feature(enable = "avx2")]
-    pub unsafe fn avx2(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
-        super::largest_projection(z, units, d)
-    }
+widest_build! {
+    /// [`largest_projection`] on the widest vector unit this CPU has.
+    static LARGEST_PROJECTION: fn(z: &[f64], units: &[f64], d: usize) -> (usize, f64) =
+        largest_projection;
 }
-
-/// [`largest_projection`] compiled for the widest vector unit this CPU has (the library's
-/// baseline build has 128-bit SSE2 only).
-static LARGEST_PROJECTION: std::sync::LazyLock<ProjectionFn> = std::sync::LazyLock::new(|| {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if is_x86_feature_detected!("avx512f") {
-            // SAFETY: the feature was just detected.
-            return |z, u, d| unsafe { wide_projection::avx512(z, u, d) };
-        }
-        if is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return |z, u, d| unsafe { wide_projection::avx2(z, u, d) };
-        }
-    }
-    largest_projection
-});
 
 /// Each point's closest reference line (index) and its perpendicular distance, in the space
 /// normalised by `ideal` and `nadir`.

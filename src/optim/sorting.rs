@@ -134,15 +134,6 @@ fn total_order_key(v: f64) -> u64 {
 /// Bits per word of the dominator sets.
 const WORD: usize = 64;
 
-/// The two word loops the bit-set sort spends its time in, compiled for the widest vector
-/// unit this CPU has (the library's baseline build uses 128-bit SSE2 only).
-struct WordOps {
-    /// `a[i] &= b[i]` over the shorter length.
-    and_into: fn(&mut [u64], &[u64]),
-    /// Whether `a[i] & b[i] != 0` for some i.
-    intersects: fn(&[u64], &[u64]) -> bool,
-}
-
 #[inline(always)]
 fn and_into_generic(a: &mut [u64], b: &[u64]) {
     for (x, y) in a.iter_mut().zip(b) {
@@ -168,50 +159,16 @@ fn intersects_generic(a: &[u64], b: &[u64]) -> bool {
         .any(|(p, q)| p & q != 0)
 }
 
-#[cfg(target_arch = "x86_64")]
-mod wide_words {
-    #[target_feature(enable = "avx512f,avx512bw,avx2")]
-    pub unsafe fn and_into_avx512(a: &mut [u64], b: &[u64]) {
-        super::and_into_generic(a, b)
-    }
-    #[target_feature(enable = "avx512f,avx512bw,avx2")]
-    pub unsafe fn intersects_avx512(a: &[u64], b: &[u64]) -> bool {
-        super::intersects_generic(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    pub unsafe fn and_into_avx2(a: &mut [u64], b: &[u64]) {
-        super::and_into_generic(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    pub unsafe fn intersects_avx2(a: &[u64], b: &[u64]) -> bool {
-        super::intersects_generic(a, b)
-    }
+widest_build! {
+    /// `a[i] &= b[i]` over the shorter length: one of the two word loops the bit-set sort
+    /// spends its time in.
+    static AND_INTO: fn(a: &mut [u64], b: &[u64]) = and_into_generic;
 }
 
-static WORDS: std::sync::LazyLock<WordOps> = std::sync::LazyLock::new(|| {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use wide_words::*;
-        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512bw") {
-            // SAFETY: the features were just detected.
-            return WordOps {
-                and_into: |a, b| unsafe { and_into_avx512(a, b) },
-                intersects: |a, b| unsafe { intersects_avx512(a, b) },
-            };
-        }
-        if is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return WordOps {
-                and_into: |a, b| unsafe { and_into_avx2(a, b) },
-                intersects: |a, b| unsafe { intersects_avx2(a, b) },
-            };
-        }
-    }
-    WordOps {
-        and_into: and_into_generic,
-        intersects: intersects_generic,
-    }
-});
+widest_build! {
+    /// Whether `a[i] & b[i] != 0` for some i: the other word loop.
+    static INTERSECTS: fn(a: &[u64], b: &[u64]) -> bool = intersects_generic;
+}
 
 /// Dominator sets of `b` consecutive solutions (in lexicographic order) at a time: `b·N/64`
 /// words (half that on average: only earlier solutions can dominate), so memory stays O(N)
@@ -346,7 +303,7 @@ impl FrontPlacer {
             let (first, latest) = self.span[k];
             let to = (latest + 1).min(d.len());
             let from = first.min(to);
-            (WORDS.intersects)(&d[from..to], &self.members[k][from..to])
+            (*INTERSECTS)(&d[from..to], &self.members[k][from..to])
         };
         let (mut lo, mut hi) = (0, self.fronts.len());
         while lo < hi {
@@ -411,7 +368,7 @@ fn batch_dominators(
                     *d.last_mut().expect("limit > 0") &= (1u64 << (limit % WORD)) - 1;
                 }
             } else {
-                (WORDS.and_into)(d, &prefix);
+                (*AND_INTO)(d, &prefix);
             }
         }
     }
