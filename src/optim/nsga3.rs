@@ -212,6 +212,20 @@ widest_build! {
         largest_projection;
 }
 
+/// `dirs` (each `m` long) scaled to unit length and stored component-major: component k of
+/// direction j at `k·D + j`, as [`largest_projection`] reads them.
+fn component_major_units(dirs: &[Vec<f64>], m: usize) -> Vec<f64> {
+    let d = dirs.len();
+    let mut units = vec![0.0; m * d];
+    for (j, w) in dirs.iter().enumerate() {
+        let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        for k in 0..m {
+            units[k * d + j] = w[k] / n;
+        }
+    }
+    units
+}
+
 /// Each point's closest reference line (index) and its perpendicular distance, in the space
 /// normalised by `ideal` and `nadir`.
 pub fn associate(
@@ -236,13 +250,7 @@ pub fn associate(
     // the projections onto a block of directions are one multiply and one add per
     // component over contiguous memory, which vectorises across the directions.
     let d = dirs.len();
-    let mut units = vec![0.0; m * d];
-    for (j, w) in dirs.iter().enumerate() {
-        let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
-        for k in 0..m {
-            units[k * d + j] = w[k] / n;
-        }
-    }
+    let units = component_major_units(dirs, m);
     let one = |f: &&[f64]| {
         let mut z = [0.0f64; 64];
         let z = if m <= 64 {
@@ -662,13 +670,7 @@ mod tests {
                 .map(|_| (0..m).map(|_| rng.random::<f64>()).collect())
                 .collect();
             dirs[d - 1] = dirs[d / 2].clone();
-            let mut units = vec![0.0; m * d];
-            for (j, w) in dirs.iter().enumerate() {
-                let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
-                for k in 0..m {
-                    units[k * d + j] = w[k] / n;
-                }
-            }
+            let units = component_major_units(&dirs, m);
             for trial in 0..200 {
                 let z: Vec<f64> = if trial == 0 {
                     dirs[d / 2].clone()

@@ -352,13 +352,12 @@ fn batch_dominators(
         let mut t = 0usize;
         for &(end_p, p) in &batch {
             // Grow the prefix of objective k's order to its position end[p].
+            // (The batch is in increasing end rank, so t never passes end_p + 1.)
             let to = end_p as usize + 1;
-            if t < to {
-                for &q in &order[t..to] {
-                    prefix[q as usize / WORD] |= 1 << (q as usize % WORD);
-                }
-                t = to;
+            for &q in &order[t..to] {
+                prefix[q as usize / WORD] |= 1 << (q as usize % WORD);
             }
+            t = to;
             let d = &mut dom[p - s];
             if k == 0 {
                 // Bits below same_start[p]: full words, then a partial one.
