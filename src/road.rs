@@ -370,16 +370,14 @@ mod tests {
 
     #[test]
     fn road_files_may_pad_their_cells_with_spaces() {
-        let dir = std::env::temp_dir().join(format!("ridepop-road-trim-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("r.csv");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.csv");
         std::fs::write(&path, " x , z \n 0 , 0.5\n0.25,  -0.5 \n\t0.5\t,0\n").unwrap();
         let road = RoadProfile::from_csv(&path).unwrap();
         assert_eq!((road.dx, road.z.clone()), (0.25, vec![0.5, -0.5, 0.0]));
         std::fs::write(&path, "x,z\n0,0\n0.25, 1e \n").unwrap();
         let err = RoadProfile::from_csv(&path).unwrap_err().to_string();
         assert!(err.contains("row 3") && err.contains("`1e`"), "{err}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -278,9 +278,8 @@ mod tests {
 
     #[test]
     fn design_files_may_pad_their_cells_with_spaces() {
-        let dir = std::env::temp_dir().join(format!("ridepop-table-trim-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("d.csv");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("d.csv");
         std::fs::write(&path, " k_s , label \n 12000 , front left \n").unwrap();
         let base = Params::default();
         let table = DesignTable::read(&path, &base).unwrap();
@@ -290,7 +289,6 @@ mod tests {
             vec![vec!["12000".to_string(), "front left".into()]]
         );
         assert_eq!(table.designs[0].get(crate::model::p::K_S), 12000.0);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
