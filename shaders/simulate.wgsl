@@ -101,8 +101,9 @@ fn derivatives(md: Model, p: array<f32, DOF>, v: array<f32, DOF>, zr: f32) -> Ra
     var r: Rates;
     let d_t = p[0] - zr;
     let d_s = p[1];
-    let f_tyre = md.k_tnl * d_t * d_t - md.k[0] * d_t;
-    let f_susp = md.k_snl * d_s * d_s * d_s + md.c[1] * (v[1] - v[0]) + md.k[1] * d_s;
+    // In Horner form, as the CPU kernels evaluate them (equations::net_forces).
+    let f_tyre = (md.k_tnl * d_t - md.k[0]) * d_t;
+    let f_susp = (md.k_snl * d_s * d_s + md.k[1]) * d_s + md.c[1] * (v[1] - v[0]);
     // Element forces above the sprung mass: f[i] acts between bodies i − 1 and i.
     var f: array<f32, DOF>;
     for (var i = 2u; i < DOF; i++) {

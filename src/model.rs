@@ -268,13 +268,8 @@ pub fn derivatives(params: &Params, state: &State, road: f64) -> [f64; DOF] {
 pub fn rk4_step(params: &Params, state: &State, road: [f64; 3], dt: f64) -> (State, [f64; DOF]) {
     let mut next = *state;
     let mut k1 = [0.0; DOF];
-    equations::rk4_step(
-        &Coefficients::of(params),
-        &mut next,
-        road,
-        &Steps::new(dt),
-        |_, a| k1 = *a,
-    );
+    let co = Coefficients::of(params);
+    equations::rk4_step(&co, &mut next, road, &Steps::new(dt, &co), |_, a| k1 = *a);
     (next, k1)
 }
 

@@ -66,6 +66,10 @@ impl Real for Counted {
         // As the kernels do it: one multiply by 1/m.
         self * inv_m
     }
+    fn per_mass_mad(self, _: Self, _: Self, scaled_inv_m: Self, c: Self) -> Self {
+        // As the kernels do it: one multiply-add by scale/m.
+        self.mad(scaled_inv_m, c)
+    }
     type Wide = f64;
     fn widen(self) -> f64 {
         self.0
@@ -74,6 +78,7 @@ impl Real for Counted {
         self.0
     }
     const LANES: usize = 1;
+    const HORNER: bool = true;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         Self(value(0))
     }
@@ -94,11 +99,13 @@ pub fn flops_per_step(delta: bool) -> f64 {
     fn count_run<W: Weighting<Counted>>(w: &W) -> f64 {
         let params = Params::default();
         let co: Coefficients<Counted> = Coefficients::from_fn(|v| Counted(v(&params)));
+        // The per-run set-up (the scaled inverse masses) is not a step's work.
+        let steps = Steps::new(0.5e-3, &co);
         let before = FLOPS.with(Cell::get);
         super::run(
             &co,
             w,
-            &Steps::new(0.5e-3),
+            &steps,
             FLUSH_STEPS,
             &mut FlatRoad,
             |_, _: &Motion<Counted>, _, _| {},
@@ -117,11 +124,12 @@ pub fn flops_per_step(delta: bool) -> f64 {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn one_step_is_about_530_flops() {
-        // 4 acceleration evaluations (52 each), the stage and sum updates, two W_k cascades
-        // (36 each in direct form, 52 in delta form) and the reductions: 533 and 565 by hand.
+    fn one_step_is_about_480_flops() {
+        // 4 net-force evaluations (42 each; Horner form) with 8 multiplies by 1/m after the
+        // first, the stage and sum updates (32, 64, 64, 56), two W_k cascades (36 each in
+        // direct form, 52 in delta form) and the reductions (17): 481 and 513 by hand.
         let f = super::flops_per_step(false);
-        assert!((500.0..560.0).contains(&f), "{f}");
+        assert!((470.0..490.0).contains(&f), "{f}");
         let g = super::flops_per_step(true);
         assert!((g - f - 32.0).abs() < 1.0, "{g} vs {f}");
     }

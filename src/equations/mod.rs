@@ -31,6 +31,10 @@ pub trait Real:
     /// A force over a mass: `self / m` in the reference, `self · inv_m` in the lane kernels
     /// (a SIMD division costs some 30 multiplies).
     fn per_mass(self, m: Self, inv_m: Self) -> Self;
+    /// `scale · (self / m) + c`, a force's acceleration scaled and added: the reference
+    /// divides, multiplies and adds (as the RK4 formula reads), the lane kernels do one
+    /// multiply-add by `scaled_inv_m` = scale/m, formed once per run.
+    fn per_mass_mad(self, scale: Self, m: Self, scaled_inv_m: Self, c: Self) -> Self;
     /// The f64 counterpart the totals are kept in (itself for f64).
     type Wide: Real;
     fn widen(self) -> Self::Wide;
@@ -38,6 +42,10 @@ pub trait Real:
     fn lane(self, l: usize) -> f64;
     /// Runs side by side (1 for the scalar).
     const LANES: usize;
+    /// Whether the force laws' polynomials are evaluated in Horner form, with the fewest
+    /// operations (the kernels), or term by term as SPEC §1 writes them (the f64 reference,
+    /// which the golden table pins to 1e-12; the two differ by rounding only).
+    const HORNER: bool;
     /// Lane l set to `value(l)` (rounded to the lane type).
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self;
 }
@@ -64,6 +72,10 @@ impl Real for f64 {
     fn per_mass(self, m: Self, _: Self) -> Self {
         self / m
     }
+    #[inline(always)]
+    fn per_mass_mad(self, scale: Self, m: Self, _: Self, c: Self) -> Self {
+        scale.mad(self / m, c)
+    }
     type Wide = f64;
     #[inline(always)]
     fn widen(self) -> f64 {
@@ -73,6 +85,7 @@ impl Real for f64 {
         self
     }
     const LANES: usize = 1;
+    const HORNER: bool = false;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         value(0)
     }
@@ -193,6 +206,10 @@ impl<T: Element, const L: usize, const F: bool> Real for Lanes<T, L, F> {
     fn per_mass(self, _: Self, inv_m: Self) -> Self {
         self * inv_m
     }
+    #[inline(always)]
+    fn per_mass_mad(self, _: Self, _: Self, scaled_inv_m: Self, c: Self) -> Self {
+        self.mad(scaled_inv_m, c)
+    }
     type Wide = Lanes<f64, L, F>;
     #[inline(always)]
     fn widen(self) -> Self::Wide {
@@ -202,6 +219,7 @@ impl<T: Element, const L: usize, const F: bool> Real for Lanes<T, L, F> {
         self.0[l].to_f64()
     }
     const LANES: usize = L;
+    const HORNER: bool = true;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         Self(std::array::from_fn(|l| T::from_f64(value(l))))
     }
@@ -265,6 +283,42 @@ impl<R: Real> Motion<R> {
     }
 }
 
+/// Net forces on the bodies (N) at positions `pos` and position rates `q` (from
+/// [`position_rates`]; `q[i]`, i ≥ 1, is the rate of element i's deflection) over road height
+/// `road` (m): SPEC §1's right-hand sides before the division by the masses.
+#[inline(always)]
+fn net_forces<R: Real>(co: &Coefficients<R>, pos: &[R; DOF], q: &[R; DOF], road: R) -> [R; DOF] {
+    let d_t = pos[0] - road;
+    let d_s = pos[1];
+    // Tyre −k_t·d + k_tnl·d², suspension k_s·d + c_s·ḋ + k_snl·d³ (upward on the body
+    // below); in Horner form d·(k_tnl·d − k_t) and d·(k_snl·d² + k_s) + c_s·ḋ, two
+    // operations fewer.
+    let (f_tyre, f_susp) = if R::HORNER {
+        (
+            co.k_tnl.mad(d_t, -co.k[0]) * d_t,
+            (co.k_snl * d_s).mad(d_s, co.k[1]).mad(d_s, co.c[1] * q[1]),
+        )
+    } else {
+        (
+            (co.k_tnl * d_t).mad(d_t, -(co.k[0] * d_t)),
+            (co.k_snl * d_s * d_s).mad(d_s, co.c[1].mad(q[1], co.k[1] * d_s)),
+        )
+    };
+    // Element forces F_i above the sprung mass.
+    let mut f = [R::splat(0.0); DOF];
+    for i in 2..DOF {
+        f[i] = co.c[i].mad(q[i], co.k[i] * pos[i]);
+    }
+    let mut net = [R::splat(0.0); DOF];
+    net[0] = f_tyre + f_susp;
+    net[1] = f[2] - f_susp;
+    for i in 2..DOF - 1 {
+        net[i] = f[i + 1] - f[i];
+    }
+    net[DOF - 1] = -f[DOF - 1];
+    net
+}
+
 /// Accelerations `a_us … a_h` (m/s²) at `(pos, vel)` over road height `road` (m): SPEC §1.
 /// Twin: `derivatives` in `shaders/simulate.wgsl`.
 #[inline(always)]
@@ -274,24 +328,8 @@ pub fn accelerations<R: Real>(
     vel: &[R; DOF],
     road: R,
 ) -> [R; DOF] {
-    let d_t = pos[0] - road;
-    let d_s = pos[1];
-    // Tyre −k_t·d + k_tnl·d², suspension k_s·d + c_s·ḋ + k_snl·d³ (upward on the body below).
-    let f_tyre = (co.k_tnl * d_t).mad(d_t, -(co.k[0] * d_t));
-    let f_susp = (co.k_snl * d_s * d_s).mad(d_s, co.c[1].mad(vel[1] - vel[0], co.k[1] * d_s));
-    // Element forces F_i above the sprung mass.
-    let mut f = [R::splat(0.0); DOF];
-    for i in 2..DOF {
-        f[i] = co.c[i].mad(vel[i] - vel[i - 1], co.k[i] * pos[i]);
-    }
-    let mut a = [R::splat(0.0); DOF];
-    a[0] = (f_tyre + f_susp).per_mass(co.m[0], co.inv_m[0]);
-    a[1] = (f[2] - f_susp).per_mass(co.m[1], co.inv_m[1]);
-    for i in 2..DOF - 1 {
-        a[i] = (f[i + 1] - f[i]).per_mass(co.m[i], co.inv_m[i]);
-    }
-    a[DOF - 1] = (-f[DOF - 1]).per_mass(co.m[DOF - 1], co.inv_m[DOF - 1]);
-    a
+    let net = net_forces(co, pos, &position_rates(vel), road);
+    std::array::from_fn(|i| net[i].per_mass(co.m[i], co.inv_m[i]))
 }
 
 /// Position rates: `d pos0/dt = v0`, `d pos_i/dt = v_i − v_{i−1}`.
@@ -304,20 +342,34 @@ fn position_rates<R: Real>(vel: &[R; DOF]) -> [R; DOF] {
     q
 }
 
-/// The step sizes an RK4 step uses, formed once per run: dt, dt/2, dt/6.
+/// The step sizes an RK4 step uses, formed once per run: dt, dt/2, dt/6, and each body's
+/// 1/m times 2, dt/2 and dt (so that a lane kernel turns a stage's net force into its
+/// contribution with one multiply-add).
 #[derive(Clone, Copy, Debug)]
 pub struct Steps<R> {
     pub dt: R,
     pub half: R,
     pub sixth: R,
+    /// 2/m_i (1/kg).
+    two_inv_m: [R; DOF],
+    /// (dt/2)/m_i (s/kg).
+    half_inv_m: [R; DOF],
+    /// dt/m_i (s/kg).
+    dt_inv_m: [R; DOF],
 }
 
 impl<R: Real> Steps<R> {
-    pub fn new(dt: f64) -> Self {
+    /// Steps of `dt` (s) for the design(s) of `co`.
+    pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
+        let (dt, half) = (R::splat(dt_s), R::splat(0.5 * dt_s));
+        let scaled = |by: R| std::array::from_fn(|i| by * co.inv_m[i]);
         Self {
-            dt: R::splat(dt),
-            half: R::splat(0.5 * dt),
-            sixth: R::splat(dt / 6.0),
+            dt,
+            half,
+            sixth: R::splat(dt_s / 6.0),
+            two_inv_m: scaled(R::splat(2.0)),
+            half_inv_m: scaled(half),
+            dt_inv_m: scaled(dt),
         }
     }
 }
@@ -325,8 +377,11 @@ impl<R: Real> Steps<R> {
 /// One classic RK4 step of SPEC §3 from `s`, with the road at `t_n`, `t_n + dt/2` and
 /// `t_n + dt`: `s + dt/6·(k1 + 2·k2 + 2·k3 + k4)`. The sum of the rates is accumulated as
 /// each stage is computed (in that order, so the reference rounds as the formula reads), so
-/// no stage's rates outlive the next stage. `at_k1(state, k1 accelerations)` sees the sample
-/// at t_n before the state moves on.
+/// no stage's rates outlive the next stage. After k1 a stage's accelerations are never formed
+/// on their own: each use of one (`2·a` into the sum, `dt/2·a` or `dt·a` into the next stage,
+/// `a` into the last sum) is one multiply-add of the net force by a scaled 1/m
+/// ([`Real::per_mass_mad`]). `at_k1(state, k1 accelerations)` sees the sample at t_n before
+/// the state moves on.
 #[inline(always)]
 pub fn rk4_step<R: Real>(
     co: &Coefficients<R>,
@@ -335,33 +390,38 @@ pub fn rk4_step<R: Real>(
     h: &Steps<R>,
     mut at_k1: impl FnMut(&Motion<R>, &[R; DOF]),
 ) {
-    let a1 = accelerations(co, &s.pos, &s.vel, road[0]);
+    let q1 = position_rates(&s.vel);
+    let net = net_forces(co, &s.pos, &q1, road[0]);
+    let a1: [R; DOF] = std::array::from_fn(|i| net[i].per_mass(co.m[i], co.inv_m[i]));
     at_k1(s, &a1);
-    let mut sum = Motion {
-        pos: position_rates(&s.vel),
-        vel: a1,
-    };
+    let mut sum = Motion { pos: q1, vel: a1 };
     let mut stage = *s;
     for i in 0..DOF {
         stage.pos[i] = h.half.mad(sum.pos[i], s.pos[i]);
         stage.vel[i] = h.half.mad(sum.vel[i], s.vel[i]);
     }
     let two = R::splat(2.0);
-    for (ahead, road_at) in [(h.half, road[1]), (h.dt, road[1])] {
-        let a = accelerations(co, &stage.pos, &stage.vel, road_at);
+    for (ahead, ahead_inv_m, road_at) in [
+        (h.half, &h.half_inv_m, road[1]),
+        (h.dt, &h.dt_inv_m, road[1]),
+    ] {
         let q = position_rates(&stage.vel);
+        let net = net_forces(co, &stage.pos, &q, road_at);
         for i in 0..DOF {
+            let (m, inv_m) = (co.m[i], ahead_inv_m[i]);
             sum.pos[i] = two.mad(q[i], sum.pos[i]);
-            sum.vel[i] = two.mad(a[i], sum.vel[i]);
+            sum.vel[i] = net[i].per_mass_mad(two, co.m[i], h.two_inv_m[i], sum.vel[i]);
             stage.pos[i] = ahead.mad(q[i], s.pos[i]);
-            stage.vel[i] = ahead.mad(a[i], s.vel[i]);
+            stage.vel[i] = net[i].per_mass_mad(ahead, m, inv_m, s.vel[i]);
         }
     }
-    let a4 = accelerations(co, &stage.pos, &stage.vel, road[2]);
     let q4 = position_rates(&stage.vel);
+    let net4 = net_forces(co, &stage.pos, &q4, road[2]);
+    let one = R::splat(1.0);
     for i in 0..DOF {
         s.pos[i] = h.sixth.mad(sum.pos[i] + q4[i], s.pos[i]);
-        s.vel[i] = h.sixth.mad(sum.vel[i] + a4[i], s.vel[i]);
+        let rates = net4[i].per_mass_mad(one, co.m[i], co.inv_m[i], sum.vel[i]);
+        s.vel[i] = h.sixth.mad(rates, s.vel[i]);
     }
 }
 

@@ -89,6 +89,10 @@ macro_rules! simd_type {
             fn per_mass(self, _: Self, inv_m: Self) -> Self {
                 self * inv_m
             }
+            #[inline(always)]
+            fn per_mass_mad(self, _: Self, _: Self, scaled_inv_m: Self, c: Self) -> Self {
+                self.mad(scaled_inv_m, c)
+            }
             type Wide = Lanes<f64, $lanes, true>;
             #[inline(always)]
             fn widen(self) -> Self::Wide {
@@ -98,6 +102,7 @@ macro_rules! simd_type {
                 self.to_array()[l] as f64
             }
             const LANES: usize = $lanes;
+            const HORNER: bool = true;
             #[inline(always)]
             fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
                 let v: [$elem; $lanes] = std::array::from_fn(|l| value(l) as $elem);

@@ -91,7 +91,7 @@ fn run_block<R: Real, W: Weighting<R>, const L: usize>(
     let totals = equations::run(
         &co,
         weighting,
-        &Steps::new(dt),
+        &Steps::new(dt, &co),
         steps,
         roads,
         |_, _, _, _| {},

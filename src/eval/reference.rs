@@ -57,10 +57,11 @@ pub fn simulate_reference(
     // chunk's RK4 steps.
     let pending = std::cell::RefCell::new(std::collections::VecDeque::<SeriesRow>::new());
     let want = series.is_some();
+    let co = Coefficients::of(&batch.designs()[design]);
     let totals = equations::run(
-        &Coefficients::of(&batch.designs()[design]),
+        &co,
         &DirectForm::new(batch.filter()),
-        &Steps::new(dt),
+        &Steps::new(dt, &co),
         batch.steps(),
         &mut road,
         |n, state: &State, a, z| {
