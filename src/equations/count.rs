@@ -78,7 +78,7 @@ impl Real for Counted {
         self.0
     }
     const LANES: usize = 1;
-    const HORNER: bool = true;
+    const REASSOCIATE: bool = true;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         Self(value(0))
     }
@@ -124,12 +124,14 @@ pub fn flops_per_step(delta: bool) -> f64 {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn one_step_is_about_480_flops() {
-        // 4 net-force evaluations (42 each; Horner form) with 8 multiplies by 1/m after the
-        // first, the stage and sum updates (32, 64, 64, 56), two W_k cascades (36 each in
-        // direct form, 52 in delta form) and the reductions (17): 481 and 513 by hand.
+    fn one_step_is_about_460_flops() {
+        // By hand, per step: k1 70 (position rates 7, springs 6, net forces 29, 8 multiplies
+        // by 1/m, the next stage's velocities and two deflections 20), k2 and k3 100 each
+        // (rates 7, springs 12, forces 29, sums 32, next stage 20), k4 and the update 104;
+        // two W_k cascades (36 each in direct form, 52 in delta form) and the reductions
+        // (17): 463, and 495 in delta form.
         let f = super::flops_per_step(false);
-        assert!((470.0..490.0).contains(&f), "{f}");
+        assert!((450.0..475.0).contains(&f), "{f}");
         let g = super::flops_per_step(true);
         assert!((g - f - 32.0).abs() < 1.0, "{g} vs {f}");
     }

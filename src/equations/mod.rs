@@ -42,10 +42,11 @@ pub trait Real:
     fn lane(self, l: usize) -> f64;
     /// Runs side by side (1 for the scalar).
     const LANES: usize;
-    /// Whether the force laws' polynomials are evaluated in Horner form, with the fewest
-    /// operations (the kernels), or term by term as SPEC §1 writes them (the f64 reference,
-    /// which the golden table pins to 1e-12; the two differ by rounding only).
-    const HORNER: bool;
+    /// Whether sums and polynomials may be regrouped for the fewest operations (the
+    /// kernels: the force laws in Horner form, W_k's state update with one multiply-add
+    /// fewer), or are evaluated term by term as SPEC writes them (the f64 reference, which
+    /// the golden table pins to 1e-12). The two differ by rounding only.
+    const REASSOCIATE: bool;
     /// Lane l set to `value(l)` (rounded to the lane type).
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self;
 }
@@ -85,7 +86,7 @@ impl Real for f64 {
         self
     }
     const LANES: usize = 1;
-    const HORNER: bool = false;
+    const REASSOCIATE: bool = false;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         value(0)
     }
@@ -219,7 +220,7 @@ impl<T: Element, const L: usize, const F: bool> Real for Lanes<T, L, F> {
         self.0[l].to_f64()
     }
     const LANES: usize = L;
-    const HORNER: bool = true;
+    const REASSOCIATE: bool = true;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         Self(std::array::from_fn(|l| T::from_f64(value(l))))
     }
@@ -283,17 +284,25 @@ impl<R: Real> Motion<R> {
     }
 }
 
-/// Net forces on the bodies (N) at positions `pos` and position rates `q` (from
-/// [`position_rates`]; `q[i]`, i ≥ 1, is the rate of element i's deflection) over road height
-/// `road` (m): SPEC §1's right-hand sides before the division by the masses.
+/// Net forces on the bodies (N) over road height `road` (m): SPEC §1's right-hand sides
+/// before the division by the masses. `deflection` holds the tyre's and the suspension's
+/// (`pos[0]`, `pos[1]`, m), `springs[i]` the linear spring force `k_i·pos_i` of element
+/// i ≥ 2 (N; entries 0 and 1 unused), and `q` the position rates (from [`position_rates`];
+/// `q[i]`, i ≥ 1, is the rate of element i's deflection, m/s).
 #[inline(always)]
-fn net_forces<R: Real>(co: &Coefficients<R>, pos: &[R; DOF], q: &[R; DOF], road: R) -> [R; DOF] {
-    let d_t = pos[0] - road;
-    let d_s = pos[1];
+fn net_forces<R: Real>(
+    co: &Coefficients<R>,
+    deflection: [R; 2],
+    springs: &[R; DOF],
+    q: &[R; DOF],
+    road: R,
+) -> [R; DOF] {
+    let d_t = deflection[0] - road;
+    let d_s = deflection[1];
     // Tyre −k_t·d + k_tnl·d², suspension k_s·d + c_s·ḋ + k_snl·d³ (upward on the body
     // below); in Horner form d·(k_tnl·d − k_t) and d·(k_snl·d² + k_s) + c_s·ḋ, two
     // operations fewer.
-    let (f_tyre, f_susp) = if R::HORNER {
+    let (f_tyre, f_susp) = if R::REASSOCIATE {
         (
             co.k_tnl.mad(d_t, -co.k[0]) * d_t,
             (co.k_snl * d_s).mad(d_s, co.k[1]).mad(d_s, co.c[1] * q[1]),
@@ -307,7 +316,7 @@ fn net_forces<R: Real>(co: &Coefficients<R>, pos: &[R; DOF], q: &[R; DOF], road:
     // Element forces F_i above the sprung mass.
     let mut f = [R::splat(0.0); DOF];
     for i in 2..DOF {
-        f[i] = co.c[i].mad(q[i], co.k[i] * pos[i]);
+        f[i] = co.c[i].mad(q[i], springs[i]);
     }
     let mut net = [R::splat(0.0); DOF];
     net[0] = f_tyre + f_susp;
@@ -319,6 +328,19 @@ fn net_forces<R: Real>(co: &Coefficients<R>, pos: &[R; DOF], q: &[R; DOF], road:
     net
 }
 
+/// The linear spring forces `k_i·pos_i` (N) of the elements i ≥ 2 at positions `pos`
+/// (entries 0 and 1, the tyre and the suspension, are left 0).
+#[inline(always)]
+fn spring_forces<R: Real>(co: &Coefficients<R>, pos: &[R; DOF]) -> [R; DOF] {
+    std::array::from_fn(|i| {
+        if i < 2 {
+            R::splat(0.0)
+        } else {
+            co.k[i] * pos[i]
+        }
+    })
+}
+
 /// Accelerations `a_us … a_h` (m/s²) at `(pos, vel)` over road height `road` (m): SPEC §1.
 /// Twin: `derivatives` in `shaders/simulate.wgsl`.
 #[inline(always)]
@@ -328,7 +350,8 @@ pub fn accelerations<R: Real>(
     vel: &[R; DOF],
     road: R,
 ) -> [R; DOF] {
-    let net = net_forces(co, pos, &position_rates(vel), road);
+    let springs = spring_forces(co, pos);
+    let net = net_forces(co, [pos[0], pos[1]], &springs, &position_rates(vel), road);
     std::array::from_fn(|i| net[i].per_mass(co.m[i], co.inv_m[i]))
 }
 
@@ -342,9 +365,8 @@ fn position_rates<R: Real>(vel: &[R; DOF]) -> [R; DOF] {
     q
 }
 
-/// The step sizes an RK4 step uses, formed once per run: dt, dt/2, dt/6, and each body's
-/// 1/m times 2, dt/2 and dt (so that a lane kernel turns a stage's net force into its
-/// contribution with one multiply-add).
+/// The step sizes an RK4 step uses, formed once per run: dt, dt/2, dt/6, and per body or
+/// element the products the kernels' stage updates take in one multiply-add each.
 #[derive(Clone, Copy, Debug)]
 pub struct Steps<R> {
     pub dt: R,
@@ -356,32 +378,64 @@ pub struct Steps<R> {
     half_inv_m: [R; DOF],
     /// dt/m_i (s/kg).
     dt_inv_m: [R; DOF],
+    /// k_i·dt/2 (N·s/m).
+    half_k: [R; DOF],
+    /// k_i·dt (N·s/m).
+    dt_k: [R; DOF],
 }
 
 impl<R: Real> Steps<R> {
-    /// Steps of `dt` (s) for the design(s) of `co`.
+    /// Steps of `dt_s` (s) for the design(s) of `co`.
     pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
         let (dt, half) = (R::splat(dt_s), R::splat(0.5 * dt_s));
-        let scaled = |by: R| std::array::from_fn(|i| by * co.inv_m[i]);
+        let inv_m = |by: R| std::array::from_fn(|i| by * co.inv_m[i]);
+        let k = |by: R| std::array::from_fn(|i| by * co.k[i]);
         Self {
             dt,
             half,
             sixth: R::splat(dt_s / 6.0),
-            two_inv_m: scaled(R::splat(2.0)),
-            half_inv_m: scaled(half),
-            dt_inv_m: scaled(dt),
+            two_inv_m: inv_m(R::splat(2.0)),
+            half_inv_m: inv_m(half),
+            dt_inv_m: inv_m(dt),
+            half_k: k(half),
+            dt_k: k(dt),
         }
     }
+}
+
+/// The linear spring forces (N) at a stage whose positions are `s_pos + ahead·q_prev`. The
+/// reference forms each position and multiplies by k_i, as the formula reads; the kernels
+/// add `(k_i·ahead)·q_prev` to the step's `k_i·s_pos` (`k_pos`), one multiply-add, and never
+/// form the stage's positions above the suspension.
+#[inline(always)]
+fn stage_springs<R: Real>(
+    co: &Coefficients<R>,
+    s_pos: &[R; DOF],
+    k_pos: &[R; DOF],
+    ahead: R,
+    k_ahead: &[R; DOF],
+    q_prev: &[R; DOF],
+) -> [R; DOF] {
+    std::array::from_fn(|i| {
+        if i < 2 {
+            R::splat(0.0)
+        } else if R::REASSOCIATE {
+            k_ahead[i].mad(q_prev[i], k_pos[i])
+        } else {
+            co.k[i] * ahead.mad(q_prev[i], s_pos[i])
+        }
+    })
 }
 
 /// One classic RK4 step of SPEC §3 from `s`, with the road at `t_n`, `t_n + dt/2` and
 /// `t_n + dt`: `s + dt/6·(k1 + 2·k2 + 2·k3 + k4)`. The sum of the rates is accumulated as
 /// each stage is computed (in that order, so the reference rounds as the formula reads), so
-/// no stage's rates outlive the next stage. After k1 a stage's accelerations are never formed
-/// on their own: each use of one (`2·a` into the sum, `dt/2·a` or `dt·a` into the next stage,
-/// `a` into the last sum) is one multiply-add of the net force by a scaled 1/m
-/// ([`Real::per_mass_mad`]). `at_k1(state, k1 accelerations)` sees the sample at t_n before
-/// the state moves on.
+/// no stage's rates outlive the next stage. In the kernels, after k1 a stage's accelerations
+/// are never formed on their own: each use of one (`2·a` into the sum, `dt/2·a` or `dt·a`
+/// into the next stage, `a` into the last sum) is one multiply-add of the net force by a
+/// scaled 1/m ([`Real::per_mass_mad`]); and of a stage's positions only the tyre's and the
+/// suspension's are formed ([`stage_springs`]). `at_k1(state, k1 accelerations)` sees the
+/// sample at t_n before the state moves on.
 #[inline(always)]
 pub fn rk4_step<R: Real>(
     co: &Coefficients<R>,
@@ -391,32 +445,35 @@ pub fn rk4_step<R: Real>(
     mut at_k1: impl FnMut(&Motion<R>, &[R; DOF]),
 ) {
     let q1 = position_rates(&s.vel);
-    let net = net_forces(co, &s.pos, &q1, road[0]);
+    let k_pos = spring_forces(co, &s.pos);
+    let net = net_forces(co, [s.pos[0], s.pos[1]], &k_pos, &q1, road[0]);
     let a1: [R; DOF] = std::array::from_fn(|i| net[i].per_mass(co.m[i], co.inv_m[i]));
     at_k1(s, &a1);
     let mut sum = Motion { pos: q1, vel: a1 };
-    let mut stage = *s;
-    for i in 0..DOF {
-        stage.pos[i] = h.half.mad(sum.pos[i], s.pos[i]);
-        stage.vel[i] = h.half.mad(sum.vel[i], s.vel[i]);
-    }
+    // The stage's tyre and suspension deflections, velocities, and the rates its positions
+    // were formed with (`s.pos + ahead·q_prev`).
+    let mut deflection = [h.half.mad(q1[0], s.pos[0]), h.half.mad(q1[1], s.pos[1])];
+    let mut vel: [R; DOF] = std::array::from_fn(|i| h.half.mad(a1[i], s.vel[i]));
+    let (mut q_prev, mut ahead, mut k_ahead) = (q1, h.half, &h.half_k);
     let two = R::splat(2.0);
-    for (ahead, ahead_inv_m, road_at) in [
-        (h.half, &h.half_inv_m, road[1]),
-        (h.dt, &h.dt_inv_m, road[1]),
+    for (next, next_inv_m, next_k, road_at) in [
+        (h.half, &h.half_inv_m, &h.half_k, road[1]),
+        (h.dt, &h.dt_inv_m, &h.dt_k, road[1]),
     ] {
-        let q = position_rates(&stage.vel);
-        let net = net_forces(co, &stage.pos, &q, road_at);
+        let q = position_rates(&vel);
+        let springs = stage_springs(co, &s.pos, &k_pos, ahead, k_ahead, &q_prev);
+        let net = net_forces(co, deflection, &springs, &q, road_at);
         for i in 0..DOF {
-            let (m, inv_m) = (co.m[i], ahead_inv_m[i]);
             sum.pos[i] = two.mad(q[i], sum.pos[i]);
             sum.vel[i] = net[i].per_mass_mad(two, co.m[i], h.two_inv_m[i], sum.vel[i]);
-            stage.pos[i] = ahead.mad(q[i], s.pos[i]);
-            stage.vel[i] = net[i].per_mass_mad(ahead, m, inv_m, s.vel[i]);
+            vel[i] = net[i].per_mass_mad(next, co.m[i], next_inv_m[i], s.vel[i]);
         }
+        deflection = [next.mad(q[0], s.pos[0]), next.mad(q[1], s.pos[1])];
+        (q_prev, ahead, k_ahead) = (q, next, next_k);
     }
-    let q4 = position_rates(&stage.vel);
-    let net4 = net_forces(co, &stage.pos, &q4, road[2]);
+    let q4 = position_rates(&vel);
+    let springs = stage_springs(co, &s.pos, &k_pos, ahead, k_ahead, &q_prev);
+    let net4 = net_forces(co, deflection, &springs, &q4, road[2]);
     let one = R::splat(1.0);
     for i in 0..DOF {
         s.pos[i] = h.sixth.mad(sum.pos[i] + q4[i], s.pos[i]);
@@ -461,7 +518,13 @@ impl<R: Real> Weighting<R> for DirectForm<R> {
         let mut y = x;
         for ([b0, b1, b2, a1, a2], z) in self.sections.iter().zip(st.iter_mut()) {
             let out = b0.mad(y, z[0]);
-            z[0] = b1.mad(y, -(*a1 * out)) + z[1];
+            // z₀ ← b₁·y − a₁·out + z₁, z₁ ← b₂·y − a₂·out. Regrouped, z₁ joins b₁·y first,
+            // off the recurrence through `out`, and the update takes one operation fewer.
+            z[0] = if R::REASSOCIATE {
+                (-*a1).mad(out, b1.mad(y, z[1]))
+            } else {
+                b1.mad(y, -(*a1 * out)) + z[1]
+            };
             z[1] = b2.mad(y, -(*a2 * out));
             y = out;
         }

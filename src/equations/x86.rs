@@ -102,7 +102,7 @@ macro_rules! simd_type {
                 self.to_array()[l] as f64
             }
             const LANES: usize = $lanes;
-            const HORNER: bool = true;
+            const REASSOCIATE: bool = true;
             #[inline(always)]
             fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
                 let v: [$elem; $lanes] = std::array::from_fn(|l| value(l) as $elem);
