@@ -31,6 +31,8 @@ pub struct BenchRow {
     pub steps_per_s: f64,
     /// Counted flops per second (flops of one step from `equations::count` × steps/s).
     pub flop_s: f64,
+    /// Counted vector arithmetic instructions per second, as flops.
+    pub op_s: f64,
     /// The device's peak (flop/s) where it is known: the CPU's is measured.
     pub peak_flop_s: Option<f64>,
 }
@@ -39,6 +41,13 @@ impl BenchRow {
     /// The counted flop rate as a share of the device's peak (%), where the peak is known.
     fn peak_share_pct(&self) -> Option<f64> {
         self.peak_flop_s.map(|p| 100.0 * self.flop_s / p)
+    }
+
+    /// Share of the FMA units' issue slots (peak / 2 per second: one multiply-add of 2 flops
+    /// each) that the kernel's arithmetic fills. A rewrite that does the same work in fewer
+    /// operations lowers the flops, and so the share of peak, but not this.
+    fn slot_share_pct(&self) -> Option<f64> {
+        self.peak_flop_s.map(|p| 100.0 * self.op_s / (p / 2.0))
     }
 }
 
@@ -127,7 +136,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     } in &evaluators
     {
         let label = evaluator.describe();
-        let flops = crate::equations::count::flops_per_step(*precision == Precision::F32);
+        let cost = crate::equations::count::step_cost(*precision == Precision::F32);
         for (&n, batch) in args.designs.iter().zip(&batches) {
             // Warm-up: pipelines, caches, thread pool. Then (wall, kernel) per run; the
             // reported pair is the median run's.
@@ -151,7 +160,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 kernel_s,
                 designs_per_s: n as f64 / wall,
                 steps_per_s,
-                flop_s: steps_per_s * flops,
+                flop_s: steps_per_s * cost.flops,
+                op_s: steps_per_s * cost.ops,
                 peak_flop_s: *peak,
             };
             eprintln!(
@@ -163,7 +173,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 row.designs_per_s,
                 row.steps_per_s,
                 row.peak_share_pct()
-                    .map(|pct| format!("  {pct:.0} % of the measured FMA peak"))
+                    .zip(row.slot_share_pct())
+                    .map(|(pct, slots)| format!(
+                        "  {pct:.0} % of the measured FMA peak ({slots:.0} % of its issue slots)"
+                    ))
                     .unwrap_or_default()
             );
             rows.push(row);
@@ -179,7 +192,7 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             .find(|r| r.backend == "cpu" && r.precision == "f64" && r.designs == n)
             .map(|r| r.designs_per_s)
     };
-    let header = "backend,precision,adapter,designs,duration_s,wall_s,kernel_s,designs_per_s,steps_per_s,gflop_s,peak_gflop_s,peak_share_pct,speedup_vs_cpu_f64";
+    let header = "backend,precision,adapter,designs,duration_s,wall_s,kernel_s,designs_per_s,steps_per_s,gflop_s,peak_gflop_s,peak_share_pct,speedup_vs_cpu_f64,slot_share_pct";
     let mut lines = vec![header.to_string()];
     for r in rows {
         let speedup = match (r.backend.as_str(), r.precision, cpu_rate(r.designs)) {
@@ -187,7 +200,7 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             (_, _, Some(c)) => format!("{:.2}", r.designs_per_s / c),
         };
         lines.push(format!(
-            "{},{},\"{}\",{},{},{:.6},{},{:.1},{:.4e},{:.2},{},{},{}",
+            "{},{},\"{}\",{},{},{:.6},{},{:.1},{:.4e},{:.2},{},{},{},{}",
             r.backend,
             r.precision,
             r.adapter,
@@ -204,7 +217,10 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             r.peak_share_pct()
                 .map(|pct| format!("{pct:.1}"))
                 .unwrap_or_default(),
-            speedup
+            speedup,
+            r.slot_share_pct()
+                .map(|pct| format!("{pct:.1}"))
+                .unwrap_or_default(),
         ));
     }
     write_table(&lines, args)

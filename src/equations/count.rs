@@ -1,7 +1,9 @@
 //! Counting the arithmetic of one RK4 step: [`Counted`] is an f64 [`Real`] whose every
 //! operation adds its flops to a per-thread counter (add, subtract, multiply: 1; multiply-add:
-//! 2; negation and the maxima's comparisons: 0), so [`flops_per_step`] counts what the
-//! kernels execute from the same source, for `ridepop bench`'s share of peak.
+//! 2; negation and the maxima's comparisons: 0) and its vector instructions to another (each
+//! arithmetic operation 1, a running maximum 3: absolute value, compare, blend; a negation 0,
+//! since the kernels fold it into a multiply-add), so [`step_cost`] counts what the kernels
+//! execute from the same source, for `ridepop bench`'s share of peak.
 
 use super::{
     Coefficients, DeltaForm, DirectForm, Motion, Real, RoadSource, Steps, Weighting, FLUSH_STEPS,
@@ -13,10 +15,13 @@ use std::ops::{Add, Mul, Neg, Sub};
 
 thread_local! {
     static FLOPS: Cell<u64> = const { Cell::new(0) };
+    static OPS: Cell<u64> = const { Cell::new(0) };
 }
 
-fn count(n: u64) {
-    FLOPS.with(|f| f.set(f.get() + n));
+/// One arithmetic instruction of `flops` flops.
+fn count(flops: u64) {
+    FLOPS.with(|f| f.set(f.get() + flops));
+    OPS.with(|o| o.set(o.get() + 1));
 }
 
 /// An f64 that counts the flops done with it.
@@ -60,6 +65,7 @@ impl Real for Counted {
         Self(self.0 * b.0 + c.0)
     }
     fn max_abs(self, acc: Self) -> Self {
+        OPS.with(|o| o.set(o.get() + 3));
         Self(self.0.max_abs(acc.0))
     }
     fn per_mass(self, _: Self, inv_m: Self) -> Self {
@@ -93,15 +99,24 @@ impl RoadSource<Counted> for FlatRoad {
     }
 }
 
-/// Flops of one RK4 step with its W_k filtering and reductions, per run (lane), with W_k in
-/// direct form (the f64 kernels) or in delta form (`delta`: the f32 kernels).
-pub fn flops_per_step(delta: bool) -> f64 {
-    fn count_run<W: Weighting<Counted>>(w: &W) -> f64 {
+/// The arithmetic of one RK4 step with its W_k filtering and reductions, per run (lane).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepCost {
+    /// Flops (a multiply-add counts 2).
+    pub flops: f64,
+    /// Vector arithmetic instructions, each taking one of the FMA units' issue slots.
+    pub ops: f64,
+}
+
+/// [`StepCost`] with W_k in direct form (the f64 kernels) or in delta form (`delta`: the f32
+/// kernels).
+pub fn step_cost(delta: bool) -> StepCost {
+    fn count_run<W: Weighting<Counted>>(w: &W) -> StepCost {
         let params = Params::default();
         let co: Coefficients<Counted> = Coefficients::from_fn(|v| Counted(v(&params)));
         // The per-run set-up (the scaled inverse masses) is not a step's work.
         let steps = Steps::new(0.5e-3, &co);
-        let before = FLOPS.with(Cell::get);
+        let before = (FLOPS.with(Cell::get), OPS.with(Cell::get));
         super::run(
             &co,
             w,
@@ -111,7 +126,11 @@ pub fn flops_per_step(delta: bool) -> f64 {
             |_, _: &Motion<Counted>, _, _| {},
             |_, _| {},
         );
-        (FLOPS.with(Cell::get) - before) as f64 / FLUSH_STEPS as f64
+        let per_step = |after: u64, before: u64| (after - before) as f64 / FLUSH_STEPS as f64;
+        StepCost {
+            flops: per_step(FLOPS.with(Cell::get), before.0),
+            ops: per_step(OPS.with(Cell::get), before.1),
+        }
     }
     let filter = WkFilter::new(2000.0);
     if delta {
@@ -130,9 +149,21 @@ mod tests {
         // (rates 7, springs 12, forces 29, sums 32, next stage 20), k4 and the update 104;
         // two W_k cascades (36 each in direct form, 52 in delta form) and the reductions
         // (17): 463, and 495 in delta form.
-        let f = super::flops_per_step(false);
+        let f = super::step_cost(false).flops;
         assert!((450.0..475.0).contains(&f), "{f}");
-        let g = super::flops_per_step(true);
+        let g = super::step_cost(true).flops;
         assert!((g - f - 32.0).abs() < 1.0, "{g} vs {f}");
+    }
+
+    #[test]
+    fn one_step_is_about_300_vector_instructions() {
+        // By hand: the RK4 step 234 (k1 51, k2 and k3 59 each, k4 and the update 65), W_k 40
+        // (5 per section in direct form, 7 in delta form) and the reductions 22 (4 maxima of
+        // 3): 296, and 312 in delta form. (The flush into the f64 totals every 64 steps, 0.3
+        // instructions a step, is not counted.)
+        let o = super::step_cost(false).ops;
+        assert_eq!(o, 296.0);
+        let p = super::step_cost(true).ops;
+        assert!((p - o - 16.0).abs() < 0.1, "{p} vs {o}");
     }
 }

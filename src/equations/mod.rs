@@ -561,7 +561,13 @@ impl<R: Real> Weighting<R> for DeltaForm<R> {
         for ([d, g0, g1, a0, a1, t], xi) in self.sections.iter().zip(st.iter_mut()) {
             let y = g1.mad(xi[1], g0.mad(xi[0], *d * v));
             let x1 = t.mad(xi[1], xi[0]);
-            let x2 = t.mad(v - *a0 * xi[0] - *a1 * xi[1], xi[1]);
+            // The kernels subtract α0·ξ1 and α1·ξ2 with two multiply-adds.
+            let drive = if R::REASSOCIATE {
+                (-*a1).mad(xi[1], (-*a0).mad(xi[0], v))
+            } else {
+                v - *a0 * xi[0] - *a1 * xi[1]
+            };
+            let x2 = t.mad(drive, xi[1]);
             *xi = [x1, x2];
             v = y;
         }
