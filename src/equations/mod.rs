@@ -43,9 +43,10 @@ pub trait Real:
     /// Runs side by side (1 for the scalar).
     const LANES: usize;
     /// Whether sums and polynomials may be regrouped for the fewest operations (the
-    /// kernels: the force laws in Horner form, W_k's state update with one multiply-add
-    /// fewer), or are evaluated term by term as SPEC writes them (the f64 reference, which
-    /// the golden table pins to 1e-12). The two differ by rounding only.
+    /// kernels: the force laws in Horner form, a stage's spring forces from the step's
+    /// ([`stage_springs`]), W_k's state updates as multiply-adds), or are evaluated term by
+    /// term as SPEC writes them (the f64 reference, which the golden table pins to 1e-12).
+    /// The two differ by rounding only.
     const REASSOCIATE: bool;
     /// Lane l set to `value(l)` (rounded to the lane type).
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self;
