@@ -285,6 +285,18 @@ impl<R: Real> Motion<R> {
     }
 }
 
+/// `[f(0), …, f(DOF − 1)]`, built by a loop that is always inlined. `std::array::from_fn`
+/// is not: where LLVM left it out of line (in a 16-lane f64 kernel tried in session 6), the
+/// intrinsics in its closure lost the kernel's target features and became calls, 6× slower.
+#[inline(always)]
+fn per_body<R: Real>(mut f: impl FnMut(usize) -> R) -> [R; DOF] {
+    let mut out = [R::splat(0.0); DOF];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = f(i);
+    }
+    out
+}
+
 /// Net forces on the bodies (N) over road height `road` (m): SPEC §1's right-hand sides
 /// before the division by the masses. `deflection` holds the tyre's and the suspension's
 /// (`pos[0]`, `pos[1]`, m), `springs[i]` the linear spring force `k_i·pos_i` of element
@@ -333,7 +345,7 @@ fn net_forces<R: Real>(
 /// (entries 0 and 1, the tyre and the suspension, are left 0).
 #[inline(always)]
 fn spring_forces<R: Real>(co: &Coefficients<R>, pos: &[R; DOF]) -> [R; DOF] {
-    std::array::from_fn(|i| {
+    per_body(|i| {
         if i < 2 {
             R::splat(0.0)
         } else {
@@ -353,7 +365,7 @@ pub fn accelerations<R: Real>(
 ) -> [R; DOF] {
     let springs = spring_forces(co, pos);
     let net = net_forces(co, [pos[0], pos[1]], &springs, &position_rates(vel), road);
-    std::array::from_fn(|i| net[i].per_mass(co.m[i], co.inv_m[i]))
+    per_body(|i| net[i].per_mass(co.m[i], co.inv_m[i]))
 }
 
 /// Position rates: `d pos0/dt = v0`, `d pos_i/dt = v_i − v_{i−1}`.
@@ -389,8 +401,8 @@ impl<R: Real> Steps<R> {
     /// Steps of `dt_s` (s) for the design(s) of `co`.
     pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
         let (dt, half) = (R::splat(dt_s), R::splat(0.5 * dt_s));
-        let inv_m = |by: R| std::array::from_fn(|i| by * co.inv_m[i]);
-        let k = |by: R| std::array::from_fn(|i| by * co.k[i]);
+        let inv_m = |by: R| per_body(|i| by * co.inv_m[i]);
+        let k = |by: R| per_body(|i| by * co.k[i]);
         Self {
             dt,
             half,
@@ -417,7 +429,7 @@ fn stage_springs<R: Real>(
     k_ahead: &[R; DOF],
     q_prev: &[R; DOF],
 ) -> [R; DOF] {
-    std::array::from_fn(|i| {
+    per_body(|i| {
         if i < 2 {
             R::splat(0.0)
         } else if R::REASSOCIATE {
@@ -448,13 +460,13 @@ pub fn rk4_step<R: Real>(
     let q1 = position_rates(&s.vel);
     let k_pos = spring_forces(co, &s.pos);
     let net = net_forces(co, [s.pos[0], s.pos[1]], &k_pos, &q1, road[0]);
-    let a1: [R; DOF] = std::array::from_fn(|i| net[i].per_mass(co.m[i], co.inv_m[i]));
+    let a1 = per_body(|i| net[i].per_mass(co.m[i], co.inv_m[i]));
     at_k1(s, &a1);
     let mut sum = Motion { pos: q1, vel: a1 };
     // The stage's tyre and suspension deflections, velocities, and the rates its positions
     // were formed with (`s.pos + ahead·q_prev`).
     let mut deflection = [h.half.mad(q1[0], s.pos[0]), h.half.mad(q1[1], s.pos[1])];
-    let mut vel: [R; DOF] = std::array::from_fn(|i| h.half.mad(a1[i], s.vel[i]));
+    let mut vel = per_body(|i| h.half.mad(a1[i], s.vel[i]));
     let (mut q_prev, mut ahead, mut k_ahead) = (q1, h.half, &h.half_k);
     let two = R::splat(2.0);
     for (next, next_inv_m, next_k, road_at) in [
