@@ -44,7 +44,7 @@ pub trait Real:
     const LANES: usize;
     /// Whether sums and polynomials may be regrouped for the fewest operations (the
     /// kernels: the force laws in Horner form, a stage's spring forces from the step's
-    /// ([`stage_springs`]), W_k's state updates as multiply-adds), or are evaluated term by
+    /// (`stage_springs`), W_k's state updates as multiply-adds), or are evaluated term by
     /// term as SPEC writes them (the f64 reference, which the golden table pins to 1e-12).
     /// The two differ by rounding only.
     const REASSOCIATE: bool;
@@ -447,7 +447,7 @@ fn stage_springs<R: Real>(
 /// are never formed on their own: each use of one (`2·a` into the sum, `dt/2·a` or `dt·a`
 /// into the next stage, `a` into the last sum) is one multiply-add of the net force by a
 /// scaled 1/m ([`Real::per_mass_mad`]); and of a stage's positions only the tyre's and the
-/// suspension's are formed ([`stage_springs`]). `at_k1(state, k1 accelerations)` sees the
+/// suspension's are formed (`stage_springs`). `at_k1(state, k1 accelerations)` sees the
 /// sample at t_n before the state moves on.
 #[inline(always)]
 pub fn rk4_step<R: Real>(
