@@ -149,7 +149,9 @@ pub fn run(args: SweepArgs) -> Result<()> {
         w.record(&header)?;
         for r in &rows {
             let mut rec = table.cells[r.design].clone();
-            rec.extend(sweep_cells(r));
+            for cell in sweep_cells(r) {
+                rec.push_field(&cell);
+            }
             w.record(&rec)?;
         }
         w.commit()?;

@@ -14,7 +14,9 @@ use std::path::Path;
 #[derive(Clone, Debug, Default)]
 pub struct DesignTable {
     pub header: Vec<String>,
-    pub cells: Vec<Vec<String>>,
+    /// Each row's cells, trimmed, as one record (one buffer a row, not a string a cell: a
+    /// million-design file is 25 million cells).
+    pub cells: Vec<csv::StringRecord>,
     pub designs: Vec<Params>,
 }
 
@@ -164,9 +166,11 @@ impl DesignTable {
                     message: e.to_string(),
                 }
             })?;
-            table
-                .cells
-                .push(record.iter().map(|c| c.trim().to_string()).collect());
+            let mut cells = csv::StringRecord::with_capacity(record.as_slice().len(), record.len());
+            for cell in record {
+                cells.push_field(cell.trim());
+            }
+            table.cells.push(cells);
             table.designs.push(design);
             Ok(())
         })?;
@@ -184,7 +188,13 @@ impl DesignTable {
             .collect();
         let cells = designs
             .iter()
-            .map(|d| columns.iter().map(|&i| format!("{}", d.get(i))).collect())
+            .map(|d| {
+                columns
+                    .iter()
+                    .map(|&i| format!("{}", d.get(i)))
+                    .collect::<Vec<_>>()
+                    .into()
+            })
             .collect();
         Self {
             header,
@@ -284,9 +294,10 @@ mod tests {
         let base = Params::default();
         let table = DesignTable::read(&path, &base).unwrap();
         assert_eq!(table.header, vec!["k_s", "label"]);
+        assert_eq!(table.cells.len(), 1);
         assert_eq!(
-            table.cells,
-            vec![vec!["12000".to_string(), "front left".into()]]
+            table.cells[0].iter().collect::<Vec<_>>(),
+            vec!["12000", "front left"]
         );
         assert_eq!(table.designs[0].get(crate::model::p::K_S), 12000.0);
     }
