@@ -378,46 +378,67 @@ fn position_rates<R: Real>(vel: &[R; DOF]) -> [R; DOF] {
     q
 }
 
-/// The step sizes an RK4 step uses, formed once per run: dt, dt/2, dt/6, and per body or
-/// element the products the kernels' stage updates take in one multiply-add each.
+/// How far a stage's state lies ahead of the step's start: `ahead` (dt/2 or dt, s), with
+/// each body's 1/m and each element's k scaled by it, for the kernels' one-multiply-add
+/// stage updates.
+#[derive(Clone, Copy, Debug)]
+struct Stride<R> {
+    /// dt/2 or dt (s).
+    ahead: R,
+    /// ahead/m_i (s/kg).
+    inv_m: [R; DOF],
+    /// k_i·ahead (N·s/m).
+    k: [R; DOF],
+}
+
+impl<R: Real> Stride<R> {
+    fn new(ahead: R, co: &Coefficients<R>) -> Self {
+        Self {
+            ahead,
+            inv_m: per_body(|i| ahead * co.inv_m[i]),
+            k: per_body(|i| ahead * co.k[i]),
+        }
+    }
+
+    /// The tyre's and the suspension's deflections (m) at `s_pos + ahead·q`.
+    #[inline(always)]
+    fn deflection(&self, s_pos: &[R; DOF], q: &[R; DOF]) -> [R; 2] {
+        [
+            self.ahead.mad(q[0], s_pos[0]),
+            self.ahead.mad(q[1], s_pos[1]),
+        ]
+    }
+}
+
+/// The step sizes an RK4 step uses, formed once per run for the design(s) of its
+/// coefficients: dt/6, 2/m, and the strides to the half step and to the full step.
 #[derive(Clone, Copy, Debug)]
 pub struct Steps<R> {
-    pub dt: R,
-    pub half: R,
-    pub sixth: R,
+    /// dt/6 (s).
+    sixth: R,
     /// 2/m_i (1/kg).
     two_inv_m: [R; DOF],
-    /// (dt/2)/m_i (s/kg).
-    half_inv_m: [R; DOF],
-    /// dt/m_i (s/kg).
-    dt_inv_m: [R; DOF],
-    /// k_i·dt/2 (N·s/m).
-    half_k: [R; DOF],
-    /// k_i·dt (N·s/m).
-    dt_k: [R; DOF],
+    /// Stages 2 and 3 lie dt/2 ahead.
+    to_half: Stride<R>,
+    /// Stage 4 lies dt ahead.
+    to_end: Stride<R>,
 }
 
 impl<R: Real> Steps<R> {
     /// Steps of `dt_s` (s) for the design(s) of `co`.
     pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
-        let (dt, half) = (R::splat(dt_s), R::splat(0.5 * dt_s));
-        let inv_m = |by: R| per_body(|i| by * co.inv_m[i]);
-        let k = |by: R| per_body(|i| by * co.k[i]);
+        let two = R::splat(2.0);
         Self {
-            dt,
-            half,
             sixth: R::splat(dt_s / 6.0),
-            two_inv_m: inv_m(R::splat(2.0)),
-            half_inv_m: inv_m(half),
-            dt_inv_m: inv_m(dt),
-            half_k: k(half),
-            dt_k: k(dt),
+            two_inv_m: per_body(|i| two * co.inv_m[i]),
+            to_half: Stride::new(R::splat(0.5 * dt_s), co),
+            to_end: Stride::new(R::splat(dt_s), co),
         }
     }
 }
 
-/// The linear spring forces (N) at a stage whose positions are `s_pos + ahead·q_prev`. The
-/// reference forms each position and multiplies by k_i, as the formula reads; the kernels
+/// The linear spring forces (N) at a stage whose positions are `s_pos + from.ahead·q_prev`.
+/// The reference forms each position and multiplies by k_i, as the formula reads; the kernels
 /// add `(k_i·ahead)·q_prev` to the step's `k_i·s_pos` (`k_pos`), one multiply-add, and never
 /// form the stage's positions above the suspension.
 #[inline(always)]
@@ -425,17 +446,16 @@ fn stage_springs<R: Real>(
     co: &Coefficients<R>,
     s_pos: &[R; DOF],
     k_pos: &[R; DOF],
-    ahead: R,
-    k_ahead: &[R; DOF],
+    from: &Stride<R>,
     q_prev: &[R; DOF],
 ) -> [R; DOF] {
     per_body(|i| {
         if i < 2 {
             R::splat(0.0)
         } else if R::REASSOCIATE {
-            k_ahead[i].mad(q_prev[i], k_pos[i])
+            from.k[i].mad(q_prev[i], k_pos[i])
         } else {
-            co.k[i] * ahead.mad(q_prev[i], s_pos[i])
+            co.k[i] * from.ahead.mad(q_prev[i], s_pos[i])
         }
     })
 }
@@ -463,29 +483,26 @@ pub fn rk4_step<R: Real>(
     let a1 = per_body(|i| net[i].per_mass(co.m[i], co.inv_m[i]));
     at_k1(s, &a1);
     let mut sum = Motion { pos: q1, vel: a1 };
-    // The stage's tyre and suspension deflections, velocities, and the rates its positions
-    // were formed with (`s.pos + ahead·q_prev`).
-    let mut deflection = [h.half.mad(q1[0], s.pos[0]), h.half.mad(q1[1], s.pos[1])];
-    let mut vel = per_body(|i| h.half.mad(a1[i], s.vel[i]));
-    let (mut q_prev, mut ahead, mut k_ahead) = (q1, h.half, &h.half_k);
+    // The stage's tyre and suspension deflections and velocities, the stride they were
+    // formed with and the rates they were formed from (`s + from.ahead·rates`).
+    let mut deflection = h.to_half.deflection(&s.pos, &q1);
+    let mut vel = per_body(|i| h.to_half.ahead.mad(a1[i], s.vel[i]));
+    let (mut from, mut q_prev) = (&h.to_half, q1);
     let two = R::splat(2.0);
-    for (next, next_inv_m, next_k, road_at) in [
-        (h.half, &h.half_inv_m, &h.half_k, road[1]),
-        (h.dt, &h.dt_inv_m, &h.dt_k, road[1]),
-    ] {
+    for (next, road_at) in [(&h.to_half, road[1]), (&h.to_end, road[1])] {
         let q = position_rates(&vel);
-        let springs = stage_springs(co, &s.pos, &k_pos, ahead, k_ahead, &q_prev);
+        let springs = stage_springs(co, &s.pos, &k_pos, from, &q_prev);
         let net = net_forces(co, deflection, &springs, &q, road_at);
         for i in 0..DOF {
             sum.pos[i] = two.mad(q[i], sum.pos[i]);
             sum.vel[i] = net[i].per_mass_mad(two, co.m[i], h.two_inv_m[i], sum.vel[i]);
-            vel[i] = net[i].per_mass_mad(next, co.m[i], next_inv_m[i], s.vel[i]);
+            vel[i] = net[i].per_mass_mad(next.ahead, co.m[i], next.inv_m[i], s.vel[i]);
         }
-        deflection = [next.mad(q[0], s.pos[0]), next.mad(q[1], s.pos[1])];
-        (q_prev, ahead, k_ahead) = (q, next, next_k);
+        deflection = next.deflection(&s.pos, &q);
+        (from, q_prev) = (next, q);
     }
     let q4 = position_rates(&vel);
-    let springs = stage_springs(co, &s.pos, &k_pos, ahead, k_ahead, &q_prev);
+    let springs = stage_springs(co, &s.pos, &k_pos, from, &q_prev);
     let net4 = net_forces(co, deflection, &springs, &q4, road[2]);
     let one = R::splat(1.0);
     for i in 0..DOF {
