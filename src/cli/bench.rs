@@ -186,6 +186,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// A CSV cell for a share in %, empty where the peak is unknown.
+fn percent(share: Option<f64>) -> String {
+    share.map(|pct| format!("{pct:.1}")).unwrap_or_default()
+}
+
 fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
     let cpu_rate = |n: usize| {
         rows.iter()
@@ -214,13 +219,9 @@ fn print_bench(rows: &[BenchRow], args: &BenchArgs) -> Result<()> {
             r.peak_flop_s
                 .map(|p| format!("{:.2}", p / 1e9))
                 .unwrap_or_default(),
-            r.peak_share_pct()
-                .map(|pct| format!("{pct:.1}"))
-                .unwrap_or_default(),
+            percent(r.peak_share_pct()),
             speedup,
-            r.slot_share_pct()
-                .map(|pct| format!("{pct:.1}"))
-                .unwrap_or_default(),
+            percent(r.slot_share_pct()),
         ));
     }
     write_table(&lines, args)
