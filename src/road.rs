@@ -268,31 +268,15 @@ impl RoadProfile {
             path: path.to_path_buf(),
             message,
         };
-        // Cells are trimmed here, not by the reader (see `for_each_csv_row`).
-        let mut reader = csv::ReaderBuilder::new()
-            .from_path(path)
-            .map_err(|e| file_err(format!("cannot read road file: {e}")))?;
-        let headers = reader
-            .headers()
-            .map_err(|e| file_err(format!("cannot read header: {e}")))?
-            .clone();
-        let cols: Vec<&str> = headers.iter().map(str::trim).collect();
-        if cols != ["x", "z"] {
-            return Err(file_err(format!(
-                "header is `{}`: a road file needs exactly the header `x,z` (m)",
-                cols.join(",")
-            )));
-        }
-        let mut xs = Vec::new();
-        let mut zs = Vec::new();
-        // A road file has up to millions of rows: reading one allocates nothing.
-        crate::error::for_each_csv_row(&mut reader, path, |row, record| {
-            for (col, out) in [(0, &mut xs), (1, &mut zs)] {
-                let cell = record.get(col).unwrap_or("").trim();
-                out.push(crate::error::finite_cell(path, row, cols[col], cell, "m")?);
-            }
-            Ok(())
-        })?;
+        let open = || {
+            std::fs::File::open(path).map_err(|e| file_err(format!("cannot read road file: {e}")))
+        };
+        let plain =
+            plain_rows(open()?).map_err(|e| file_err(format!("cannot read road file: {e}")))?;
+        let (xs, zs) = match plain {
+            Some(columns) => columns,
+            None => csv_rows(path, open()?)?,
+        };
         if xs.len() < 2 {
             return Err(file_err(format!(
                 "{} data rows: a road file needs at least 2",
@@ -300,11 +284,7 @@ impl RoadProfile {
             )));
         }
         if xs.len() > MAX_ROAD_SAMPLES {
-            return Err(file_err(format!(
-                "{} rows, more than the limit of {} road samples",
-                xs.len(),
-                crate::error::number(MAX_ROAD_SAMPLES as f64)
-            )));
+            return Err(too_many_rows(path));
         }
         if xs[0] != 0.0 {
             return Err(Error::Csv {
@@ -364,6 +344,132 @@ impl RoadProfile {
     }
 }
 
+/// The `x` and `z` columns of a road file in the plain form that `RoadProfile::write_csv` and
+/// most tools write: the header `x,z`, then one `number,number` row per line (optionally
+/// padded with spaces, `\r\n` line ends allowed, no quotes, no blank lines). `Ok(None)` where
+/// anything is not plain, so that the CSV reader reads the file and names the fault. A road
+/// file has up to millions of rows, and the CSV machinery (record splitting, UTF-8 checks of
+/// each record, trimming) took more time than the number parsing itself. Reads in chunks
+/// into one buffer, and stops after `MAX_ROAD_SAMPLES + 1` rows.
+fn plain_rows(mut file: impl std::io::Read) -> std::io::Result<Option<(Vec<f64>, Vec<f64>)>> {
+    const CHUNK: usize = 1 << 18;
+    let mut buf = vec![0u8; CHUNK];
+    let (mut filled, mut header) = (0, true);
+    let (mut xs, mut zs) = (Vec::new(), Vec::new());
+    loop {
+        let n = file.read(&mut buf[filled..])?;
+        filled += n;
+        let at_end = n == 0;
+        // Whole lines only; the tail of a line stays for the next read.
+        let whole = match memchr::memrchr(b'\n', &buf[..filled]) {
+            _ if at_end => filled,
+            Some(last) => last + 1,
+            None if filled == buf.len() => return Ok(None), // a line longer than a chunk
+            None => continue,
+        };
+        let Ok(text) = std::str::from_utf8(&buf[..whole]) else {
+            return Ok(None);
+        };
+        // Slicing at the byte offsets of `\n` and `,` is safe: both are ASCII.
+        let mut start = 0;
+        for end in memchr::memchr_iter(b'\n', text.as_bytes()).chain([text.len()]) {
+            if end == text.len() && start == end {
+                break; // after the last line end
+            }
+            let line = without_cr(&text[start..end]);
+            start = end + 1;
+            if header {
+                if line != "x,z" {
+                    return Ok(None);
+                }
+                header = false;
+                continue;
+            }
+            let Some(comma) = memchr::memchr(b',', line.as_bytes()) else {
+                return Ok(None);
+            };
+            let (Some(x), Some(z)) = (
+                plain_number(&line[..comma]),
+                plain_number(&line[comma + 1..]),
+            ) else {
+                return Ok(None);
+            };
+            xs.push(x);
+            zs.push(z);
+        }
+        if at_end && header {
+            return Ok(None); // an empty file
+        }
+        if at_end || xs.len() > MAX_ROAD_SAMPLES {
+            return Ok(Some((xs, zs)));
+        }
+        buf.copy_within(whole..filled, 0);
+        filled -= whole;
+    }
+}
+
+/// The error for a road file of more than `MAX_ROAD_SAMPLES` rows (its readers stop there).
+fn too_many_rows(path: &Path) -> Error {
+    Error::File {
+        path: path.to_path_buf(),
+        message: format!(
+            "more than {} rows: a road file holds at most {} road samples (use a larger dx or a shorter road)",
+            MAX_ROAD_SAMPLES,
+            crate::error::number(MAX_ROAD_SAMPLES as f64)
+        ),
+    }
+}
+
+/// A line without its `\r`, if it ended in `\r\n`.
+fn without_cr(line: &str) -> &str {
+    line.strip_suffix('\r').unwrap_or(line)
+}
+
+/// One cell of a plain row as a finite number; `None` for anything else (a quote, a second
+/// comma, an empty cell), left to the CSV reader to report.
+fn plain_number(cell: &str) -> Option<f64> {
+    cell.trim_matches(' ')
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+}
+
+/// The `x` and `z` columns of a road file read by the CSV reader, which accepts every form
+/// of CSV and names the row and column of a fault.
+fn csv_rows(path: &Path, file: impl std::io::Read) -> Result<(Vec<f64>, Vec<f64>)> {
+    let file_err = |message: String| Error::File {
+        path: path.to_path_buf(),
+        message,
+    };
+    // Cells are trimmed here, not by the reader (see `for_each_csv_row`).
+    let mut reader = csv::ReaderBuilder::new().from_reader(file);
+    let headers = reader
+        .headers()
+        .map_err(|e| file_err(format!("cannot read header: {e}")))?
+        .clone();
+    let cols: Vec<&str> = headers.iter().map(str::trim).collect();
+    if cols != ["x", "z"] {
+        return Err(file_err(format!(
+            "header is `{}`: a road file needs exactly the header `x,z` (m)",
+            cols.join(",")
+        )));
+    }
+    let mut xs = Vec::new();
+    let mut zs = Vec::new();
+    // A road file has up to millions of rows: reading one allocates nothing.
+    crate::error::for_each_csv_row(&mut reader, path, |row, record| {
+        if xs.len() == MAX_ROAD_SAMPLES {
+            return Err(too_many_rows(path));
+        }
+        for (col, out) in [(0, &mut xs), (1, &mut zs)] {
+            let cell = record.get(col).unwrap_or("").trim();
+            out.push(crate::error::finite_cell(path, row, cols[col], cell, "m")?);
+        }
+        Ok(())
+    })?;
+    Ok((xs, zs))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -378,6 +484,90 @@ mod tests {
         std::fs::write(&path, "x,z\n0,0\n0.25, 1e \n").unwrap();
         let err = RoadProfile::from_csv(&path).unwrap_err().to_string();
         assert!(err.contains("row 3") && err.contains("`1e`"), "{err}");
+    }
+
+    #[test]
+    fn plain_rows_fall_back_to_the_csv_reader_for_anything_else() {
+        let plain = "x,z\r\n0,0.5\r\n 0.25 ,-0.5\r\n0.5,1e-3";
+        assert_eq!(
+            plain_rows(plain.as_bytes()).unwrap(),
+            Some((vec![0.0, 0.25, 0.5], vec![0.5, -0.5, 1e-3]))
+        );
+        assert_eq!(plain_rows(&b"x,z"[..]).unwrap(), Some((vec![], vec![])));
+        // Quotes, tabs, blank lines, a third column, a bad number, another header: each
+        // is left to the CSV reader, which reads or refuses the file as before.
+        for text in [
+            "x,z\n\"0\",0\n",
+            "x,z\n\t0,0\n",
+            "x,z\n0,0\n\n0.5,0\n",
+            "x,z\n0,0,1\n",
+            "x,z\n0,1e\n",
+            "x,z\n0,inf\n",
+            " x,z\n0,0\n",
+        ] {
+            assert_eq!(plain_rows(text.as_bytes()).unwrap(), None, "{text:?}");
+        }
+    }
+
+    /// A reader that hands out at most `.1` bytes per read.
+    struct Trickle<'a>(&'a [u8], usize);
+
+    impl std::io::Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.1.min(buf.len()).min(self.0.len());
+            buf[..n].copy_from_slice(&self.0[..n]);
+            self.0 = &self.0[n..];
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn a_line_longer_than_a_chunk_is_left_to_the_csv_reader() {
+        let text = format!("x,z\n0,0\n1,{}1\n", "0".repeat(1 << 19));
+        assert_eq!(plain_rows(text.as_bytes()).unwrap(), None);
+        assert_eq!(plain_rows(&b""[..]).unwrap(), None);
+        let read = csv_rows(Path::new("r.csv"), text.as_bytes()).unwrap();
+        assert_eq!(read, (vec![0.0, 1.0], vec![0.0, 1.0]));
+    }
+
+    proptest::proptest! {
+        /// Where the plain reader reads a file, it reads what the CSV reader reads: plain
+        /// rows in every form it accepts, and now and then one row in a form it refuses.
+        #[test]
+        fn plain_rows_agree_with_the_csv_reader(
+            rows in proptest::collection::vec(
+                (
+                    proptest::sample::select(vec!["", " ", "  "]),
+                    proptest::num::f64::NORMAL | proptest::num::f64::ZERO,
+                    proptest::sample::select(vec![",", ", ", " ,"]),
+                    proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL,
+                    proptest::sample::select(vec!["\n", "\r\n"]),
+                ),
+                0..40,
+            ),
+            odd in proptest::option::of((
+                proptest::num::usize::ANY,
+                proptest::sample::select(vec!["\t", "\"", ",,", ";", "\n\n", "\r", "inf", "x"]),
+            )),
+        ) {
+            let mut text = String::from("x,z\n");
+            for (i, (pad, x, sep, z, end)) in rows.iter().enumerate() {
+                let row = format!("{pad}{x}{sep}{z:e}{pad}{end}");
+                text += &match odd {
+                    Some((k, with)) if k % rows.len().max(1) == i => format!("{with}{row}"),
+                    _ => row,
+                };
+            }
+            let plain = plain_rows(text.as_bytes()).unwrap();
+            proptest::prop_assert_eq!(plain.is_some(), odd.is_none() || rows.is_empty());
+            // Lines cut across reads are joined again.
+            let trickled = plain_rows(Trickle(text.as_bytes(), 1 + rows.len() % 7)).unwrap();
+            proptest::prop_assert_eq!(&trickled, &plain);
+            if let Some(plain) = plain {
+                let read = csv_rows(Path::new("r.csv"), text.as_bytes()).expect("plain rows read");
+                proptest::prop_assert_eq!(plain, read);
+            }
+        }
     }
 
     #[test]
