@@ -218,18 +218,24 @@ fn write_metrics_cells<W: Write>(
     m: &Metrics,
 ) -> csv::Result<()> {
     use std::fmt::Write as _;
-    let mut field = |value: &dyn std::fmt::Display| {
-        buf.clear();
-        write!(buf, "{value}").expect("formatting into a String cannot fail");
-        w.write_field(buf.as_bytes())
-    };
-    field(&scenario.speed_kmh)?;
-    field(&scenario.road_seed)?;
-    for v in &m.values {
-        field(v)?;
+    buf.clear();
+    write!(buf, "{}", scenario.speed_kmh).expect("formatting into a String cannot fail");
+    w.write_field(buf.as_bytes())?;
+    w.write_field(itoa::Buffer::new().format(scenario.road_seed))?;
+    let mut number = ryu::Buffer::new();
+    for &v in m.values.iter().chain([&m.violation]) {
+        w.write_field(shortest(&mut number, v))?;
     }
-    field(&m.violation)?;
-    field(&m.feasible)
+    w.write_field(if m.feasible { "true" } else { "false" })
+}
+
+/// `v` in the fewest digits that read back as `v` (SPEC §9), by `ryu`, which takes about a
+/// third of the time of `Display` (metrics are most of an output table's cells). Whole
+/// numbers drop ryu's `.0` (`0`, not `0.0`), as `Display` writes them; below 1e-5 and from
+/// 1e16 on, ryu writes an exponent (`1.5e-6`) where `Display` writes every zero.
+fn shortest(buf: &mut ryu::Buffer, v: f64) -> &str {
+    let text = buf.format(v);
+    text.strip_suffix(".0").unwrap_or(text)
 }
 
 /// Writes one row per design × scenario (design-major, as the evaluator returns them).
