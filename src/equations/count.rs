@@ -144,11 +144,12 @@ pub fn step_cost(delta: bool) -> StepCost {
 mod tests {
     #[test]
     fn one_step_is_about_460_flops() {
-        // By hand, per step: k1 70 (position rates 7, springs 6, net forces 29, 8 multiplies
-        // by 1/m, the next stage's velocities and two deflections 20), k2 and k3 100 each
-        // (rates 7, springs 12, forces 29, sums 32, next stage 20), k4 and the update 104;
-        // two W_k cascades (36 each in direct form, 52 in delta form) and the reductions
-        // (17): 463, and 495 in delta form.
+        // By hand, per step: k1 76 (position rates 7, net forces 29, 4 multiplies by 1/m
+        // for the sample, the velocity sum's start 16, the next stage's velocities and two
+        // deflections 20; the springs above the suspension are the state), k2 and k3 100
+        // each (rates 7, springs 12, forces 29, sums 32, next stage 20), k4 and the update
+        // 88; two W_k cascades (36 each in direct form, 52 in delta form) and the
+        // reductions (17): 453, and 485 in delta form.
         let f = super::step_cost(false).flops;
         assert!((450.0..475.0).contains(&f), "{f}");
         let g = super::step_cost(true).flops;
@@ -156,13 +157,13 @@ mod tests {
     }
 
     #[test]
-    fn one_step_is_about_300_vector_instructions() {
-        // By hand: the RK4 step 234 (k1 51, k2 and k3 59 each, k4 and the update 65), W_k 40
+    fn one_step_is_about_286_vector_instructions() {
+        // By hand: the RK4 step 224 (k1 49, k2 and k3 59 each, k4 and the update 57), W_k 40
         // (5 per section in direct form, 7 in delta form) and the reductions 22 (4 maxima of
-        // 3): 296, and 312 in delta form. (The flush into the f64 totals every 64 steps, 0.3
+        // 3): 286, and 302 in delta form. (The flush into the f64 totals every 64 steps, 0.3
         // instructions a step, is not counted.)
         let o = super::step_cost(false).ops;
-        assert_eq!(o, 296.0);
+        assert_eq!(o, 286.0);
         let p = super::step_cost(true).ops;
         assert!((p - o - 16.0).abs() < 0.1, "{p} vs {o}");
     }

@@ -266,7 +266,8 @@ impl Coefficients<f64> {
 }
 
 /// The 16 states of SPEC §1 (`pos[0] = x_us`, `pos[i] = x_i − x_{i−1}` for i ≥ 1, and their
-/// rates).
+/// rates). In the kernels ([`Real::REASSOCIATE`]) `pos[i]` for i ≥ 2 is that element's
+/// spring force k_i·(x_i − x_{i−1}) (N) instead ([`rk4_step`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Motion<R> {
     pub pos: [R; DOF],
@@ -416,8 +417,14 @@ impl<R: Real> Stride<R> {
 pub struct Steps<R> {
     /// dt/6 (s).
     sixth: R,
-    /// 2/m_i (1/kg).
+    /// k_i·dt/6 (N·s/m): the kernels' step of the spring forces they hold as state.
+    k_sixth: [R; DOF],
+    /// The weight of stages 2 and 3's net forces in the velocity sum: 2/m_i (1/kg) in the
+    /// reference, which divides by m itself; dt/(3·m_i) (s/kg) in the kernels, whose sum
+    /// starts from the step's velocities and is scaled by dt/6 as it goes.
     two_inv_m: [R; DOF],
+    /// dt/(6·m_i) (s/kg): the weight of stages 1 and 4 in the kernels' velocity sum.
+    sixth_inv_m: [R; DOF],
     /// Stages 2 and 3 lie dt/2 ahead.
     to_half: Stride<R>,
     /// Stage 4 lies dt ahead.
@@ -428,9 +435,13 @@ impl<R: Real> Steps<R> {
     /// Steps of `dt_s` (s) for the design(s) of `co`.
     pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
         let two = R::splat(2.0);
+        let sixth = R::splat(dt_s / 6.0);
+        let stage_weight = if R::REASSOCIATE { two * sixth } else { two };
         Self {
-            sixth: R::splat(dt_s / 6.0),
-            two_inv_m: per_body(|i| two * co.inv_m[i]),
+            sixth,
+            k_sixth: per_body(|i| sixth * co.k[i]),
+            two_inv_m: per_body(|i| stage_weight * co.inv_m[i]),
+            sixth_inv_m: per_body(|i| sixth * co.inv_m[i]),
             to_half: Stride::new(R::splat(0.5 * dt_s), co),
             to_end: Stride::new(R::splat(dt_s), co),
         }
@@ -467,8 +478,12 @@ fn stage_springs<R: Real>(
 /// are never formed on their own: each use of one (`2·a` into the sum, `dt/2·a` or `dt·a`
 /// into the next stage, `a` into the last sum) is one multiply-add of the net force by a
 /// scaled 1/m ([`Real::per_mass_mad`]); and of a stage's positions only the tyre's and the
-/// suspension's are formed (`stage_springs`). `at_k1(state, k1 accelerations)` sees the
-/// sample at t_n before the state moves on.
+/// suspension's are formed (`stage_springs`). And the kernels' state holds, for each
+/// element above the suspension (i ≥ 2), its spring force k_i·pos_i (N) in `s.pos[i]` in
+/// place of the deflection (zero at rest either way; no sample reads it), so no step
+/// multiplies a position by k_i: it moves the force by (k_i·dt/6)·rates. `at_k1(state, k1
+/// accelerations)` sees the sample at t_n before the state moves on; the kernels form only
+/// the accelerations a [`Sample`] reads, and pass 0 for the others.
 #[inline(always)]
 pub fn rk4_step<R: Real>(
     co: &Coefficients<R>,
@@ -478,15 +493,38 @@ pub fn rk4_step<R: Real>(
     mut at_k1: impl FnMut(&Motion<R>, &[R; DOF]),
 ) {
     let q1 = position_rates(&s.vel);
-    let k_pos = spring_forces(co, &s.pos);
+    // The kernels hold the spring forces k_i·pos_i of the elements above the suspension as
+    // their state (see `run`), so they are not formed again here.
+    let k_pos = if R::REASSOCIATE {
+        s.pos
+    } else {
+        spring_forces(co, &s.pos)
+    };
     let net = net_forces(co, [s.pos[0], s.pos[1]], &k_pos, &q1, road[0]);
-    let a1 = per_body(|i| net[i].per_mass(co.m[i], co.inv_m[i]));
+    // The kernels need k1's accelerations only for the sample: the other bodies' stay 0.
+    let a1 = per_body(|i| {
+        if R::REASSOCIATE && !Sample::<R>::READS[i] {
+            R::splat(0.0)
+        } else {
+            net[i].per_mass(co.m[i], co.inv_m[i])
+        }
+    });
     at_k1(s, &a1);
-    let mut sum = Motion { pos: q1, vel: a1 };
+    // The kernels' velocity sum is s.vel + dt/6·(a1 + 2·a2 + 2·a3) as it goes, so that the
+    // update adds dt/6·a4 in one multiply-add; the reference sums the rates and then scales.
+    let mut sum = Motion {
+        pos: q1,
+        vel: if R::REASSOCIATE {
+            per_body(|i| net[i].mad(h.sixth_inv_m[i], s.vel[i]))
+        } else {
+            a1
+        },
+    };
     // The stage's tyre and suspension deflections and velocities, the stride they were
     // formed with and the rates they were formed from (`s + from.ahead·rates`).
     let mut deflection = h.to_half.deflection(&s.pos, &q1);
-    let mut vel = per_body(|i| h.to_half.ahead.mad(a1[i], s.vel[i]));
+    let mut vel =
+        per_body(|i| net[i].per_mass_mad(h.to_half.ahead, co.m[i], h.to_half.inv_m[i], s.vel[i]));
     let (mut from, mut q_prev) = (&h.to_half, q1);
     let two = R::splat(2.0);
     for (next, road_at) in [(&h.to_half, road[1]), (&h.to_end, road[1])] {
@@ -506,9 +544,18 @@ pub fn rk4_step<R: Real>(
     let net4 = net_forces(co, deflection, &springs, &q4, road[2]);
     let one = R::splat(1.0);
     for i in 0..DOF {
-        s.pos[i] = h.sixth.mad(sum.pos[i] + q4[i], s.pos[i]);
-        let rates = net4[i].per_mass_mad(one, co.m[i], co.inv_m[i], sum.vel[i]);
-        s.vel[i] = h.sixth.mad(rates, s.vel[i]);
+        let step = if R::REASSOCIATE && i >= 2 {
+            h.k_sixth[i]
+        } else {
+            h.sixth
+        };
+        s.pos[i] = step.mad(sum.pos[i] + q4[i], s.pos[i]);
+        s.vel[i] = if R::REASSOCIATE {
+            net4[i].mad(h.sixth_inv_m[i], sum.vel[i])
+        } else {
+            let rates = net4[i].per_mass_mad(one, co.m[i], co.inv_m[i], sum.vel[i]);
+            h.sixth.mad(rates, s.vel[i])
+        };
     }
 }
 
@@ -623,7 +670,18 @@ pub struct Sample<R> {
 }
 
 impl<R: Real> Sample<R> {
-    /// The sample at t_n from the state and the k1 accelerations of its step.
+    /// The bodies whose accelerations [`Sample::of`] reads.
+    pub const READS: [bool; DOF] = {
+        let mut reads = [false; DOF];
+        reads[body::HEAD] = true;
+        reads[body::UPPER_TORSO] = true;
+        reads[body::SEAT] = true;
+        reads[body::SPRUNG] = true;
+        reads
+    };
+
+    /// The sample at t_n from the state and the k1 accelerations of its step (of the
+    /// bodies in [`Sample::READS`]).
     #[inline(always)]
     pub fn of(s: &Motion<R>, a: &[R; DOF], road: R) -> Self {
         Self {
@@ -780,6 +838,22 @@ mod tests {
             let x = 1.5 * [1.0, -2.0, 3.0, 0.5, 0.0, -0.0, 7.0, 1e300][l];
             assert_eq!(b.0[l], x.mul_add(x, 1.0) - 2.0);
         }
+    }
+
+    #[test]
+    fn a_sample_reads_only_the_accelerations_it_declares() {
+        let s = Motion::at_rest(0.0);
+        let a: [f64; DOF] = std::array::from_fn(|i| {
+            if Sample::<f64>::READS[i] {
+                1.0
+            } else {
+                f64::NAN
+            }
+        });
+        let x = Sample::of(&s, &a, 0.0);
+        assert!([x.a_h, x.a_ut, x.a_seat, x.a_s, x.susp, x.tyre]
+            .iter()
+            .all(|v| v.is_finite()));
     }
 
     #[test]
