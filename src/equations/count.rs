@@ -24,39 +24,40 @@ fn count(flops: u64) {
     OPS.with(|o| o.set(o.get() + 1));
 }
 
-/// An f64 that counts the flops done with it.
+/// An f64 that counts the flops done with it, regrouped as the f64 kernels do (`F32`:
+/// as the f32 kernels do, which differ in [`Real::SUM_FROM_STATE`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Counted(pub f64);
+pub struct Counted<const F32: bool>(pub f64);
 
-impl Add for Counted {
+impl<const F32: bool> Add for Counted<F32> {
     type Output = Self;
     fn add(self, o: Self) -> Self {
         count(1);
         Self(self.0 + o.0)
     }
 }
-impl Sub for Counted {
+impl<const F32: bool> Sub for Counted<F32> {
     type Output = Self;
     fn sub(self, o: Self) -> Self {
         count(1);
         Self(self.0 - o.0)
     }
 }
-impl Mul for Counted {
+impl<const F32: bool> Mul for Counted<F32> {
     type Output = Self;
     fn mul(self, o: Self) -> Self {
         count(1);
         Self(self.0 * o.0)
     }
 }
-impl Neg for Counted {
+impl<const F32: bool> Neg for Counted<F32> {
     type Output = Self;
     fn neg(self) -> Self {
         Self(-self.0)
     }
 }
 
-impl Real for Counted {
+impl<const F32: bool> Real for Counted<F32> {
     fn splat(v: f64) -> Self {
         Self(v)
     }
@@ -85,14 +86,15 @@ impl Real for Counted {
     }
     const LANES: usize = 1;
     const REASSOCIATE: bool = true;
+    const SUM_FROM_STATE: bool = !F32;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         Self(value(0))
     }
 }
 
 struct FlatRoad;
-impl RoadSource<Counted> for FlatRoad {
-    fn fill(&mut self, first: usize, buf: &mut [Counted]) {
+impl<const F32: bool> RoadSource<Counted<F32>> for FlatRoad {
+    fn fill(&mut self, first: usize, buf: &mut [Counted<F32>]) {
         for (j, z) in buf.iter_mut().enumerate() {
             *z = Counted(1e-3 * ((first + j) as f64).sin());
         }
@@ -111,9 +113,9 @@ pub struct StepCost {
 /// [`StepCost`] with W_k in direct form (the f64 kernels) or in delta form (`delta`: the f32
 /// kernels).
 pub fn step_cost(delta: bool) -> StepCost {
-    fn count_run<W: Weighting<Counted>>(w: &W) -> StepCost {
+    fn count_run<const F32: bool, W: Weighting<Counted<F32>>>(w: &W) -> StepCost {
         let params = Params::default();
-        let co: Coefficients<Counted> = Coefficients::from_fn(|v| Counted(v(&params)));
+        let co: Coefficients<Counted<F32>> = Coefficients::from_fn(|v| Counted(v(&params)));
         // The per-run set-up (the scaled inverse masses) is not a step's work.
         let steps = Steps::new(0.5e-3, &co);
         let before = (FLOPS.with(Cell::get), OPS.with(Cell::get));
@@ -123,7 +125,7 @@ pub fn step_cost(delta: bool) -> StepCost {
             &steps,
             FLUSH_STEPS,
             &mut FlatRoad,
-            |_, _: &Motion<Counted>, _, _| {},
+            |_, _: &Motion<Counted<F32>>, _, _| {},
             |_, _| {},
         );
         let per_step = |after: u64, before: u64| (after - before) as f64 / FLUSH_STEPS as f64;
@@ -134,9 +136,9 @@ pub fn step_cost(delta: bool) -> StepCost {
     }
     let filter = WkFilter::new(2000.0);
     if delta {
-        count_run(&DeltaForm::new(&filter, 0.5e-3))
+        count_run::<true, _>(&DeltaForm::new(&filter, 0.5e-3))
     } else {
-        count_run(&DirectForm::new(&filter))
+        count_run::<false, _>(&DirectForm::new(&filter))
     }
 }
 
@@ -144,27 +146,26 @@ pub fn step_cost(delta: bool) -> StepCost {
 mod tests {
     #[test]
     fn one_step_is_about_460_flops() {
-        // By hand, per step: k1 76 (position rates 7, net forces 29, 4 multiplies by 1/m
-        // for the sample, the velocity sum's start 16, the next stage's velocities and two
-        // deflections 20; the springs above the suspension are the state), k2 and k3 100
-        // each (rates 7, springs 12, forces 29, sums 32, next stage 20), k4 and the update
-        // 88; two W_k cascades (36 each in direct form, 52 in delta form) and the
-        // reductions (17): 453, and 485 in delta form.
-        let f = super::step_cost(false).flops;
-        assert!((450.0..475.0).contains(&f), "{f}");
-        let g = super::step_cost(true).flops;
-        assert!((g - f - 32.0).abs() < 1.0, "{g} vs {f}");
+        // By hand, per step in f64: k1 76 (position rates 7, net forces 29, 4 multiplies by
+        // 1/m for the sample, the velocity sum's start from the state 16, the next stage's
+        // velocities and two deflections 20; the springs above the suspension are the
+        // state), k2 and k3 100 each (rates 7, springs 12, forces 29, sums 32, next stage
+        // 20), k4 and the update 88; two W_k cascades in direct form (36 each) and the
+        // reductions (17): 453. In f32 the velocity sum starts from k1's accelerations (all
+        // 8 formed: k1 64) and the update scales it (104), and W_k is in delta form (52 a
+        // cascade): 489.
+        assert_eq!(super::step_cost(false).flops, 453.0);
+        assert_eq!(super::step_cost(true).flops, 489.0);
     }
 
     #[test]
-    fn one_step_is_about_286_vector_instructions() {
-        // By hand: the RK4 step 224 (k1 49, k2 and k3 59 each, k4 and the update 57), W_k 40
-        // (5 per section in direct form, 7 in delta form) and the reductions 22 (4 maxima of
-        // 3): 286, and 302 in delta form. (The flush into the f64 totals every 64 steps, 0.3
-        // instructions a step, is not counted.)
-        let o = super::step_cost(false).ops;
-        assert_eq!(o, 286.0);
-        let p = super::step_cost(true).ops;
-        assert!((p - o - 16.0).abs() < 0.1, "{p} vs {o}");
+    fn one_step_is_about_290_vector_instructions() {
+        // By hand, in f64: the RK4 step 224 (k1 49, k2 and k3 59 each, k4 and the update
+        // 57), W_k 40 (5 per section in direct form) and the reductions 22 (4 maxima of 3):
+        // 286. In f32: the RK4 step 228 (k1 45, the update 65), W_k 56 (7 per section in
+        // delta form): 306. (The flush into the f64 totals every 64 steps, 0.3 instructions
+        // a step, is not counted.)
+        assert_eq!(super::step_cost(false).ops, 286.0);
+        assert_eq!(super::step_cost(true).ops, 306.0);
     }
 }

@@ -48,6 +48,12 @@ pub trait Real:
     /// term as SPEC writes them (the f64 reference, which the golden table pins to 1e-12).
     /// The two differ by rounding only.
     const REASSOCIATE: bool;
+    /// Whether a regrouping kernel builds its velocity sum from the step's velocities
+    /// (`s.vel + dt/6·(a1 + 2·a2 + 2·a3)`), so that the update adds dt/6·a4 in one
+    /// multiply-add: true for f64 lanes. False for f32 lanes, where the sum's three more
+    /// roundings at the velocities' magnitude doubled the error against f64 (vdv_h 2.8e-6
+    /// against 1.5e-6 on 200 designs) and saved no time; false for the reference.
+    const SUM_FROM_STATE: bool;
     /// Lane l set to `value(l)` (rounded to the lane type).
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self;
 }
@@ -88,6 +94,7 @@ impl Real for f64 {
     }
     const LANES: usize = 1;
     const REASSOCIATE: bool = false;
+    const SUM_FROM_STATE: bool = false;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         value(0)
     }
@@ -103,6 +110,8 @@ pub trait Element:
     + Mul<Output = Self>
     + Neg<Output = Self>
 {
+    /// Whether this is f64 (else f32).
+    const IS_F64: bool;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
     fn mul_add(self, b: Self, c: Self) -> Self;
@@ -111,8 +120,9 @@ pub trait Element:
 }
 
 macro_rules! element {
-    ($t:ty) => {
+    ($t:ty, $is_f64:literal) => {
         impl Element for $t {
+            const IS_F64: bool = $is_f64;
             #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t
@@ -136,8 +146,8 @@ macro_rules! element {
         }
     };
 }
-element!(f64);
-element!(f32);
+element!(f64, true);
+element!(f32, false);
 
 /// `L` runs side by side, one per lane: the compiler maps each operation to SIMD
 /// instructions (8 f64 or 16 f32 lanes fill an AVX-512 register). `FUSED` picks fused
@@ -222,6 +232,7 @@ impl<T: Element, const L: usize, const F: bool> Real for Lanes<T, L, F> {
     }
     const LANES: usize = L;
     const REASSOCIATE: bool = true;
+    const SUM_FROM_STATE: bool = T::IS_F64;
     fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
         Self(std::array::from_fn(|l| T::from_f64(value(l))))
     }
@@ -419,11 +430,11 @@ pub struct Steps<R> {
     sixth: R,
     /// k_i·dt/6 (N·s/m): the kernels' step of the spring forces they hold as state.
     k_sixth: [R; DOF],
-    /// The weight of stages 2 and 3's net forces in the velocity sum: 2/m_i (1/kg) in the
-    /// reference, which divides by m itself; dt/(3·m_i) (s/kg) in the kernels, whose sum
-    /// starts from the step's velocities and is scaled by dt/6 as it goes.
+    /// The weight of stages 2 and 3's net forces in the velocity sum: 2/m_i (1/kg), or
+    /// dt/(3·m_i) (s/kg) where the sum starts from the step's velocities and is scaled by
+    /// dt/6 as it goes ([`Real::SUM_FROM_STATE`]). The reference divides by m itself.
     two_inv_m: [R; DOF],
-    /// dt/(6·m_i) (s/kg): the weight of stages 1 and 4 in the kernels' velocity sum.
+    /// dt/(6·m_i) (s/kg): the weight of stages 1 and 4 in a velocity sum from the state.
     sixth_inv_m: [R; DOF],
     /// Stages 2 and 3 lie dt/2 ahead.
     to_half: Stride<R>,
@@ -436,7 +447,7 @@ impl<R: Real> Steps<R> {
     pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
         let two = R::splat(2.0);
         let sixth = R::splat(dt_s / 6.0);
-        let stage_weight = if R::REASSOCIATE { two * sixth } else { two };
+        let stage_weight = if R::SUM_FROM_STATE { two * sixth } else { two };
         Self {
             sixth,
             k_sixth: per_body(|i| sixth * co.k[i]),
@@ -481,9 +492,10 @@ fn stage_springs<R: Real>(
 /// suspension's are formed (`stage_springs`). And the kernels' state holds, for each
 /// element above the suspension (i ≥ 2), its spring force k_i·pos_i (N) in `s.pos[i]` in
 /// place of the deflection (zero at rest either way; no sample reads it), so no step
-/// multiplies a position by k_i: it moves the force by (k_i·dt/6)·rates. `at_k1(state, k1
-/// accelerations)` sees the sample at t_n before the state moves on; the kernels form only
-/// the accelerations a [`Sample`] reads, and pass 0 for the others.
+/// multiplies a position by k_i: it moves the force by (k_i·dt/6)·rates. The f64 kernels
+/// also build the velocity sum from the step's velocities ([`Real::SUM_FROM_STATE`]).
+/// `at_k1(state, k1 accelerations)` sees the sample at t_n before the state moves on; the
+/// f64 kernels form only the accelerations a [`Sample`] reads, and pass 0 for the others.
 #[inline(always)]
 pub fn rk4_step<R: Real>(
     co: &Coefficients<R>,
@@ -501,20 +513,22 @@ pub fn rk4_step<R: Real>(
         spring_forces(co, &s.pos)
     };
     let net = net_forces(co, [s.pos[0], s.pos[1]], &k_pos, &q1, road[0]);
-    // The kernels need k1's accelerations only for the sample: the other bodies' stay 0.
+    // Summing from the state, a kernel needs k1's accelerations only for the sample: the
+    // other bodies' stay 0.
     let a1 = per_body(|i| {
-        if R::REASSOCIATE && !Sample::<R>::READS[i] {
+        if R::SUM_FROM_STATE && !Sample::<R>::READS[i] {
             R::splat(0.0)
         } else {
             net[i].per_mass(co.m[i], co.inv_m[i])
         }
     });
     at_k1(s, &a1);
-    // The kernels' velocity sum is s.vel + dt/6·(a1 + 2·a2 + 2·a3) as it goes, so that the
-    // update adds dt/6·a4 in one multiply-add; the reference sums the rates and then scales.
+    // The f64 kernels' velocity sum is s.vel + dt/6·(a1 + 2·a2 + 2·a3) as it goes, so that
+    // the update adds dt/6·a4 in one multiply-add ([`Real::SUM_FROM_STATE`]); the others sum
+    // the rates and then scale.
     let mut sum = Motion {
         pos: q1,
-        vel: if R::REASSOCIATE {
+        vel: if R::SUM_FROM_STATE {
             per_body(|i| net[i].mad(h.sixth_inv_m[i], s.vel[i]))
         } else {
             a1
@@ -550,7 +564,7 @@ pub fn rk4_step<R: Real>(
             h.sixth
         };
         s.pos[i] = step.mad(sum.pos[i] + q4[i], s.pos[i]);
-        s.vel[i] = if R::REASSOCIATE {
+        s.vel[i] = if R::SUM_FROM_STATE {
             net4[i].mad(h.sixth_inv_m[i], sum.vel[i])
         } else {
             let rates = net4[i].per_mass_mad(one, co.m[i], co.inv_m[i], sum.vel[i]);

@@ -10,7 +10,7 @@
 //! from the kernels in [`crate::eval::cpu`] compiled with those target features, which run
 //! only after `is_x86_feature_detected!` found them.
 
-use super::{Lanes, Real};
+use super::{Element, Lanes, Real};
 use std::arch::x86_64::*;
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -103,6 +103,7 @@ macro_rules! simd_type {
             }
             const LANES: usize = $lanes;
             const REASSOCIATE: bool = true;
+            const SUM_FROM_STATE: bool = <$elem as Element>::IS_F64;
             #[inline(always)]
             fn from_lanes(value: impl Fn(usize) -> f64) -> Self {
                 let v: [$elem; $lanes] = std::array::from_fn(|l| value(l) as $elem);
