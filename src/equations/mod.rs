@@ -423,7 +423,8 @@ impl<R: Real> Stride<R> {
 }
 
 /// The step sizes an RK4 step uses, formed once per run for the design(s) of its
-/// coefficients: dt/6, 2/m, and the strides to the half step and to the full step.
+/// coefficients: dt/6 and its multiples by k and 1/m, the weights of the stages in the
+/// velocity sum, and the strides to the half step and to the full step.
 #[derive(Clone, Copy, Debug)]
 pub struct Steps<R> {
     /// dt/6 (s).
@@ -433,7 +434,7 @@ pub struct Steps<R> {
     /// The weight of stages 2 and 3's net forces in the velocity sum: 2/m_i (1/kg), or
     /// dt/(3·m_i) (s/kg) where the sum starts from the step's velocities and is scaled by
     /// dt/6 as it goes ([`Real::SUM_FROM_STATE`]). The reference divides by m itself.
-    two_inv_m: [R; DOF],
+    mid_inv_m: [R; DOF],
     /// dt/(6·m_i) (s/kg): the weight of stages 1 and 4 in a velocity sum from the state.
     sixth_inv_m: [R; DOF],
     /// Stages 2 and 3 lie dt/2 ahead.
@@ -451,7 +452,7 @@ impl<R: Real> Steps<R> {
         Self {
             sixth,
             k_sixth: per_body(|i| sixth * co.k[i]),
-            two_inv_m: per_body(|i| stage_weight * co.inv_m[i]),
+            mid_inv_m: per_body(|i| stage_weight * co.inv_m[i]),
             sixth_inv_m: per_body(|i| sixth * co.inv_m[i]),
             to_half: Stride::new(R::splat(0.5 * dt_s), co),
             to_end: Stride::new(R::splat(dt_s), co),
@@ -506,7 +507,7 @@ pub fn rk4_step<R: Real>(
 ) {
     let q1 = position_rates(&s.vel);
     // The kernels hold the spring forces k_i·pos_i of the elements above the suspension as
-    // their state (see `run`), so they are not formed again here.
+    // their state (see above), so they are not formed again here.
     let k_pos = if R::REASSOCIATE {
         s.pos
     } else {
@@ -547,7 +548,7 @@ pub fn rk4_step<R: Real>(
         let net = net_forces(co, deflection, &springs, &q, road_at);
         for i in 0..DOF {
             sum.pos[i] = two.mad(q[i], sum.pos[i]);
-            sum.vel[i] = net[i].per_mass_mad(two, co.m[i], h.two_inv_m[i], sum.vel[i]);
+            sum.vel[i] = net[i].per_mass_mad(two, co.m[i], h.mid_inv_m[i], sum.vel[i]);
             vel[i] = net[i].per_mass_mad(next.ahead, co.m[i], next.inv_m[i], s.vel[i]);
         }
         deflection = next.deflection(&s.pos, &q);
