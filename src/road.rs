@@ -268,14 +268,21 @@ impl RoadProfile {
             path: path.to_path_buf(),
             message,
         };
-        let open = || {
-            std::fs::File::open(path).map_err(|e| file_err(format!("cannot read road file: {e}")))
-        };
-        let plain =
-            plain_rows(open()?).map_err(|e| file_err(format!("cannot read road file: {e}")))?;
-        let (xs, zs) = match plain {
-            Some(columns) => columns,
-            None => csv_rows(path, open()?)?,
+        let read_err = |e: std::io::Error| file_err(format!("cannot read road file: {e}"));
+        let file = std::fs::File::open(path).map_err(read_err)?;
+        // A file that is not plain is read again by the CSV reader, from the start. A pipe
+        // (`--road-file <(…)`) cannot be read twice, so the CSV reader alone reads it.
+        let (xs, zs) = if file.metadata().map_err(read_err)?.is_file() {
+            match plain_rows(&file).map_err(read_err)? {
+                Some(columns) => columns,
+                None => {
+                    let mut file = file;
+                    std::io::Seek::rewind(&mut file).map_err(read_err)?;
+                    csv_rows(path, file)?
+                }
+            }
+        } else {
+            csv_rows(path, file)?
         };
         if xs.len() < 2 {
             return Err(file_err(format!(
@@ -518,6 +525,28 @@ mod tests {
             buf[..n].copy_from_slice(&self.0[..n]);
             self.0 = &self.0[n..];
             Ok(n)
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_road_from_a_pipe_is_read_in_one_pass_whatever_its_form() {
+        let dir = tempfile::tempdir().unwrap();
+        for (i, text) in ["x,z\n0,0\n0.5,1\n", "x,z\n\"0\",0\n0.5,\"1\"\n"]
+            .into_iter()
+            .enumerate()
+        {
+            let fifo = dir.path().join(format!("road{i}"));
+            let name = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+            // SAFETY: a valid NUL-terminated path.
+            assert_eq!(unsafe { libc::mkfifo(name.as_ptr(), 0o600) }, 0);
+            let writer = {
+                let fifo = fifo.clone();
+                std::thread::spawn(move || std::fs::write(fifo, text).unwrap())
+            };
+            let road = RoadProfile::from_csv(&fifo).unwrap();
+            writer.join().unwrap();
+            assert_eq!((road.dx, road.z), (0.5, vec![0.0, 1.0]), "{text:?}");
         }
     }
 
