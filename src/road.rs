@@ -273,16 +273,16 @@ impl RoadProfile {
         // A file that is not plain is read again by the CSV reader, from the start. A pipe
         // (`--road-file <(…)`) cannot be read twice, so the CSV reader alone reads it.
         let (xs, zs) = if file.metadata().map_err(read_err)?.is_file() {
-            match plain_rows(&file).map_err(read_err)? {
+            match plain_rows(&file, MAX_ROAD_SAMPLES).map_err(read_err)? {
                 Some(columns) => columns,
                 None => {
                     let mut file = file;
                     std::io::Seek::rewind(&mut file).map_err(read_err)?;
-                    csv_rows(path, file)?
+                    csv_rows(path, file, MAX_ROAD_SAMPLES)?
                 }
             }
         } else {
-            csv_rows(path, file)?
+            csv_rows(path, file, MAX_ROAD_SAMPLES)?
         };
         if xs.len() < 2 {
             return Err(file_err(format!(
@@ -291,7 +291,7 @@ impl RoadProfile {
             )));
         }
         if xs.len() > MAX_ROAD_SAMPLES {
-            return Err(too_many_rows(path));
+            return Err(too_many_rows(path, MAX_ROAD_SAMPLES));
         }
         if xs[0] != 0.0 {
             return Err(Error::Csv {
@@ -357,8 +357,11 @@ impl RoadProfile {
 /// anything is not plain, so that the CSV reader reads the file and names the fault. A road
 /// file has up to millions of rows, and the CSV machinery (record splitting, UTF-8 checks of
 /// each record, trimming) took more time than the number parsing itself. Reads in chunks
-/// into one buffer, and stops after `MAX_ROAD_SAMPLES + 1` rows.
-fn plain_rows(mut file: impl std::io::Read) -> std::io::Result<Option<(Vec<f64>, Vec<f64>)>> {
+/// into one buffer, and stops once it has more than `max_rows` rows.
+fn plain_rows(
+    mut file: impl std::io::Read,
+    max_rows: usize,
+) -> std::io::Result<Option<(Vec<f64>, Vec<f64>)>> {
     const CHUNK: usize = 1 << 18;
     let mut buf = vec![0u8; CHUNK];
     let (mut filled, mut header) = (0, true);
@@ -407,7 +410,7 @@ fn plain_rows(mut file: impl std::io::Read) -> std::io::Result<Option<(Vec<f64>,
         if at_end && header {
             return Ok(None); // an empty file
         }
-        if at_end || xs.len() > MAX_ROAD_SAMPLES {
+        if at_end || xs.len() > max_rows {
             return Ok(Some((xs, zs)));
         }
         buf.copy_within(whole..filled, 0);
@@ -415,14 +418,13 @@ fn plain_rows(mut file: impl std::io::Read) -> std::io::Result<Option<(Vec<f64>,
     }
 }
 
-/// The error for a road file of more than `MAX_ROAD_SAMPLES` rows (its readers stop there).
-fn too_many_rows(path: &Path) -> Error {
+/// The error for a road file of more than `max_rows` rows (its readers stop there).
+fn too_many_rows(path: &Path, max_rows: usize) -> Error {
     Error::File {
         path: path.to_path_buf(),
         message: format!(
-            "more than {} rows: a road file holds at most {} road samples (use a larger dx or a shorter road)",
-            MAX_ROAD_SAMPLES,
-            crate::error::number(MAX_ROAD_SAMPLES as f64)
+            "more than {} rows: a road file holds at most that many road samples (use a larger dx or a shorter road)",
+            crate::error::number(max_rows as f64)
         ),
     }
 }
@@ -442,8 +444,12 @@ fn plain_number(cell: &str) -> Option<f64> {
 }
 
 /// The `x` and `z` columns of a road file read by the CSV reader, which accepts every form
-/// of CSV and names the row and column of a fault.
-fn csv_rows(path: &Path, file: impl std::io::Read) -> Result<(Vec<f64>, Vec<f64>)> {
+/// of CSV and names the row and column of a fault; refused past `max_rows` rows.
+fn csv_rows(
+    path: &Path,
+    file: impl std::io::Read,
+    max_rows: usize,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let file_err = |message: String| Error::File {
         path: path.to_path_buf(),
         message,
@@ -465,8 +471,8 @@ fn csv_rows(path: &Path, file: impl std::io::Read) -> Result<(Vec<f64>, Vec<f64>
     let mut zs = Vec::new();
     // A road file has up to millions of rows: reading one allocates nothing.
     crate::error::for_each_csv_row(&mut reader, path, |row, record| {
-        if xs.len() == MAX_ROAD_SAMPLES {
-            return Err(too_many_rows(path));
+        if xs.len() == max_rows {
+            return Err(too_many_rows(path, max_rows));
         }
         for (col, out) in [(0, &mut xs), (1, &mut zs)] {
             let cell = record.get(col).unwrap_or("").trim();
@@ -497,10 +503,13 @@ mod tests {
     fn plain_rows_fall_back_to_the_csv_reader_for_anything_else() {
         let plain = "x,z\r\n0,0.5\r\n 0.25 ,-0.5\r\n0.5,1e-3";
         assert_eq!(
-            plain_rows(plain.as_bytes()).unwrap(),
+            plain_rows(plain.as_bytes(), usize::MAX).unwrap(),
             Some((vec![0.0, 0.25, 0.5], vec![0.5, -0.5, 1e-3]))
         );
-        assert_eq!(plain_rows(&b"x,z"[..]).unwrap(), Some((vec![], vec![])));
+        assert_eq!(
+            plain_rows(&b"x,z"[..], usize::MAX).unwrap(),
+            Some((vec![], vec![]))
+        );
         // Quotes, tabs, blank lines, a third column, a bad number, another header: each
         // is left to the CSV reader, which reads or refuses the file as before.
         for text in [
@@ -512,7 +521,11 @@ mod tests {
             "x,z\n0,inf\n",
             " x,z\n0,0\n",
         ] {
-            assert_eq!(plain_rows(text.as_bytes()).unwrap(), None, "{text:?}");
+            assert_eq!(
+                plain_rows(text.as_bytes(), usize::MAX).unwrap(),
+                None,
+                "{text:?}"
+            );
         }
     }
 
@@ -551,11 +564,22 @@ mod tests {
     }
 
     #[test]
+    fn both_readers_stop_past_the_row_limit() {
+        let text = "x,z\n0,0\n1,0\n2,0\n3,0\n4,0\n";
+        let (xs, _) = plain_rows(text.as_bytes(), 2).unwrap().unwrap();
+        assert!(xs.len() > 2);
+        let err = csv_rows(Path::new("r.csv"), text.as_bytes(), 2)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("more than 2 rows"), "{err}");
+    }
+
+    #[test]
     fn a_line_longer_than_a_chunk_is_left_to_the_csv_reader() {
         let text = format!("x,z\n0,0\n1,{}1\n", "0".repeat(1 << 19));
-        assert_eq!(plain_rows(text.as_bytes()).unwrap(), None);
-        assert_eq!(plain_rows(&b""[..]).unwrap(), None);
-        let read = csv_rows(Path::new("r.csv"), text.as_bytes()).unwrap();
+        assert_eq!(plain_rows(text.as_bytes(), usize::MAX).unwrap(), None);
+        assert_eq!(plain_rows(&b""[..], usize::MAX).unwrap(), None);
+        let read = csv_rows(Path::new("r.csv"), text.as_bytes(), usize::MAX).unwrap();
         assert_eq!(read, (vec![0.0, 1.0], vec![0.0, 1.0]));
     }
 
@@ -587,13 +611,13 @@ mod tests {
                     _ => row,
                 };
             }
-            let plain = plain_rows(text.as_bytes()).unwrap();
+            let plain = plain_rows(text.as_bytes(), usize::MAX).unwrap();
             proptest::prop_assert_eq!(plain.is_some(), odd.is_none() || rows.is_empty());
             // Lines cut across reads are joined again.
-            let trickled = plain_rows(Trickle(text.as_bytes(), 1 + rows.len() % 7)).unwrap();
+            let trickled = plain_rows(Trickle(text.as_bytes(), 1 + rows.len() % 7), usize::MAX).unwrap();
             proptest::prop_assert_eq!(&trickled, &plain);
             if let Some(plain) = plain {
-                let read = csv_rows(Path::new("r.csv"), text.as_bytes()).expect("plain rows read");
+                let read = csv_rows(Path::new("r.csv"), text.as_bytes(), usize::MAX).expect("plain rows read");
                 proptest::prop_assert_eq!(plain, read);
             }
         }
