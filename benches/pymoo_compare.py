@@ -115,7 +115,7 @@ def section_nsga3(exe, seeds, quick, only=None, igd_csv=None):
     cases = NSGA3_CASES[:2] if quick else NSGA3_CASES
     per_seed = []
     for name, m, pop, gens, parts in cases:
-        if only and name not in only:
+        if only and name not in only and f"{name}:{m}" not in only:
             continue
         ref = get_reference_directions("das-dennis", m, n_partitions=parts)
         # pymoo's defaults have 7 (DTLZ1) and 10 (DTLZ2) variables whatever M is; Deb & Jain's
@@ -232,7 +232,8 @@ def main():
     ap.add_argument("--seeds", default="1-11", help="seed range a-b (inclusive) or a comma list")
     ap.add_argument("--quick", action="store_true", help="skip the largest cases")
     ap.add_argument("--set-size", type=int, help="mopso: also report medians over consecutive sets of this many seeds")
-    ap.add_argument("--problems", help="mopso, nsga3: only these problems (comma list of constr, tnk, bnh, srn; dtlz1, dtlz2)")
+    ap.add_argument("--problems", help="mopso, nsga3: only these problems (comma list of constr, tnk, bnh, srn; dtlz1, dtlz2, "
+                    "or dtlz2:M for one number of objectives)")
     ap.add_argument("--igd-csv", help="nsga3: also write every seed's IGD on both sides to this CSV")
     ap.add_argument("sections", nargs="*", default=["zdt1", "survival", "nsga3", "mopso"])
     a = ap.parse_args()
