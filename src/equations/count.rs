@@ -110,9 +110,9 @@ pub struct StepCost {
     pub ops: f64,
 }
 
-/// [`StepCost`] with W_k in direct form (the f64 kernels) or in delta form (`delta`: the f32
-/// kernels).
-pub fn step_cost(delta: bool) -> StepCost {
+/// [`StepCost`] of the f64 kernels, or of the f32 kernels (`f32`: W_k in delta form, and the
+/// velocity sum from k1's accelerations).
+pub fn step_cost(f32: bool) -> StepCost {
     fn count_run<const F32: bool, W: Weighting<Counted<F32>>>(w: &W) -> StepCost {
         let params = Params::default();
         let co: Coefficients<Counted<F32>> = Coefficients::from_fn(|v| Counted(v(&params)));
@@ -135,7 +135,7 @@ pub fn step_cost(delta: bool) -> StepCost {
         }
     }
     let filter = WkFilter::new(2000.0);
-    if delta {
+    if f32 {
         count_run::<true, _>(&DeltaForm::new(&filter, 0.5e-3))
     } else {
         count_run::<false, _>(&DirectForm::new(&filter))

@@ -429,8 +429,9 @@ impl<R: Real> Stride<R> {
 pub struct Steps<R> {
     /// dt/6 (s).
     sixth: R,
-    /// k_i·dt/6 (N·s/m): the kernels' step of the spring forces they hold as state.
-    k_sixth: [R; DOF],
+    /// The update's factor for each position state: dt/6 (s) for a deflection, and
+    /// k_i·dt/6 (N·s/m) for the spring forces the kernels hold as state (i ≥ 2).
+    state_sixth: [R; DOF],
     /// The weight of stages 2 and 3's net forces in the velocity sum: 2/m_i (1/kg), or
     /// dt/(3·m_i) (s/kg) where the sum starts from the step's velocities and is scaled by
     /// dt/6 as it goes ([`Real::SUM_FROM_STATE`]). The reference divides by m itself.
@@ -451,7 +452,13 @@ impl<R: Real> Steps<R> {
         let stage_weight = if R::SUM_FROM_STATE { two * sixth } else { two };
         Self {
             sixth,
-            k_sixth: per_body(|i| sixth * co.k[i]),
+            state_sixth: per_body(|i| {
+                if R::REASSOCIATE && i >= 2 {
+                    sixth * co.k[i]
+                } else {
+                    sixth
+                }
+            }),
             mid_inv_m: per_body(|i| stage_weight * co.inv_m[i]),
             sixth_inv_m: per_body(|i| sixth * co.inv_m[i]),
             to_half: Stride::new(R::splat(0.5 * dt_s), co),
@@ -559,12 +566,7 @@ pub fn rk4_step<R: Real>(
     let net4 = net_forces(co, deflection, &springs, &q4, road[2]);
     let one = R::splat(1.0);
     for i in 0..DOF {
-        let step = if R::REASSOCIATE && i >= 2 {
-            h.k_sixth[i]
-        } else {
-            h.sixth
-        };
-        s.pos[i] = step.mad(sum.pos[i] + q4[i], s.pos[i]);
+        s.pos[i] = h.state_sixth[i].mad(sum.pos[i] + q4[i], s.pos[i]);
         s.vel[i] = if R::SUM_FROM_STATE {
             net4[i].mad(h.sixth_inv_m[i], sum.vel[i])
         } else {
