@@ -210,19 +210,15 @@ pub fn metrics_header() -> Vec<String> {
 }
 
 /// Writes the metric cells of one row (scenario, metrics, violation, feasible) as fields of
-/// the current record, each formatted into `buf` (reused: no allocation per cell).
+/// the current record, formatted on the stack (no allocation per cell).
 fn write_metrics_cells<W: Write>(
     w: &mut csv::Writer<W>,
-    buf: &mut String,
     scenario: &Scenario,
     m: &Metrics,
 ) -> csv::Result<()> {
-    use std::fmt::Write as _;
-    buf.clear();
-    write!(buf, "{}", scenario.speed_kmh).expect("formatting into a String cannot fail");
-    w.write_field(buf.as_bytes())?;
-    w.write_field(itoa::Buffer::new().format(scenario.road_seed))?;
     let mut number = ryu::Buffer::new();
+    w.write_field(shortest(&mut number, scenario.speed_kmh))?;
+    w.write_field(itoa::Buffer::new().format(scenario.road_seed))?;
     for &v in m.values.iter().chain([&m.violation]) {
         w.write_field(shortest(&mut number, v))?;
     }
@@ -265,23 +261,16 @@ pub fn write_metrics_rows(
     header.extend(metrics_header());
     w.write_record(&header).map_err(io)?;
     let n = scenarios.len();
-    let mut buf = String::new();
     for r in range {
         let (d, s) = (r / n, r % n);
         for cell in &table.cells[d] {
             w.write_field(cell).map_err(io)?;
         }
-        write_metrics_cells(
-            &mut w,
-            &mut buf,
-            &scenarios[s],
-            &rows[(d - first_design) * n + s],
-        )
-        .map_err(io)?;
+        write_metrics_cells(&mut w, &scenarios[s], &rows[(d - first_design) * n + s])
+            .map_err(io)?;
         w.write_record(None::<&[u8]>).map_err(io)?;
     }
-    w.flush()
-        .map_err(|e| Error::Invalid(format!("cannot write metrics: {e}")))
+    w.flush().map_err(|e| io(e.into()))
 }
 
 #[cfg(test)]
