@@ -13,19 +13,22 @@ macro_rules! widest_build {
             std::sync::LazyLock::new(|| {
                 #[cfg(target_arch = "x86_64")]
                 {
-                    #[target_feature(enable = "avx512f,avx2")]
+                    #[target_feature(enable = "avx512f,avx2,bmi1,bmi2,popcnt")]
                     unsafe fn avx512($($arg: $t),*) $(-> $ret)? {
                         $body($($arg),*)
                     }
-                    #[target_feature(enable = "avx2")]
+                    #[target_feature(enable = "avx2,bmi1,bmi2,popcnt")]
                     unsafe fn avx2($($arg: $t),*) $(-> $ret)? {
                         $body($($arg),*)
                     }
-                    if is_x86_feature_detected!("avx512f") {
+                    let scalar = is_x86_feature_detected!("bmi1")
+                        && is_x86_feature_detected!("bmi2")
+                        && is_x86_feature_detected!("popcnt");
+                    if scalar && is_x86_feature_detected!("avx512f") {
                         // SAFETY: the feature was just detected.
                         return |$($arg),*| unsafe { avx512($($arg),*) };
                     }
-                    if is_x86_feature_detected!("avx2") {
+                    if scalar && is_x86_feature_detected!("avx2") {
                         // SAFETY: as above.
                         return |$($arg),*| unsafe { avx2($($arg),*) };
                     }

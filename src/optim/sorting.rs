@@ -8,13 +8,14 @@
 //!   last members, O(N log N) (Jensen 2003).
 //! - More objectives: in lexicographic order no solution can dominate one before it, so each
 //!   solution joins the first front none of whose members dominates it, found by binary
-//!   search as in ENS-BS (Zhang, Tian, Cheng & Jin 2015). The dominators of each solution are
-//!   found word-parallel as bit sets (intersections of per-objective prefixes), in batches and
-//!   in parallel, while one core places the previous batches' solutions into fronts:
-//!   O(M·N²/64) word operations whatever the front structure. ENS's member-by-
-//!   member test degrades to O(M·N²) comparisons when a few fronts hold everything, which is
-//!   what random many-objective populations look like (40 000 points in 7 objectives make 3
-//!   fronts).
+//!   search as in ENS-BS (Zhang, Tian, Cheng & Jin 2015). Solutions are placed a batch at a
+//!   time. Each earlier solution finds the batch members it dominates as one bit mask, the
+//!   AND of one precomputed mask per objective picked by its rank in that objective, and
+//!   ORs it into its front's mask (in parallel over the earlier solutions); a member then
+//!   joins the first front whose mask lacks it. O(M·N²/64) word operations whatever the
+//!   front structure, over tables of a few MB that are read again for every solution. ENS's member-by-member test
+//!   degrades to O(M·N²) comparisons when a few fronts hold everything, which is what random
+//!   many-objective populations look like (40 000 points in 7 objectives make 9 fronts).
 //! - Identical objective vectors never dominate each other and so share a front.
 
 use super::Evaluation;
@@ -87,9 +88,25 @@ pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>) -> Vec<Vec<usize>> 
         .flat_map(|&i| pop[i].objectives.iter().map(|v| v + 0.0))
         .collect();
     let row = |r: u32| &flat[r as usize * m..(r as usize + 1) * m];
-    let mut perm: Vec<u32> = (0..idx.len() as u32).collect();
-    // Stable: identical vectors keep their order in `idx`.
-    perm.par_sort_by(|&a, &b| lexicographic(row(a), row(b)));
+    // Lexicographic order, stable (identical vectors keep their order in `idx`): sorted by
+    // the first objective's bits and the row, then runs with equal first objectives by the
+    // rest (rare in continuous objectives; a comparison sort over whole rows took 4× longer).
+    let mut keyed: Vec<(u64, u32)> = (0..idx.len())
+        .map(|r| (total_order_key(flat[r * m]), r as u32))
+        .collect();
+    keyed.par_sort_unstable();
+    let mut perm: Vec<u32> = keyed.iter().map(|&(_, r)| r).collect();
+    let mut t = 0;
+    while t < keyed.len() {
+        let run = keyed[t..]
+            .iter()
+            .take_while(|&&(k, _)| k == keyed[t].0)
+            .count();
+        if run > 1 {
+            perm[t..t + run].sort_by(|&a, &b| lexicographic(&row(a)[1..], &row(b)[1..]));
+        }
+        t += run;
+    }
     let sorted: Vec<f64> = perm.iter().flat_map(|&r| row(r).iter().copied()).collect();
     let ids: Vec<usize> = perm.iter().map(|&r| idx[r as usize]).collect();
     if m <= 2 {
@@ -122,7 +139,7 @@ fn sweep_2d(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
 }
 
 /// A u64 that orders as `f64::total_cmp` does.
-fn total_order_key(v: f64) -> u64 {
+pub(super) fn total_order_key(v: f64) -> u64 {
     let b = v.to_bits();
     if b >> 63 == 1 {
         !b
@@ -131,70 +148,259 @@ fn total_order_key(v: f64) -> u64 {
     }
 }
 
-/// Bits per word of the dominator sets.
+/// Bits per word of a [`Mask`].
 const WORD: usize = 64;
 
-#[inline(always)]
-fn and_into_generic(a: &mut [u64], b: &[u64]) {
-    for (x, y) in a.iter_mut().zip(b) {
-        *x &= *y;
-    }
+/// Words of a batch's masks: solutions per batch = 64·WIDE = 2 048, four AVX-512 registers.
+/// The pass over the earlier solutions costs a few scalar operations per (earlier solution,
+/// batch, objective) and B/512 vector ANDs, so wider batches pay until the tables outgrow
+/// the cache: they hold (M − 1)·(B + 1) masks (3 MB at M = 7) and (M − 1)·N/64 rank cells
+/// (300 KB at N = 200 000). Measured on 200 000 candidates in 7 objectives with 49 fronts
+/// (session 8, the pass over earlier solutions alone): B = 512 0.26–0.27 s, 1 024
+/// 0.21–0.22 s, 2 048 0.15–0.17 s, 4 096 0.21–0.22 s (and its in-batch placement 0.10 s
+/// against 0.05 s).
+const WIDE: usize = 32;
+
+/// Words of the masks for populations of at most 64·NARROW = 512, sorted as one batch:
+/// smaller tables to build and clear, which a small population's many sorts (one a
+/// generation) would otherwise spend their time on.
+const NARROW: usize = 8;
+
+/// One bit per member of a batch (bit i: the batch's i-th solution in lexicographic order).
+type Mask<const W: usize> = [u64; W];
+
+/// 64 consecutive ranks of one objective's order: which of them are end ranks of a batch's
+/// members, and where in [`BatchTables::sets`] the set for the lowest of them lies.
+#[derive(Clone, Copy, Default)]
+struct Cell {
+    ends: u64,
+    first_set: u32,
 }
 
-#[inline(always)]
-fn intersects_generic(a: &[u64], b: &[u64]) -> bool {
-    // In blocks of 8 words, so that the test vectorises and still stops early.
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut ca = a.chunks_exact(8);
-    let mut cb = b.chunks_exact(8);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        if x.iter().zip(y).fold(0, |acc, (p, q)| acc | (p & q)) != 0 {
-            return true;
+/// What a batch needs so that each earlier solution finds the members it dominates in one
+/// pass over its ranks. For objective k ≥ 1, set c of k's `sets_per` holds the members whose
+/// end rank is at least the batch's c-th distinct end rank (the set after the last is
+/// empty). So the members p with rank_k(q) ≤ end_k(p) (q no worse than p in objective k)
+/// are set c with c the number of distinct end ranks below rank_k(q), which the cell of
+/// rank_k(q) gives in one popcount.
+struct BatchTables<const W: usize> {
+    objectives: usize,
+    cells_per: usize,
+    /// `objectives × cells_per`, objective by objective.
+    cells: Vec<Cell>,
+    /// `objectives × sets_per`, objective by objective.
+    sets: Vec<Mask<W>>,
+    /// One more than the largest batch.
+    sets_per: usize,
+    /// Scratch per objective: (end rank, member) pairs in end order.
+    by_end: Vec<Vec<(u32, u16)>>,
+}
+
+impl<const W: usize> BatchTables<W> {
+    /// Tables for batches of at most `batch` of `n` positions.
+    fn new(objectives: usize, n: usize, batch: usize) -> Self {
+        let cells_per = n.div_ceil(WORD);
+        Self {
+            objectives,
+            cells_per,
+            cells: vec![Cell::default(); objectives * cells_per],
+            sets: vec![[0; W]; objectives * (batch + 1)],
+            sets_per: batch + 1,
+            by_end: vec![Vec::new(); objectives],
         }
     }
-    ca.remainder()
-        .iter()
-        .zip(cb.remainder())
-        .any(|(p, q)| p & q != 0)
+
+    /// Rebuilds the tables for the batch of positions `s..e`, from every position's end
+    /// ranks `ends` (`objectives` per position).
+    fn fill(&mut self, s: usize, e: usize, ends: &[u32]) {
+        use rayon::prelude::*;
+        let (j, sets_per) = (self.objectives, self.sets_per);
+        self.cells
+            .par_chunks_mut(self.cells_per)
+            .zip(self.sets.par_chunks_mut(sets_per))
+            .zip(&mut self.by_end)
+            .enumerate()
+            .for_each(|(k, ((cells, sets), by_end))| {
+                by_end.clear();
+                by_end.extend((s..e).map(|p| (ends[p * j + k], (p - s) as u16)));
+                by_end.sort_unstable();
+                cells.fill(Cell::default());
+                let mut distinct = 0;
+                for (i, &(end, _)) in by_end.iter().enumerate() {
+                    if i == 0 || by_end[i - 1].0 != end {
+                        cells[end as usize / WORD].ends |= 1 << (end as usize % WORD);
+                        distinct += 1;
+                    }
+                }
+                let mut first_set = (k * sets_per) as u32;
+                for cell in cells.iter_mut() {
+                    cell.first_set = first_set;
+                    first_set += cell.ends.count_ones();
+                }
+                // From the highest end rank down, each set adds the members of one end rank.
+                sets[distinct] = [0; W];
+                let mut acc = [0; W];
+                let mut c = distinct;
+                for (i, &(end, member)) in by_end.iter().enumerate().rev() {
+                    acc[member as usize / WORD] |= 1 << (member as usize % WORD);
+                    if i == 0 || by_end[i - 1].0 != end {
+                        c -= 1;
+                        sets[c] = acc;
+                    }
+                }
+            });
+    }
+
+    /// The members that a solution with ranks `ranks` (objectives 1, 2, …) is no worse than
+    /// in every objective k ≥ 1.
+    #[inline(always)]
+    fn covered(&self, ranks: &[u32]) -> Mask<W> {
+        let mut m = [!0; W];
+        for (k, &r) in ranks.iter().enumerate() {
+            let r = r as usize;
+            let cell = self.cells[k * self.cells_per + r / WORD];
+            let below = (cell.ends & ((1u64 << (r % WORD)) - 1)).count_ones();
+            let set = &self.sets[(cell.first_set + below) as usize];
+            for (x, y) in m.iter_mut().zip(set) {
+                *x &= *y;
+            }
+        }
+        m
+    }
+}
+
+/// For each solution q in `qs` (all before the batch, so no worse in the first objective),
+/// adds the members it dominates, less those outside `keep` (identical to q), to
+/// `credit[front(q)]`: after all earlier solutions, `credit[k]` holds the members that
+/// front k dominates.
+#[inline(always)]
+fn credit_generic<const W: usize>(
+    tables: &BatchTables<W>,
+    ranks: &[u32],
+    front_of: &[u32],
+    qs: std::ops::Range<usize>,
+    keep: &Mask<W>,
+    credit: &mut [Mask<W>],
+) {
+    let j = tables.objectives;
+    for q in qs {
+        let m = tables.covered(&ranks[q * j..(q + 1) * j]);
+        let c = &mut credit[front_of[q] as usize];
+        for ((x, y), k) in c.iter_mut().zip(&m).zip(keep) {
+            *x |= y & k;
+        }
+    }
+}
+
+/// The sort's inputs by lexicographic position.
+struct Sorted<'a> {
+    /// `objectives` ranks per position (objectives 1, 2, …).
+    ranks: &'a [u32],
+    /// `objectives` end ranks per position.
+    ends: &'a [u32],
+    /// First position of each position's group of identical vectors.
+    same_start: &'a [usize],
+    /// The solution at each position.
+    ids: &'a [usize],
+    objectives: usize,
+}
+
+/// The fronts so far, and the front of each placed position.
+struct Placed {
+    fronts: Vec<Vec<usize>>,
+    front_of: Vec<u32>,
+}
+
+/// Places the members of `batch` in order, a group of identical vectors at a time: each joins
+/// the first front whose credit lacks it (binary search, as in ENS-BS: a dominator in front
+/// k+1 implies one in front k), and adds the later members it dominates to that front's
+/// credit. `credit[k]` holds, on entry, the members that front k's earlier solutions dominate.
+#[inline(always)]
+fn place_generic<const W: usize>(
+    tables: &BatchTables<W>,
+    sorted: &Sorted<'_>,
+    batch: std::ops::Range<usize>,
+    credit: &mut Vec<Mask<W>>,
+    placed: &mut Placed,
+) {
+    let (s, len, j) = (batch.start, batch.len(), sorted.objectives);
+    let mut i = 0;
+    while i < len {
+        let group = sorted.same_start[s + i];
+        let group_end = (i + 1..len)
+            .find(|&t| sorted.same_start[s + t] != group)
+            .unwrap_or(len);
+        for member in i..group_end {
+            let dominated = |k: usize| credit[k][member / WORD] >> (member % WORD) & 1 == 1;
+            let (mut lo, mut hi) = (0, placed.fronts.len());
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if dominated(mid) {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            if lo == placed.fronts.len() {
+                placed.fronts.push(Vec::new());
+                credit.push([0; W]);
+            }
+            let pos = s + member;
+            placed.fronts[lo].push(sorted.ids[pos]);
+            placed.front_of[pos] = lo as u32;
+            // The later members (after the group) that this one dominates.
+            let mut m = tables.covered(&sorted.ranks[pos * j..(pos + 1) * j]);
+            for (w, x) in m.iter_mut().enumerate() {
+                let from = (w * WORD).max(group_end.min((w + 1) * WORD)) - w * WORD;
+                *x &= if from == WORD { 0 } else { !0u64 << from };
+            }
+            for (x, y) in credit[lo].iter_mut().zip(&m) {
+                *x |= y;
+            }
+        }
+        i = group_end;
+    }
 }
 
 widest_build! {
-    /// `a[i] &= b[i]` over the shorter length: one of the two word loops the bit-set sort
-    /// spends its time in.
-    static AND_INTO: fn(a: &mut [u64], b: &[u64]) = and_into_generic;
+    /// [`credit_generic`] in the widest vector build: the loop the sort spends its time in.
+    static CREDIT: fn(
+        tables: &BatchTables<WIDE>,
+        ranks: &[u32],
+        front_of: &[u32],
+        qs: std::ops::Range<usize>,
+        keep: &Mask<WIDE>,
+        credit: &mut [Mask<WIDE>]
+    ) = credit_generic::<WIDE>;
 }
 
 widest_build! {
-    /// Whether `a[i] & b[i] != 0` for some i: the other word loop.
-    static INTERSECTS: fn(a: &[u64], b: &[u64]) -> bool = intersects_generic;
+    /// [`place_generic`] in the widest vector build.
+    static PLACE: fn(
+        tables: &BatchTables<WIDE>,
+        sorted: &Sorted<'_>,
+        batch: std::ops::Range<usize>,
+        credit: &mut Vec<Mask<WIDE>>,
+        placed: &mut Placed
+    ) = place_generic::<WIDE>;
 }
 
-/// Dominator sets of `b` consecutive solutions (in lexicographic order) at a time: `b·N/64`
-/// words (half that on average: only earlier solutions can dominate), so memory stays O(N)
-/// however large N grows. About 8 MB of sets per batch, so that with two chunks alive at
-/// once (placement runs one chunk behind) a core holds 16 MB at most, and at least four
-/// batches. Large enough that each batch's prefix sweeps (O(N) per objective) stay cheap.
-/// Measured on 200 000 suspension candidates: in session 3 (two sorts), 4 096 rows a batch
-/// (the old cap) 3.6 s, 1 024 3.1 s, 512 3.4 s; in session 5 (one sort), budgets of 4, 8
-/// and 16 MB 0.97–0.99, 0.88–0.95 and 0.92–0.98 s.
-fn batch_size(n: usize) -> usize {
-    const BUDGET_BYTES: usize = 8 << 20;
-    // At least four batches, so that the cores share the work.
-    (BUDGET_BYTES * 16 / n.max(1)).min(n / 4).clamp(256, 4096)
-}
-
-/// Word-parallel sort for three or more objectives, `idx` in lexicographic order. Solutions
-/// are relabelled by their lexicographic position, so "q precedes p" is "bit q < bit p".
-/// For each solution p, `D(p)` = ⋂ₖ {q : q_k ≤ p_k} over objectives k ≥ 1, restricted to the
-/// solutions before p's group of identical vectors (only they can dominate p); each
-/// {q : q_k ≤ p_k} is a prefix of objective k's order, built by one sweep per batch. Then, in
-/// lexicographic order, p joins the first front with no member in `D(p)` (binary search, as
-/// in ENS-BS: a dominator in front k+1 implies one in front k). O(M·N²/64) word operations,
-/// in parallel over batches; identical vectors share a front.
+/// Word-parallel sort for three or more objectives, rows of `obj` in lexicographic order
+/// (solution `ids[pos]` at position pos), so that only earlier positions can dominate a
+/// solution. q dominates p (q before p, not identical) iff rank_k(q) ≤ end_k(p) for every
+/// objective k ≥ 1, where rank_k is the position in objective k's order and end_k the last
+/// position of an equal value.
+///
+/// Solutions are placed a batch at a time. For a batch, each earlier solution q yields the
+/// members it dominates as one mask: the AND of one precomputed set per objective, picked by
+/// rank_k(q) (see [`BatchTables`]); it is ORed into its front's mask, in parallel over q.
+/// Then, in order, each member joins the first front whose mask lacks it and adds the later
+/// members it dominates to that front's mask ([`place_generic`]). O(M·N²/64) word
+/// operations, O(N·M) memory; identical vectors share a front.
 fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
     let n = ids.len();
+    let j = m - 1;
     let row = |pos: usize| &obj[pos * m..(pos + 1) * m];
     // First lexicographic position of each solution's group of identical vectors.
     let mut same_start = vec![0usize; n];
@@ -202,16 +408,16 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
         let same = row(pos) == row(pos - 1);
         same_start[pos] = if same { same_start[pos - 1] } else { pos };
     }
-    // Per objective k ≥ 1: positions sorted by objective k, and for each position the index
-    // in that order of the last solution with an equal value (so q_k ≤ p_k ⟺ at[q] ≤ end[p]).
-    let orders: Vec<(Vec<u32>, Vec<u32>)> = (1..m)
+    // rank_k and end_k of every position, objective by objective, then interleaved so that
+    // a solution's j ranks are adjacent.
+    let per_objective: Vec<(Vec<u32>, Vec<u32>)> = (1..m)
         .into_par_iter()
         .map(|k| {
             let mut keyed: Vec<(u64, u32)> = (0..n)
                 .map(|pos| (total_order_key(obj[pos * m + k]), pos as u32))
                 .collect();
             keyed.sort_unstable();
-            let mut end = vec![0u32; n];
+            let (mut rank, mut end) = (vec![0u32; n], vec![0u32; n]);
             let mut t = n;
             while t > 0 {
                 let last = t - 1;
@@ -219,159 +425,131 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
                 while first > 0 && keyed[first - 1].0 == keyed[last].0 {
                     first -= 1;
                 }
-                for &(_, p) in &keyed[first..=last] {
+                for (r, &(_, p)) in keyed[first..=last].iter().enumerate() {
+                    rank[p as usize] = (first + r) as u32;
                     end[p as usize] = last as u32;
                 }
                 t = first;
             }
-            (keyed.into_iter().map(|(_, p)| p).collect(), end)
+            (rank, end)
         })
         .collect();
-    let b = batch_size(n);
-    let batches: Vec<(usize, usize)> = (0..n).step_by(b).map(|s| (s, (s + b).min(n))).collect();
-    // Chunks of a few batches per core. While the cores form one chunk's dominator sets, one
-    // of them places the previous chunk's solutions into fronts (that pass is serial: each
-    // placement depends on the ones before it), and steals batches when it is done.
-    let group = rayon::current_num_threads().max(1);
-    let mut placer = FrontPlacer::new(n);
-    let mut pending: Option<FormedChunk> = None;
-    for chunk in batches.chunks(group) {
-        let previous = pending.take();
-        let (dominators, ()) = rayon::join(
-            || {
-                chunk
-                    .par_iter()
-                    .map(|&(s, e)| batch_dominators(s, e, &same_start, &orders))
-                    .collect()
+    let (mut ranks, mut ends) = (vec![0u32; n * j], vec![0u32; n * j]);
+    for (k, (rank, end)) in per_objective.iter().enumerate() {
+        for pos in 0..n {
+            ranks[pos * j + k] = rank[pos];
+            ends[pos * j + k] = end[pos];
+        }
+    }
+    drop(per_objective);
+    let sorted = Sorted {
+        ranks: &ranks,
+        ends: &ends,
+        same_start: &same_start,
+        ids,
+        objectives: j,
+    };
+    if n <= NARROW * WORD {
+        batched_fronts::<NARROW>(&sorted, credit_generic, place_generic)
+    } else {
+        batched_fronts::<WIDE>(&sorted, *CREDIT, *PLACE)
+    }
+}
+
+/// [`credit_generic`]'s signature.
+type CreditFn<const W: usize> =
+    fn(&BatchTables<W>, &[u32], &[u32], std::ops::Range<usize>, &Mask<W>, &mut [Mask<W>]);
+
+/// [`place_generic`]'s signature.
+type PlaceFn<const W: usize> =
+    fn(&BatchTables<W>, &Sorted<'_>, std::ops::Range<usize>, &mut Vec<Mask<W>>, &mut Placed);
+
+/// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of the two loops.
+fn batched_fronts<const W: usize>(
+    sorted: &Sorted<'_>,
+    credit_pass: CreditFn<W>,
+    place: PlaceFn<W>,
+) -> Vec<Vec<usize>> {
+    use rayon::prelude::*;
+    let (n, j, batch) = (sorted.ids.len(), sorted.objectives, W * WORD);
+    let same_start = sorted.same_start;
+    let threads = rayon::current_num_threads().max(1);
+    let batches: Vec<(usize, usize)> = (0..n)
+        .step_by(batch)
+        .map(|s| (s, (s + batch).min(n)))
+        .collect();
+    // Two sets of tables: the next batch's are built while this batch's members are placed.
+    let largest = batch.min(n);
+    let mut tables = [
+        BatchTables::<W>::new(j, n, largest),
+        BatchTables::<W>::new(j, n, if n > batch { largest } else { 0 }),
+    ];
+    tables[0].fill(batches[0].0, batches[0].1, sorted.ends);
+    let mut placed = Placed {
+        fronts: Vec::new(),
+        front_of: vec![0; n],
+    };
+    for (b, &(s, e)) in batches.iter().enumerate() {
+        let [even, odd] = &mut tables;
+        let (current, next) = if b % 2 == 0 {
+            (&*even, odd)
+        } else {
+            (&*odd, even)
+        };
+        // The members identical to solutions before the batch (a group that began before
+        // it), to be cleared from those solutions' masks.
+        let straddle = same_start[s];
+        let mut keep = [!0; W];
+        for i in (0..e - s).take_while(|&i| same_start[s + i] == straddle && straddle < s) {
+            keep[i / WORD] &= !(1 << (i % WORD));
+        }
+        // Every earlier solution's credit, in parallel over pieces of them.
+        let piece = s.div_ceil(4 * threads).max(4096);
+        let fronts = placed.fronts.len();
+        let front_of = &placed.front_of;
+        let credit_of = |from: usize| {
+            let to = (from + piece).min(s);
+            let mut credit = vec![[0; W]; fronts];
+            let all = [!0; W];
+            credit_pass(
+                current,
+                sorted.ranks,
+                front_of,
+                from..to.min(straddle),
+                &all,
+                &mut credit,
+            );
+            credit_pass(
+                current,
+                sorted.ranks,
+                front_of,
+                from.max(straddle)..to,
+                &keep,
+                &mut credit,
+            );
+            credit
+        };
+        let mut credit = (0..s).into_par_iter().step_by(piece).map(credit_of).reduce(
+            || vec![[0; W]; fronts],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(&b) {
+                    for (p, q) in x.iter_mut().zip(y) {
+                        *p |= q;
+                    }
+                }
+                a
             },
+        );
+        rayon::join(
+            || place(current, sorted, s..e, &mut credit, &mut placed),
             || {
-                if let Some((done, sets)) = previous {
-                    placer.place_chunk(done, &sets, ids);
+                if let Some(&(s, e)) = batches.get(b + 1) {
+                    next.fill(s, e, sorted.ends);
                 }
             },
         );
-        pending = Some((chunk, dominators));
     }
-    if let Some((done, sets)) = pending {
-        placer.place_chunk(done, &sets, ids);
-    }
-    placer.fronts
-}
-
-/// The dominator sets of one batch, one per position.
-type BatchSets = Vec<Vec<u64>>;
-
-/// A chunk's batches (start and end positions) and their dominator sets.
-type FormedChunk<'a> = (&'a [(usize, usize)], Vec<BatchSets>);
-
-/// The fronts being built, solutions placed one by one in lexicographic order.
-struct FrontPlacer {
-    fronts: Vec<Vec<usize>>,
-    /// Each front's members as a bit set over lexicographic positions.
-    members: Vec<Vec<u64>>,
-    /// The words of each front's first and latest members: members arrive in increasing
-    /// position, so no word outside that span has a bit.
-    span: Vec<(usize, usize)>,
-    words: usize,
-}
-
-impl FrontPlacer {
-    fn new(n: usize) -> Self {
-        Self {
-            fronts: Vec::new(),
-            members: Vec::new(),
-            span: Vec::new(),
-            words: n.div_ceil(WORD),
-        }
-    }
-
-    /// Places the solutions of `batches` (their dominator sets in `sets`, solution ids by
-    /// position in `ids`).
-    fn place_chunk(&mut self, batches: &[(usize, usize)], sets: &[BatchSets], ids: &[usize]) {
-        for (&(s, e), dom) in batches.iter().zip(sets) {
-            for pos in s..e {
-                self.place(pos, &dom[pos - s], ids[pos]);
-            }
-        }
-    }
-
-    /// Puts the solution at lexicographic position `pos` (dominator set `d`) into the first
-    /// front none of whose members is in `d`: binary search, as in ENS-BS (a dominator in
-    /// front k+1 implies one in front k).
-    fn place(&mut self, pos: usize, d: &[u64], id: usize) {
-        let hits = |k: usize| {
-            let (first, latest) = self.span[k];
-            let to = (latest + 1).min(d.len());
-            let from = first.min(to);
-            (*INTERSECTS)(&d[from..to], &self.members[k][from..to])
-        };
-        let (mut lo, mut hi) = (0, self.fronts.len());
-        while lo < hi {
-            let mid = (lo + hi) / 2;
-            if hits(mid) {
-                lo = mid + 1;
-            } else {
-                hi = mid;
-            }
-        }
-        let word = pos / WORD;
-        if lo == self.fronts.len() {
-            self.fronts.push(Vec::new());
-            self.members.push(vec![0; self.words]);
-            self.span.push((word, word));
-        }
-        self.span[lo].1 = word;
-        self.fronts[lo].push(id);
-        self.members[lo][word] |= 1 << (pos % WORD);
-    }
-}
-
-/// `D(p)` for the lexicographic positions `s..e`: one bit set per position, each as long as
-/// needed to cover the positions before its group of identical vectors.
-fn batch_dominators(
-    s: usize,
-    e: usize,
-    same_start: &[usize],
-    orders: &[(Vec<u32>, Vec<u32>)],
-) -> BatchSets {
-    // Filled by the first objective's pass: a copy of its prefix cut at same_start[p] (the
-    // write-only pass saves one read and write of every set against AND-ing into all ones).
-    let mut dom: Vec<Vec<u64>> = vec![Vec::new(); e - s];
-    // The prefixes hold every solution, also those at or after e: a set ends in the word of
-    // its limit (same_start[p] ≤ p < e), the first pass clears its bits from the limit on,
-    // and AND keeps them clear. So the sweep below needs no branch per step (whether q < e
-    // is a coin flip in the middle batches).
-    let words = same_start.len().div_ceil(WORD);
-    let mut prefix = vec![0u64; words];
-    let mut batch: Vec<(u32, usize)> = Vec::with_capacity(e - s);
-    for (k, (order, end)) in orders.iter().enumerate() {
-        prefix.iter_mut().for_each(|w| *w = 0);
-        batch.clear();
-        batch.extend((s..e).filter(|&p| same_start[p] > 0).map(|p| (end[p], p)));
-        batch.sort_unstable();
-        let mut t = 0usize;
-        for &(end_p, p) in &batch {
-            // Grow the prefix of objective k's order to its position end[p].
-            // (The batch is in increasing end rank, so t never passes end_p + 1.)
-            let to = end_p as usize + 1;
-            for &q in &order[t..to] {
-                prefix[q as usize / WORD] |= 1 << (q as usize % WORD);
-            }
-            t = to;
-            let d = &mut dom[p - s];
-            if k == 0 {
-                // Bits below same_start[p]: full words, then a partial one.
-                let limit = same_start[p];
-                d.extend_from_slice(&prefix[..limit.div_ceil(WORD)]);
-                if !limit.is_multiple_of(WORD) {
-                    *d.last_mut().expect("limit > 0") &= (1u64 << (limit % WORD)) - 1;
-                }
-            } else {
-                (*AND_INTO)(d, &prefix);
-            }
-        }
-    }
-    dom
+    placed.fronts
 }
 
 #[cfg(test)]
@@ -430,7 +608,14 @@ mod tests {
     fn agrees_across_batches() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        for (n, m, levels) in [(3000, 3, 12u32), (2500, 5, 4), (1200, 7, 1000)] {
+        // Two levels in three objectives: groups of hundreds of identical vectors, which span
+        // batch boundaries.
+        for (n, m, levels) in [
+            (5000, 3, 12u32),
+            (4500, 5, 4),
+            (2500, 7, 1000),
+            (5000, 3, 2),
+        ] {
             let pop: Vec<Evaluation> = (0..n)
                 .map(|_| {
                     let o = (0..m).map(|_| rng.random_range(0..levels) as f64).collect();
@@ -442,7 +627,7 @@ mod tests {
                     ev(o, v)
                 })
                 .collect();
-            assert!(n > batch_size(n));
+            assert!(n > WIDE * WORD);
             same_ranks(&pop).unwrap();
         }
     }
