@@ -110,10 +110,30 @@ pub fn crowding_distance(pop: &[Evaluation], front: &[usize]) -> Vec<f64> {
         return vec![f64::INFINITY; n];
     }
     let m = pop[front[0]].objectives.len();
+    // The objectives copied once into one matrix, so that the sorts read keys in order
+    // instead of chasing each member's allocation.
+    let flat: Vec<f64> = front
+        .iter()
+        .flat_map(|&i| pop[i].objectives.iter().copied())
+        .collect();
     let mut order: Vec<usize> = (0..n).collect();
+    let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(n);
     for k in 0..m {
-        let obj = |i: usize| pop[front[i]].objectives[k];
-        order.sort_by(|&a, &b| obj(a).total_cmp(&obj(b)));
+        let obj = |i: usize| flat[i * m + k];
+        // A stable sort by value (ties keep the previous objective's order), as
+        // (value's total-order bits, place in the previous order) sorted unstably.
+        keyed.clear();
+        keyed.extend(
+            order
+                .iter()
+                .enumerate()
+                .map(|(place, &i)| (super::sorting::total_order_key(obj(i)), place as u32)),
+        );
+        keyed.sort_unstable();
+        let previous = order.clone();
+        for (o, &(_, place)) in order.iter_mut().zip(&keyed) {
+            *o = previous[place as usize];
+        }
         let (lo, hi) = (obj(order[0]), obj(order[n - 1]));
         dist[order[0]] = f64::INFINITY;
         dist[order[n - 1]] = f64::INFINITY;
