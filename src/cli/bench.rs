@@ -309,7 +309,7 @@ fn bench_survival(args: &BenchArgs) -> Result<()> {
                 Evaluation::new(o, 0.0)
             })
             .collect();
-        let fronts = crate::optim::sorting::sort_fronts(&pop).len();
+        let fronts = crate::optim::sorting::sort_fronts(&pop, pop.len()).len();
         let mut times = Vec::new();
         let mut fronts_used = 0;
         for _ in 0..args.repeat.max(1) {

@@ -113,7 +113,7 @@ impl Archive {
         }
         if self.cmp.len() > before {
             let all: Vec<usize> = (0..self.cmp.len()).collect();
-            let mut keep = objective_fronts(&self.cmp, all)
+            let mut keep = objective_fronts(&self.cmp, all, 1)
                 .into_iter()
                 .next()
                 .unwrap_or_default();

@@ -356,7 +356,7 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
         rank: Vec::with_capacity(n),
         crowd: Vec::with_capacity(n),
     };
-    for (r, front) in sort_fronts(candidates).into_iter().enumerate() {
+    for (r, front) in sort_fronts(candidates, n).into_iter().enumerate() {
         if out.chosen.len() == n {
             break;
         }
@@ -439,7 +439,7 @@ fn first_feasible(rank: &[usize], evals: &[Evaluation]) -> Vec<usize> {
 fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
     let mut rank = vec![0; evals.len()];
     let mut crowd = vec![0.0; evals.len()];
-    for (r, front) in sort_fronts(evals).iter().enumerate() {
+    for (r, front) in sort_fronts(evals, evals.len()).iter().enumerate() {
         let d = crowding_distance(evals, front);
         for (k, &i) in front.iter().enumerate() {
             rank[i] = r;

@@ -290,7 +290,7 @@ pub fn survival(
     let mut non_dominated = 0;
     if !feasible.is_empty() {
         let take = n.min(feasible.len());
-        let fronts = objective_fronts(candidates, feasible.clone());
+        let fronts = objective_fronts(candidates, feasible.clone(), take);
         non_dominated = fronts[0].len().min(take);
         let obj = |i: usize| candidates[i].objectives.as_slice();
         let all: Vec<&[f64]> = feasible.iter().map(|&i| obj(i)).collect();

@@ -151,7 +151,7 @@ pub fn crowding_distance(pop: &[Evaluation], front: &[usize]) -> Vec<f64> {
 /// Indices of the feasible, finite, non-dominated members of `pop`, ascending.
 pub fn feasible_front(pop: &[Evaluation]) -> Vec<usize> {
     let ok: Vec<usize> = (0..pop.len()).filter(|&i| pop[i].is_feasible()).collect();
-    let mut front = super::sorting::objective_fronts(pop, ok)
+    let mut front = super::sorting::objective_fronts(pop, ok, 1)
         .into_iter()
         .next()
         .unwrap_or_default();

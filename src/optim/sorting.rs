@@ -22,12 +22,18 @@ use super::Evaluation;
 use std::cmp::Ordering;
 
 /// The fronts of `pop` under constraint-domination, best first, as indices into `pop`, each
-/// front in ascending index order.
-pub fn sort_fronts(pop: &[Evaluation]) -> Vec<Vec<usize>> {
+/// front in ascending index order: the first fronts until they hold at least `keep`
+/// solutions (every front when `keep` ≥ `pop.len()`). A survival selection of `keep` needs
+/// no more, and the sort skips work for the fronts after them.
+pub fn sort_fronts(pop: &[Evaluation], keep: usize) -> Vec<Vec<usize>> {
     let (feasible, infeasible): (Vec<usize>, Vec<usize>) =
         (0..pop.len()).partition(|&i| pop[i].is_feasible());
-    let mut fronts = objective_fronts(pop, feasible);
-    fronts.extend(violation_fronts(pop, infeasible));
+    let mut fronts = objective_fronts(pop, feasible, keep);
+    let held: usize = fronts.iter().map(Vec::len).sum();
+    fronts.extend(first_fronts(
+        violation_fronts(pop, infeasible),
+        keep.saturating_sub(held),
+    ));
     for f in &mut fronts {
         f.sort_unstable();
     }
@@ -73,8 +79,24 @@ fn lexicographic(a: &[f64], b: &[f64]) -> Ordering {
     Ordering::Equal
 }
 
-/// Non-dominated fronts of `idx` by plain Pareto dominance of the objectives.
-pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>) -> Vec<Vec<usize>> {
+/// The first of `fronts` until they hold at least `keep` solutions.
+fn first_fronts(mut fronts: Vec<Vec<usize>>, keep: usize) -> Vec<Vec<usize>> {
+    let mut held = 0;
+    let wanted = fronts
+        .iter()
+        .take_while(|f| {
+            let before = held;
+            held += f.len();
+            before < keep
+        })
+        .count();
+    fronts.truncate(wanted);
+    fronts
+}
+
+/// Non-dominated fronts of `idx` by plain Pareto dominance of the objectives, best first:
+/// the first fronts until they hold at least `keep` solutions (as [`sort_fronts`]).
+pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>, keep: usize) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
     if idx.is_empty() {
         return Vec::new();
@@ -110,9 +132,9 @@ pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>) -> Vec<Vec<usize>> 
     let sorted: Vec<f64> = perm.iter().flat_map(|&r| row(r).iter().copied()).collect();
     let ids: Vec<usize> = perm.iter().map(|&r| idx[r as usize]).collect();
     if m <= 2 {
-        sweep_2d(&sorted, m, &ids)
+        first_fronts(sweep_2d(&sorted, m, &ids), keep)
     } else {
-        bitset_fronts(&sorted, m, &ids)
+        first_fronts(bitset_fronts(&sorted, m, &ids, keep), keep)
     }
 }
 
@@ -269,10 +291,10 @@ impl<const W: usize> BatchTables<W> {
     }
 }
 
-/// For each solution q in `qs` (all before the batch, so no worse in the first objective),
-/// adds the members it dominates, less those outside `keep` (identical to q), to
-/// `credit[front(q)]`: after all earlier solutions, `credit[k]` holds the members that
-/// front k dominates.
+/// For each solution q in `qs` (all before the batch, so no worse in the first objective)
+/// in a front up to `limit`, adds the members it dominates, less those outside `keep`
+/// (identical to q), to `credit[front(q)]`: after all earlier solutions, `credit[k]` holds
+/// the members that front k dominates.
 #[inline(always)]
 fn credit_generic<const W: usize>(
     tables: &BatchTables<W>,
@@ -280,10 +302,14 @@ fn credit_generic<const W: usize>(
     front_of: &[u32],
     qs: std::ops::Range<usize>,
     keep: &Mask<W>,
+    limit: u32,
     credit: &mut [Mask<W>],
 ) {
     let j = tables.objectives;
     for q in qs {
+        if front_of[q] > limit {
+            continue;
+        }
         let m = tables.covered(&ranks[q * j..(q + 1) * j]);
         let c = &mut credit[front_of[q] as usize];
         for ((x, y), k) in c.iter_mut().zip(&m).zip(keep) {
@@ -306,9 +332,32 @@ struct Sorted<'a> {
 }
 
 /// The fronts so far, and the front of each placed position.
+///
+/// Once the first k+1 fronts hold `keep` solutions, nothing after front k is wanted, and
+/// fronts only grow, so the sort treats every later front as one: solutions of later fronts
+/// credit nothing, and a solution that front k dominates joins front k+1 whatever its true
+/// front (whoever dominates it, a dominator in front k+1 or later implies one in front k).
+/// Fronts 0..=k stay exact, since their members' dominators all lie in earlier fronts; the
+/// fronts after k may not be, and are not returned.
 struct Placed {
     fronts: Vec<Vec<usize>>,
     front_of: Vec<u32>,
+    keep: usize,
+}
+
+impl Placed {
+    /// The last front wanted so far: the first k whose fronts 0..=k hold `keep` solutions
+    /// (`u32::MAX` while the fronts hold fewer).
+    fn last_wanted(&self) -> u32 {
+        let mut held = 0;
+        for (k, front) in self.fronts.iter().enumerate() {
+            held += front.len();
+            if held >= self.keep {
+                return k as u32;
+            }
+        }
+        u32::MAX
+    }
 }
 
 /// Places the members of `batch` in order, a group of identical vectors at a time: each joins
@@ -324,6 +373,9 @@ fn place_generic<const W: usize>(
     placed: &mut Placed,
 ) {
     let (s, len, j) = (batch.start, batch.len(), sorted.objectives);
+    // Fronts after the last wanted one are searched as one, front last_wanted + 1 (see
+    // `Placed`).
+    let searched = placed.last_wanted().saturating_add(1) as usize;
     let mut i = 0;
     while i < len {
         let group = sorted.same_start[s + i];
@@ -332,7 +384,7 @@ fn place_generic<const W: usize>(
             .unwrap_or(len);
         for member in i..group_end {
             let dominated = |k: usize| credit[k][member / WORD] >> (member % WORD) & 1 == 1;
-            let (mut lo, mut hi) = (0, placed.fronts.len());
+            let (mut lo, mut hi) = (0, placed.fronts.len().min(searched));
             while lo < hi {
                 let mid = (lo + hi) / 2;
                 if dominated(mid) {
@@ -370,6 +422,7 @@ widest_build! {
         front_of: &[u32],
         qs: std::ops::Range<usize>,
         keep: &Mask<WIDE>,
+        limit: u32,
         credit: &mut [Mask<WIDE>]
     ) = credit_generic::<WIDE>;
 }
@@ -397,7 +450,7 @@ widest_build! {
 /// Then, in order, each member joins the first front whose mask lacks it and adds the later
 /// members it dominates to that front's mask ([`place_generic`]). O(M·N²/64) word
 /// operations, O(N·M) memory; identical vectors share a front.
-fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
+fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
     let n = ids.len();
     let j = m - 1;
@@ -450,15 +503,15 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize]) -> Vec<Vec<usize>> {
         objectives: j,
     };
     if n <= NARROW * WORD {
-        batched_fronts::<NARROW>(&sorted, credit_generic, place_generic)
+        batched_fronts::<NARROW>(&sorted, keep, credit_generic, place_generic)
     } else {
-        batched_fronts::<WIDE>(&sorted, *CREDIT, *PLACE)
+        batched_fronts::<WIDE>(&sorted, keep, *CREDIT, *PLACE)
     }
 }
 
 /// [`credit_generic`]'s signature.
 type CreditFn<const W: usize> =
-    fn(&BatchTables<W>, &[u32], &[u32], std::ops::Range<usize>, &Mask<W>, &mut [Mask<W>]);
+    fn(&BatchTables<W>, &[u32], &[u32], std::ops::Range<usize>, &Mask<W>, u32, &mut [Mask<W>]);
 
 /// [`place_generic`]'s signature.
 type PlaceFn<const W: usize> =
@@ -467,6 +520,7 @@ type PlaceFn<const W: usize> =
 /// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of the two loops.
 fn batched_fronts<const W: usize>(
     sorted: &Sorted<'_>,
+    keep: usize,
     credit_pass: CreditFn<W>,
     place: PlaceFn<W>,
 ) -> Vec<Vec<usize>> {
@@ -488,6 +542,7 @@ fn batched_fronts<const W: usize>(
     let mut placed = Placed {
         fronts: Vec::new(),
         front_of: vec![0; n],
+        keep,
     };
     for (b, &(s, e)) in batches.iter().enumerate() {
         let [even, odd] = &mut tables;
@@ -499,13 +554,15 @@ fn batched_fronts<const W: usize>(
         // The members identical to solutions before the batch (a group that began before
         // it), to be cleared from those solutions' masks.
         let straddle = same_start[s];
-        let mut keep = [!0; W];
+        let mut not_identical = [!0; W];
         for i in (0..e - s).take_while(|&i| same_start[s + i] == straddle && straddle < s) {
-            keep[i / WORD] &= !(1 << (i % WORD));
+            not_identical[i / WORD] &= !(1 << (i % WORD));
         }
         // Every earlier solution's credit, in parallel over pieces of them.
         let piece = s.div_ceil(4 * threads).max(4096);
         let fronts = placed.fronts.len();
+        // Solutions after the last wanted front credit nothing (see `Placed`).
+        let limit = placed.last_wanted();
         let front_of = &placed.front_of;
         let credit_of = |from: usize| {
             let to = (from + piece).min(s);
@@ -517,6 +574,7 @@ fn batched_fronts<const W: usize>(
                 front_of,
                 from..to.min(straddle),
                 &all,
+                limit,
                 &mut credit,
             );
             credit_pass(
@@ -524,7 +582,8 @@ fn batched_fronts<const W: usize>(
                 sorted.ranks,
                 front_of,
                 from.max(straddle)..to,
-                &keep,
+                &not_identical,
+                limit,
                 &mut credit,
             );
             credit
@@ -566,11 +625,21 @@ mod tests {
     }
 
     /// Both sorts give every member the same rank.
+    /// Both sorts give every member the same rank; asked for the fronts that hold `keep`
+    /// (here a third and a half of the population, and 1), the sort returns exactly the
+    /// oracle's first fronts that do.
     fn same_ranks(pop: &[Evaluation]) -> Result<(), TestCaseError> {
-        let fast = sort_fronts(pop);
+        let fast = sort_fronts(pop, pop.len());
         let oracle = non_dominated_sort(pop);
         prop_assert_eq!(fast.len(), oracle.len());
         prop_assert_eq!(ranks(&fast, pop.len()), ranks(&oracle, pop.len()));
+        for keep in [1, pop.len() / 3, pop.len() / 2] {
+            let mut wanted = first_fronts(oracle.clone(), keep);
+            for f in &mut wanted {
+                f.sort_unstable();
+            }
+            prop_assert_eq!(sort_fronts(pop, keep), wanted, "keep {}", keep);
+        }
         Ok(())
     }
 
@@ -630,6 +699,17 @@ mod tests {
             assert!(n > WIDE * WORD);
             same_ranks(&pop).unwrap();
         }
+        // Many fronts (objectives that move together), so that the fronts wanted fill up
+        // while later batches are still to come and the sort stops crediting later fronts.
+        let pop: Vec<Evaluation> = (0..6000)
+            .map(|_| {
+                let t: f64 = rng.random();
+                ev((0..4).map(|_| t + 0.2 * rng.random::<f64>()).collect(), 0.0)
+            })
+            .collect();
+        let fronts = non_dominated_sort(&pop).len();
+        assert!(fronts > 20, "{fronts} fronts");
+        same_ranks(&pop).unwrap();
     }
 
     #[test]
@@ -640,6 +720,6 @@ mod tests {
             ev(vec![2.0, 2.0], f64::INFINITY),
             ev(vec![5.0, 5.0], 0.0),
         ];
-        assert_eq!(sort_fronts(&pop), vec![vec![3], vec![1], vec![0, 2]]);
+        assert_eq!(sort_fronts(&pop, 4), vec![vec![3], vec![1], vec![0, 2]]);
     }
 }
