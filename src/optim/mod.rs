@@ -4,8 +4,10 @@
 
 /// Declares `static $name: LazyLock<fn(..) -> ..>` holding `$body` (an `#[inline(always)]`
 /// function) compiled for the widest vector unit this CPU has: AVX-512, else AVX2, else the
-/// library's baseline build (128-bit SSE2 on x86-64). For the few loops in the optimisers
-/// that run over long arrays and pay for wider registers.
+/// library's baseline build (128-bit SSE2 on x86-64); both wide builds also use BMI1/2 and
+/// POPCNT (one instruction for the sort's bit counts), and are picked only where the CPU has
+/// them. For the few loops in the optimisers that run over long arrays and pay for wider
+/// registers.
 macro_rules! widest_build {
     ($(#[$doc:meta])* static $name:ident: fn($($arg:ident: $t:ty),*) $(-> $ret:ty)? = $body:path;) => {
         $(#[$doc])*
