@@ -360,19 +360,37 @@ impl Placed {
     }
 }
 
+/// `out[i]` = the members that the solution at position `qs.start + i` is no worse than in
+/// every objective k ≥ 1 ([`BatchTables::covered`]).
+#[inline(always)]
+fn covering_generic<const W: usize>(
+    tables: &BatchTables<W>,
+    ranks: &[u32],
+    qs: std::ops::Range<usize>,
+    out: &mut [Mask<W>],
+) {
+    let j = tables.objectives;
+    for (q, m) in qs.zip(out) {
+        *m = tables.covered(&ranks[q * j..(q + 1) * j]);
+    }
+}
+
 /// Places the members of `batch` in order, a group of identical vectors at a time: each joins
 /// the first front whose credit lacks it (binary search, as in ENS-BS: a dominator in front
-/// k+1 implies one in front k), and adds the later members it dominates to that front's
-/// credit. `credit[k]` holds, on entry, the members that front k's earlier solutions dominate.
+/// k+1 implies one in front k), and adds the later members it dominates (from `own`, each
+/// member's [`covering_generic`]) to that front's credit. `credit[k]` holds, on entry, the
+/// members that front k's earlier solutions dominate. The masks are formed beforehand, in
+/// parallel: formed here, their loads from the tables waited behind each binary search's
+/// mispredicted branches.
 #[inline(always)]
 fn place_generic<const W: usize>(
-    tables: &BatchTables<W>,
+    own: &[Mask<W>],
     sorted: &Sorted<'_>,
     batch: std::ops::Range<usize>,
     credit: &mut Vec<Mask<W>>,
     placed: &mut Placed,
 ) {
-    let (s, len, j) = (batch.start, batch.len(), sorted.objectives);
+    let (s, len) = (batch.start, batch.len());
     // Fronts after the last wanted one are searched as one, front last_wanted + 1 (see
     // `Placed`).
     let searched = placed.last_wanted().saturating_add(1) as usize;
@@ -401,13 +419,12 @@ fn place_generic<const W: usize>(
             placed.fronts[lo].push(sorted.ids[pos]);
             placed.front_of[pos] = lo as u32;
             // The later members (after the group) that this one dominates.
-            let mut m = tables.covered(&sorted.ranks[pos * j..(pos + 1) * j]);
-            for (w, x) in m.iter_mut().enumerate() {
-                let from = (w * WORD).max(group_end.min((w + 1) * WORD)) - w * WORD;
-                *x &= if from == WORD { 0 } else { !0u64 << from };
+            let first_word = group_end / WORD;
+            if let Some(x) = credit[lo].get_mut(first_word) {
+                *x |= own[member][first_word] & (!0u64 << (group_end % WORD));
             }
-            for (x, y) in credit[lo].iter_mut().zip(&m) {
-                *x |= y;
+            for w in first_word + 1..W {
+                credit[lo][w] |= own[member][w];
             }
         }
         i = group_end;
@@ -428,9 +445,19 @@ widest_build! {
 }
 
 widest_build! {
+    /// [`covering_generic`] in the widest vector build.
+    static COVERING: fn(
+        tables: &BatchTables<WIDE>,
+        ranks: &[u32],
+        qs: std::ops::Range<usize>,
+        out: &mut [Mask<WIDE>]
+    ) = covering_generic::<WIDE>;
+}
+
+widest_build! {
     /// [`place_generic`] in the widest vector build.
     static PLACE: fn(
-        tables: &BatchTables<WIDE>,
+        own: &[Mask<WIDE>],
         sorted: &Sorted<'_>,
         batch: std::ops::Range<usize>,
         credit: &mut Vec<Mask<WIDE>>,
@@ -503,9 +530,15 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<u
         objectives: j,
     };
     if n <= NARROW * WORD {
-        batched_fronts::<NARROW>(&sorted, keep, credit_generic, place_generic)
+        batched_fronts::<NARROW>(
+            &sorted,
+            keep,
+            credit_generic,
+            covering_generic,
+            place_generic,
+        )
     } else {
-        batched_fronts::<WIDE>(&sorted, keep, *CREDIT, *PLACE)
+        batched_fronts::<WIDE>(&sorted, keep, *CREDIT, *COVERING, *PLACE)
     }
 }
 
@@ -513,15 +546,20 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<u
 type CreditFn<const W: usize> =
     fn(&BatchTables<W>, &[u32], &[u32], std::ops::Range<usize>, &Mask<W>, u32, &mut [Mask<W>]);
 
+/// [`covering_generic`]'s signature.
+type CoveringFn<const W: usize> =
+    fn(&BatchTables<W>, &[u32], std::ops::Range<usize>, &mut [Mask<W>]);
+
 /// [`place_generic`]'s signature.
 type PlaceFn<const W: usize> =
-    fn(&BatchTables<W>, &Sorted<'_>, std::ops::Range<usize>, &mut Vec<Mask<W>>, &mut Placed);
+    fn(&[Mask<W>], &Sorted<'_>, std::ops::Range<usize>, &mut Vec<Mask<W>>, &mut Placed);
 
 /// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of the two loops.
 fn batched_fronts<const W: usize>(
     sorted: &Sorted<'_>,
     keep: usize,
     credit_pass: CreditFn<W>,
+    covering: CoveringFn<W>,
     place: PlaceFn<W>,
 ) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
@@ -588,19 +626,31 @@ fn batched_fronts<const W: usize>(
             );
             credit
         };
-        let mut credit = (0..s).into_par_iter().step_by(piece).map(credit_of).reduce(
-            || vec![[0; W]; fronts],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(&b) {
-                    for (p, q) in x.iter_mut().zip(y) {
-                        *p |= q;
-                    }
-                }
-                a
+        // And, alongside, the members each member dominates, for the serial placement.
+        let mut own = vec![[0; W]; e - s];
+        let (mut credit, ()) = rayon::join(
+            || {
+                (0..s).into_par_iter().step_by(piece).map(credit_of).reduce(
+                    || vec![[0; W]; fronts],
+                    |mut a, b| {
+                        for (x, y) in a.iter_mut().zip(&b) {
+                            for (p, q) in x.iter_mut().zip(y) {
+                                *p |= q;
+                            }
+                        }
+                        a
+                    },
+                )
+            },
+            || {
+                own.par_chunks_mut(256).enumerate().for_each(|(c, out)| {
+                    let from = s + c * 256;
+                    covering(current, sorted.ranks, from..from + out.len(), out);
+                })
             },
         );
         rayon::join(
-            || place(current, sorted, s..e, &mut credit, &mut placed),
+            || place(&own, sorted, s..e, &mut credit, &mut placed),
             || {
                 if let Some(&(s, e)) = batches.get(b + 1) {
                     next.fill(s, e, sorted.ends);
