@@ -21,10 +21,10 @@ use super::{
     check_resume, ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem,
 };
 use crate::error::Result;
+use foldhash::HashSet;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
 
 #[derive(Clone, Debug)]
 pub struct MopsoSettings {

@@ -383,7 +383,7 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
 /// NSGA-II does: duplicates waste evaluations and crowd the front. Hashing keeps it O(1) a
 /// child.
 pub(super) struct Offspring {
-    seen: std::collections::HashSet<Vec<u64>>,
+    seen: foldhash::HashSet<Vec<u64>>,
     tries: usize,
     admitted: usize,
     want: usize,
