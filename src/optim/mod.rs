@@ -73,6 +73,18 @@ impl Evaluation {
     pub fn is_feasible(&self) -> bool {
         self.violation == 0.0
     }
+
+    /// Moves the evaluation out of a candidate list that is about to be dropped, leaving
+    /// one with no objectives in its place: survivors are taken, not cloned.
+    pub(crate) fn take(&mut self) -> Self {
+        std::mem::replace(
+            self,
+            Self {
+                objectives: Vec::new(),
+                violation: 0.0,
+            },
+        )
+    }
 }
 
 /// A problem evaluated a population at a time.

@@ -298,10 +298,17 @@ pub fn run(
             rank: next_rank,
             crowd: next_crowd,
         } = survival(&all_e, s.pop);
-        xs = chosen.iter().map(|&i| all_x[i].clone()).collect();
-        evals = chosen.iter().map(|&i| all_e[i].clone()).collect();
+        // Moved out, not cloned (the survivors are distinct).
+        xs = chosen
+            .iter()
+            .map(|&i| std::mem::take(&mut all_x[i]))
+            .collect();
+        evals = chosen.iter().map(|&i| all_e[i].take()).collect();
         if s.encoding == Encoding::Binary {
-            chroms = chosen.iter().map(|&i| all_c[i].clone()).collect();
+            chroms = chosen
+                .iter()
+                .map(|&i| std::mem::take(&mut all_c[i]))
+                .collect();
         }
         (rank, crowd) = (next_rank, next_crowd);
         let front = first_feasible(&rank, &evals);

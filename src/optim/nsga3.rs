@@ -580,7 +580,7 @@ pub fn run(
             .iter()
             .map(|&i| std::mem::take(&mut all_x[i]))
             .collect();
-        evals = keep.iter().map(|&i| all_e[i].clone()).collect();
+        evals = keep.iter().map(|&i| all_e[i].take()).collect();
         let first: Vec<usize> = (0..non_dominated).collect();
         on_generation(&GenerationStats::of(
             generation,
