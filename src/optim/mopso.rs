@@ -145,8 +145,8 @@ impl Archive {
             .iter()
             .map(|&i| std::mem::take(&mut self.x[i]))
             .collect();
-        self.cmp = keep.iter().map(|&i| self.cmp[i].clone()).collect();
-        self.raw = keep.iter().map(|&i| self.raw[i].clone()).collect();
+        self.cmp = keep.iter().map(|&i| self.cmp[i].take()).collect();
+        self.raw = keep.iter().map(|&i| self.raw[i].take()).collect();
     }
 
     /// Archive indices, least crowded (largest distance) first.

@@ -249,8 +249,11 @@ pub fn igd(points: &[Vec<f64>], reference_front: &[Vec<f64>]) -> f64 {
     if points.is_empty() {
         return f64::INFINITY;
     }
-    reference_front
-        .iter()
+    use rayon::prelude::*;
+    // Each reference point's distance on the cores, summed in order (the same sum as a
+    // serial loop's).
+    let nearest: Vec<f64> = reference_front
+        .par_iter()
         .map(|r| {
             points
                 .iter()
@@ -258,8 +261,8 @@ pub fn igd(points: &[Vec<f64>], reference_front: &[Vec<f64>]) -> f64 {
                 .fold(f64::INFINITY, f64::min)
                 .sqrt()
         })
-        .sum::<f64>()
-        / reference_front.len() as f64
+        .collect();
+    nearest.iter().sum::<f64>() / reference_front.len() as f64
 }
 
 /// The non-dominated subset of 2-objective points (sorted by f1), for reference fronts.

@@ -751,7 +751,7 @@ mod tests {
         }
         // Many fronts (objectives that move together), so that the fronts wanted fill up
         // while later batches are still to come and the sort stops crediting later fronts.
-        let pop: Vec<Evaluation> = (0..6000)
+        let pop: Vec<Evaluation> = (0..12000)
             .map(|_| {
                 let t: f64 = rng.random();
                 ev((0..4).map(|_| t + 0.2 * rng.random::<f64>()).collect(), 0.0)
