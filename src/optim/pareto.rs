@@ -401,6 +401,41 @@ mod tests {
             prop_assert_eq!(fronts.iter().map(Vec::len).sum::<usize>(), pop.len());
         }
 
+        /// With ties (coarse values, 2–5 objectives), the crowding distances are bit for bit
+        /// those of the plain version: a stable sort per objective, ties kept in the previous
+        /// objective's order, reading each member's objectives where they are.
+        #[test]
+        fn crowding_keeps_the_stable_sort_order_of_ties(
+            m in 2usize..=5,
+            rows in proptest::collection::vec(proptest::collection::vec(0u8..4, 5), 3..40),
+        ) {
+            let pop: Vec<Evaluation> = rows
+                .iter()
+                .map(|o| ev(o[..m].iter().map(|&x| x as f64).collect(), 0.0))
+                .collect();
+            let front: Vec<usize> = (0..pop.len()).rev().collect();
+            let n = front.len();
+            let mut plain = vec![0.0; n];
+            let mut order: Vec<usize> = (0..n).collect();
+            for k in 0..m {
+                let obj = |i: usize| pop[front[i]].objectives[k];
+                order.sort_by(|&a, &b| obj(a).total_cmp(&obj(b)));
+                let (lo, hi) = (obj(order[0]), obj(order[n - 1]));
+                plain[order[0]] = f64::INFINITY;
+                plain[order[n - 1]] = f64::INFINITY;
+                if hi - lo > 0.0 {
+                    for w in 1..n - 1 {
+                        plain[order[w]] += (obj(order[w + 1]) - obj(order[w - 1])) / (hi - lo);
+                    }
+                }
+            }
+            let fast = crowding_distance(&pop, &front);
+            prop_assert_eq!(
+                fast.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+                plain.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+            );
+        }
+
         #[test]
         fn crowding_matches_brute_force(points in proptest::collection::vec((0.0f64..10.0, 0.0f64..10.0), 3..30)) {
             let pop: Vec<Evaluation> = points.iter().map(|&(a, b)| ev(vec![a, b], 0.0)).collect();
