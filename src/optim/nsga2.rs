@@ -363,11 +363,17 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
         rank: Vec::with_capacity(n),
         crowd: Vec::with_capacity(n),
     };
-    for (r, front) in sort_fronts(candidates, n).into_iter().enumerate() {
+    use rayon::prelude::*;
+    let fronts = sort_fronts(candidates, n);
+    // Every front returned is used; their crowding distances are independent.
+    let crowding: Vec<Vec<f64>> = fronts
+        .par_iter()
+        .map(|f| crowding_distance(candidates, f))
+        .collect();
+    for (r, (front, d)) in fronts.into_iter().zip(crowding).enumerate() {
         if out.chosen.len() == n {
             break;
         }
-        let d = crowding_distance(candidates, &front);
         if out.chosen.len() + front.len() <= n {
             out.chosen.extend(&front);
             out.rank.extend(std::iter::repeat_n(r, front.len()));
@@ -446,8 +452,13 @@ fn first_feasible(rank: &[usize], evals: &[Evaluation]) -> Vec<usize> {
 fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
     let mut rank = vec![0; evals.len()];
     let mut crowd = vec![0.0; evals.len()];
-    for (r, front) in sort_fronts(evals, evals.len()).iter().enumerate() {
-        let d = crowding_distance(evals, front);
+    use rayon::prelude::*;
+    let fronts = sort_fronts(evals, evals.len());
+    let crowding: Vec<Vec<f64>> = fronts
+        .par_iter()
+        .map(|f| crowding_distance(evals, f))
+        .collect();
+    for (r, (front, d)) in fronts.iter().zip(crowding).enumerate() {
         for (k, &i) in front.iter().enumerate() {
             rank[i] = r;
             crowd[i] = d[k];
