@@ -292,16 +292,16 @@ impl<const W: usize> BatchTables<W> {
 }
 
 /// For each solution q in `qs` (all before the batch, so no worse in the first objective)
-/// in a front up to `limit`, adds the members it dominates, less those outside `keep`
-/// (identical to q), to `credit[front(q)]`: after all earlier solutions, `credit[k]` holds
-/// the members that front k dominates.
+/// in a front up to `limit`, adds the members it dominates, less those outside
+/// `not_identical` (identical to q), to `credit[front(q)]`: after all earlier solutions,
+/// `credit[k]` holds the members that front k dominates.
 #[inline(always)]
 fn credit_generic<const W: usize>(
     tables: &BatchTables<W>,
     ranks: &[u32],
     front_of: &[u32],
     qs: std::ops::Range<usize>,
-    keep: &Mask<W>,
+    not_identical: &Mask<W>,
     limit: u32,
     credit: &mut [Mask<W>],
 ) {
@@ -312,7 +312,7 @@ fn credit_generic<const W: usize>(
         }
         let m = tables.covered(&ranks[q * j..(q + 1) * j]);
         let c = &mut credit[front_of[q] as usize];
-        for ((x, y), k) in c.iter_mut().zip(&m).zip(keep) {
+        for ((x, y), k) in c.iter_mut().zip(&m).zip(not_identical) {
             *x |= y & k;
         }
     }
@@ -438,7 +438,7 @@ widest_build! {
         ranks: &[u32],
         front_of: &[u32],
         qs: std::ops::Range<usize>,
-        keep: &Mask<WIDE>,
+        not_identical: &Mask<WIDE>,
         limit: u32,
         credit: &mut [Mask<WIDE>]
     ) = credit_generic::<WIDE>;
@@ -554,7 +554,8 @@ type CoveringFn<const W: usize> =
 type PlaceFn<const W: usize> =
     fn(&[Mask<W>], &Sorted<'_>, std::ops::Range<usize>, &mut Vec<Mask<W>>, &mut Placed);
 
-/// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of the two loops.
+/// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of its three
+/// loops.
 fn batched_fronts<const W: usize>(
     sorted: &Sorted<'_>,
     keep: usize,
