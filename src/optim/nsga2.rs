@@ -449,20 +449,14 @@ fn first_feasible(rank: &[usize], evals: &[Evaluation]) -> Vec<usize> {
         .collect()
 }
 
+/// Every member's rank and crowding distance: a survival that keeps them all.
 fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
     let mut rank = vec![0; evals.len()];
     let mut crowd = vec![0.0; evals.len()];
-    use rayon::prelude::*;
-    let fronts = sort_fronts(evals, evals.len());
-    let crowding: Vec<Vec<f64>> = fronts
-        .par_iter()
-        .map(|f| crowding_distance(evals, f))
-        .collect();
-    for (r, (front, d)) in fronts.iter().zip(crowding).enumerate() {
-        for (k, &i) in front.iter().enumerate() {
-            rank[i] = r;
-            crowd[i] = d[k];
-        }
+    let all = survival(evals, evals.len());
+    for ((&i, r), d) in all.chosen.iter().zip(all.rank).zip(all.crowd) {
+        rank[i] = r;
+        crowd[i] = d;
     }
     (rank, crowd)
 }
