@@ -117,6 +117,7 @@ pub fn crowding_distance(pop: &[Evaluation], front: &[usize]) -> Vec<f64> {
         .flat_map(|&i| pop[i].objectives.iter().copied())
         .collect();
     let mut order: Vec<usize> = (0..n).collect();
+    let mut previous: Vec<usize> = Vec::with_capacity(n);
     let mut keyed: Vec<(u64, u32)> = Vec::with_capacity(n);
     for k in 0..m {
         let obj = |i: usize| flat[i * m + k];
@@ -130,10 +131,9 @@ pub fn crowding_distance(pop: &[Evaluation], front: &[usize]) -> Vec<f64> {
                 .map(|(place, &i)| (super::sorting::total_order_key(obj(i)), place as u32)),
         );
         keyed.sort_unstable();
-        let previous = order.clone();
-        for (o, &(_, place)) in order.iter_mut().zip(&keyed) {
-            *o = previous[place as usize];
-        }
+        std::mem::swap(&mut previous, &mut order);
+        order.clear();
+        order.extend(keyed.iter().map(|&(_, place)| previous[place as usize]));
         let (lo, hi) = (obj(order[0]), obj(order[n - 1]));
         dist[order[0]] = f64::INFINITY;
         dist[order[n - 1]] = f64::INFINITY;
