@@ -40,6 +40,7 @@ macro_rules! widest_build {
     };
 }
 
+pub mod association;
 pub mod checkpoint;
 pub mod directions;
 pub mod mopso;

@@ -24,8 +24,9 @@
 //! as pymoo); offspring that repeat a
 //! parent or another child are redrawn, as in our NSGA-II.
 
+use super::association::ReferenceLines;
 use super::checkpoint::{self, EvaluationBits, RngState};
-use super::directions::{default_partitions, reference_directions, Partitions};
+use super::directions::{default_partitions, Partitions};
 use super::nsga2::{polynomial_mutation, sbx, Offspring};
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
@@ -33,7 +34,6 @@ use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// NSGA-III settings; defaults are Deb & Jain's (and pymoo's).
@@ -170,109 +170,6 @@ impl Normalisation {
     }
 }
 
-/// Directions per block of [`largest_projection`]'s accumulators. Measured on DTLZ2 with
-/// 7 objectives, pop 10 000 (8 008 directions): blocks of 256 took the whole run from
-/// 2.0–2.3 s to 1.4–1.5 s; blocks of 32 held in registers were slower (1.6 s), since
-/// `f64::max` over each block does not vectorise and dominated.
-const PROJECTION_BLOCK: usize = 256;
-
-/// The direction with the largest projection `z·u_j` (first of equals) and that projection,
-/// over `d` unit directions stored component-major in `units`. Each projection is summed
-/// over the components in order, `((0 + z₀u₀) + z₁u₁) + …`, so every build gives the same
-/// bits.
-#[inline(always)]
-fn largest_projection(z: &[f64], units: &[f64], d: usize) -> (usize, f64) {
-    let mut best = (0, f64::NEG_INFINITY);
-    let mut acc = [0.0f64; PROJECTION_BLOCK];
-    for start in (0..d).step_by(PROJECTION_BLOCK) {
-        let len = PROJECTION_BLOCK.min(d - start);
-        let acc = &mut acc[..len];
-        acc.fill(0.0);
-        for (k, &zk) in z.iter().enumerate() {
-            let column = &units[k * d + start..k * d + start + len];
-            for (a, &u) in acc.iter_mut().zip(column) {
-                *a += zk * u;
-            }
-        }
-        let top = acc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if top > best.1 {
-            let at = acc
-                .iter()
-                .position(|&a| a == top)
-                .expect("top is in the block");
-            best = (start + at, top);
-        }
-    }
-    best
-}
-
-widest_build! {
-    /// [`largest_projection`] on the widest vector unit this CPU has.
-    static LARGEST_PROJECTION: fn(z: &[f64], units: &[f64], d: usize) -> (usize, f64) =
-        largest_projection;
-}
-
-/// `dirs` (each `m` long) scaled to unit length and stored component-major: component k of
-/// direction j at `k·D + j`, as [`largest_projection`] reads them.
-fn component_major_units(dirs: &[Vec<f64>], m: usize) -> Vec<f64> {
-    let d = dirs.len();
-    let mut units = vec![0.0; m * d];
-    for (j, w) in dirs.iter().enumerate() {
-        let n = w.iter().map(|v| v * v).sum::<f64>().sqrt();
-        for k in 0..m {
-            units[k * d + j] = w[k] / n;
-        }
-    }
-    units
-}
-
-/// Each point's closest reference line (index) and its perpendicular distance, in the space
-/// normalised by `ideal` and `nadir`.
-pub fn associate(
-    points: &[&[f64]],
-    dirs: &[Vec<f64>],
-    ideal: &[f64],
-    nadir: &[f64],
-) -> Vec<(usize, f64)> {
-    let m = ideal.len();
-    let denom: Vec<f64> = (0..m)
-        .map(|k| {
-            let d = nadir[k] - ideal[k];
-            if d == 0.0 {
-                1e-12
-            } else {
-                d
-            }
-        })
-        .collect();
-    // Unit directions, component-major (`units[k·D + j]` is component k of direction j): the
-    // closest line is the one with the largest projection z·u (d² = |z|² − (z·u)²), and
-    // the projections onto a block of directions are one multiply and one add per
-    // component over contiguous memory, which vectorises across the directions.
-    let d = dirs.len();
-    let units = component_major_units(dirs, m);
-    let one = |f: &&[f64]| {
-        let mut z = [0.0f64; 64];
-        let z = if m <= 64 {
-            &mut z[..m]
-        } else {
-            &mut vec![0.0; m][..]
-        };
-        for k in 0..m {
-            z[k] = (f[k] - ideal[k]) / denom[k];
-        }
-        let norm2: f64 = z.iter().map(|v| v * v).sum();
-        let (j, along) = (*LARGEST_PROJECTION)(z, &units, d);
-        (j, (norm2 - along * along).max(0.0).sqrt())
-    };
-    // Threads pay off only on large populations.
-    if points.len() * dirs.len() * m < 1 << 16 {
-        points.iter().map(one).collect()
-    } else {
-        points.par_iter().map(one).collect()
-    }
-}
-
 /// NSGA-III survival: `n` of `candidates` (indices), updating `norm`, and how many of them,
 /// from the first, are the survivors' feasible non-dominated set. That is the candidates'
 /// first feasible front, or as much of it as survives: every later feasible survivor is
@@ -280,7 +177,7 @@ pub fn associate(
 pub fn survival(
     candidates: &[Evaluation],
     n: usize,
-    dirs: &[Vec<f64>],
+    lines: &ReferenceLines,
     norm: &mut Normalisation,
     rng: &mut ChaCha8Rng,
 ) -> (Vec<usize>, usize) {
@@ -313,8 +210,8 @@ pub fn survival(
         chosen.extend(&considered);
         if !last.is_empty() {
             let pts: Vec<&[f64]> = considered.iter().chain(&last).map(|&i| obj(i)).collect();
-            let assoc = associate(&pts, dirs, &norm.ideal, &nadir);
-            let mut count = vec![0usize; dirs.len()];
+            let assoc = lines.associate(&pts, &norm.ideal, &nadir);
+            let mut count = vec![0usize; lines.len()];
             for &(j, _) in &assoc[..considered.len()] {
                 count[j] += 1;
             }
@@ -434,7 +331,7 @@ pub fn run(
     let n = lo.len();
     let m = problem.objective_count();
     let partitions = partitions_for(m, s.pop, s.partitions);
-    let dirs = reference_directions(m, partitions)?;
+    let lines = ReferenceLines::new(m, partitions)?;
     let reference = control.hypervolume_reference(problem);
     let name = problem.name();
     let mut best = Vec::new();
@@ -506,7 +403,7 @@ pub fn run(
             ));
             let mut norm = Normalisation::new(m);
             // pymoo's initial survival, which sets the normalisation from the first population.
-            let (keep, _) = survival(&evals, s.pop, &dirs, &mut norm, &mut rng);
+            let (keep, _) = survival(&evals, s.pop, &lines, &mut norm, &mut rng);
             let xs = keep.iter().map(|&i| xs[i].clone()).collect();
             let evals = keep.iter().map(|&i| evals[i].clone()).collect();
             (rng, 0, s.pop, xs, evals, norm)
@@ -575,7 +472,7 @@ pub fn run(
         all_x.extend(children);
         let mut all_e = std::mem::take(&mut evals);
         all_e.extend(child_evals);
-        let (keep, non_dominated) = survival(&all_e, s.pop, &dirs, &mut norm, &mut rng);
+        let (keep, non_dominated) = survival(&all_e, s.pop, &lines, &mut norm, &mut rng);
         xs = keep
             .iter()
             .map(|&i| std::mem::take(&mut all_x[i]))
@@ -657,48 +554,6 @@ mod tests {
         assert!(nadir.iter().all(|v| v.is_finite()));
         assert_eq!(nadir[0], 1.0);
         assert_eq!(nadir[1], 1.0);
-    }
-
-    /// The blocked, vectorised search gives the plain loop's direction and bits, across
-    /// several blocks and a partial one, with repeated directions (first of equals wins).
-    #[test]
-    fn blocked_projection_matches_the_plain_argmax() {
-        use rand::Rng;
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        for (m, d) in [(3, 91), (7, 600), (5, 257)] {
-            let mut dirs: Vec<Vec<f64>> = (0..d)
-                .map(|_| (0..m).map(|_| rng.random::<f64>()).collect())
-                .collect();
-            dirs[d - 1] = dirs[d / 2].clone();
-            let units = component_major_units(&dirs, m);
-            for trial in 0..200 {
-                let z: Vec<f64> = if trial == 0 {
-                    dirs[d / 2].clone()
-                } else {
-                    (0..m).map(|_| rng.random::<f64>() * 2.0).collect()
-                };
-                let mut plain = (0, f64::NEG_INFINITY);
-                for j in 0..d {
-                    let along: f64 = (0..m).map(|k| z[k] * units[k * d + j]).sum();
-                    if along > plain.1 {
-                        plain = (j, along);
-                    }
-                }
-                let fast = (*LARGEST_PROJECTION)(&z, &units, d);
-                assert_eq!(fast.0, plain.0, "m {m}, d {d}, trial {trial}");
-                assert_eq!(fast.1.to_bits(), plain.1.to_bits());
-            }
-        }
-    }
-
-    #[test]
-    fn association_picks_the_line_of_least_perpendicular_distance() {
-        let dirs = crate::optim::directions::das_dennis(2, 2); // (1,0), (.5,.5), (0,1)
-        let pts = [[0.9, 0.1], [0.5, 0.45], [0.0, 1.0]];
-        let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-        let a = associate(&refs, &dirs, &[0.0, 0.0], &[1.0, 1.0]);
-        assert_eq!(a.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0, 1, 2]);
-        assert!(a[2].1.abs() < 1e-12);
     }
 
     #[test]
