@@ -535,10 +535,10 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
         /// The lattice search returns the scan's line and distance, bit for bit, for one and
-        /// two layers in 2 to 8 objectives.
+        /// two layers in 2 to 10 objectives.
         #[test]
         fn lattice_search_returns_what_the_scan_returns(
-            m in 2usize..=8,
+            m in 2usize..=10,
             p1 in 1usize..=9,
             p2 in 0usize..=5,
             seed in any::<u64>(),
