@@ -72,16 +72,36 @@ fn component_major_units(dirs: &[Vec<f64>], m: usize) -> Vec<f64> {
     units
 }
 
-/// Fewer directions than this are scanned: the lattice search's set-up per point costs
-/// about as much as scanning a few thousand directions.
-const LATTICE_SEARCH_FROM: usize = 2_048;
+/// Fewer directions than this are always scanned.
+const LATTICE_SEARCH_FROM: usize = 1_024;
 
-/// Lattice searches whose radius exceeds this many lattice steps scan instead (the number of
-/// lattice points in the ball grows as its radius to the power M − 1).
+/// Points of each association searched before choosing how to associate the rest.
+const SEARCH_PROBE: usize = 32;
+
+/// About how many directions the scan projects in the time the search spends on one node of
+/// its walk (measured: 20 ns a node, 0.95 ns a direction, at 93 024 directions in 7
+/// objectives).
+const WALK_NODE_COST: usize = 24;
+
+/// Lattice searches whose radius exceeds this many lattice steps (or the layer's partitions,
+/// where the ball holds the whole layer) scan instead: the number of lattice points in the
+/// ball grows as its radius to the power M − 1.
 const LATTICE_RADIUS_LIMIT: f64 = 6.0;
 
 /// More objectives than this always scan (the search keeps its coordinates on the stack).
 const SEARCH_MAX_OBJECTIVES: usize = 16;
+
+/// How an association finds each point's line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum How {
+    /// Scan every direction.
+    Scan,
+    /// Search the lattice for every point (where the directions are one): the tests' way.
+    #[cfg_attr(not(test), allow(dead_code))]
+    Search,
+    /// Search the first points, then the rest by whichever way was cheaper.
+    Choose,
+}
 
 /// One Das–Dennis layer of the directions: `scale·k/parts + (1 − scale)/M` for every
 /// composition k of `parts` into M non-negative integers, in [`super::directions::das_dennis`]'s
@@ -176,16 +196,21 @@ impl ReferenceLines {
     /// Each point's closest reference line (index) and its perpendicular distance, in the
     /// space normalised by `ideal` and `nadir`.
     pub fn associate(&self, points: &[&[f64]], ideal: &[f64], nadir: &[f64]) -> Vec<(usize, f64)> {
-        self.associate_with(points, ideal, nadir, self.d >= LATTICE_SEARCH_FROM)
+        let how = if self.d >= LATTICE_SEARCH_FROM {
+            How::Choose
+        } else {
+            How::Scan
+        };
+        self.associate_with(points, ideal, nadir, how)
     }
 
-    /// [`Self::associate`], searching the lattice (where the directions are one) or not.
+    /// [`Self::associate`], the way `how` says.
     fn associate_with(
         &self,
         points: &[&[f64]],
         ideal: &[f64],
         nadir: &[f64],
-        search: bool,
+        how: How,
     ) -> Vec<(usize, f64)> {
         let m = self.m;
         let denom: Vec<f64> = (0..m)
@@ -198,7 +223,7 @@ impl ReferenceLines {
                 }
             })
             .collect();
-        let one = |f: &&[f64]| {
+        let one = |f: &&[f64], search: bool, nodes: &mut usize| {
             let mut z = [0.0f64; 64];
             let z = if m <= 64 {
                 &mut z[..m]
@@ -209,20 +234,38 @@ impl ReferenceLines {
                 z[k] = (f[k] - ideal[k]) / denom[k];
             }
             let norm2: f64 = z.iter().map(|v| v * v).sum();
-            let found = if search && !self.layers.is_empty() {
-                self.search_lattice(z, norm2)
+            let found = if search {
+                self.search_lattice(z, norm2, nodes)
             } else {
                 None
             };
             let (j, along) = found.unwrap_or_else(|| (*LARGEST_PROJECTION)(z, &self.units, self.d));
             (j, (norm2 - along * along).max(0.0).sqrt())
         };
-        // Threads pay off only on large populations.
-        if points.len() * self.d.min(1 << 12) * m < 1 << 16 {
-            points.iter().map(one).collect()
-        } else {
-            points.par_iter().map(one).collect()
+        // The search pays where a point's walk is short beside the scan: it is tried on the
+        // first points, and the rest take whichever way is cheaper. Both give the same answer.
+        let mut out = Vec::with_capacity(points.len());
+        let probe = match how {
+            How::Choose if !self.layers.is_empty() => SEARCH_PROBE.min(points.len()),
+            _ => 0,
+        };
+        let mut nodes = 0;
+        for f in &points[..probe] {
+            out.push(one(f, true, &mut nodes));
         }
+        let search = match how {
+            How::Scan => false,
+            How::Search => !self.layers.is_empty(),
+            How::Choose => probe > 0 && nodes * WALK_NODE_COST < probe * self.d,
+        };
+        let rest = &points[probe..];
+        // Threads pay off only on large populations.
+        if rest.len() * self.d.min(1 << 12) * m < 1 << 16 {
+            out.extend(rest.iter().map(|f| one(f, search, &mut 0)));
+        } else {
+            out.par_extend(rest.par_iter().map(|f| one(f, search, &mut 0)));
+        }
+        out
     }
 
     /// Direction j's projection `z·u_j`, summed as [`largest_projection`] sums it (lattices
@@ -249,7 +292,7 @@ impl ReferenceLines {
     /// layers' nearest lattice points has θ at most that point's angle, so it lies within
     /// that distance of A; in layer coordinates k = P·(w − (1 − s)/M)/s the ball's radius is
     /// P/s times it.
-    fn search_lattice(&self, z: &[f64], norm2: f64) -> Option<(usize, f64)> {
+    fn search_lattice(&self, z: &[f64], norm2: f64, nodes: &mut usize) -> Option<(usize, f64)> {
         let m = self.m;
         if m > SEARCH_MAX_OBJECTIVES || !z.iter().all(|v| v.is_finite() && *v >= 0.0) {
             return None;
@@ -285,7 +328,7 @@ impl ReferenceLines {
         for (layer, c) in self.layers.iter().zip(&centres) {
             // The ball shrinks as the best line found so far improves.
             let radius = ball_radius(best.1, norm2, a_norm, m) * layer.parts as f64 / layer.scale;
-            if !(radius <= LATTICE_RADIUS_LIMIT) {
+            if !(radius <= LATTICE_RADIUS_LIMIT.min(layer.parts as f64)) {
                 return None;
             }
             let mut suffix = [0.0f64; SEARCH_MAX_OBJECTIVES + 1];
@@ -297,8 +340,10 @@ impl ReferenceLines {
                 suffix: &suffix,
                 compositions: &self.compositions,
                 visit: &mut |rank: usize| consider(layer.first + rank, &mut best),
+                nodes: 0,
             };
             walk.enumerate(0, layer.parts, radius * radius, 0);
+            *nodes += walk.nodes;
         }
         Some(best)
     }
@@ -366,12 +411,15 @@ struct Walk<'a, F: FnMut(usize)> {
     suffix: &'a [f64],
     compositions: &'a [Vec<usize>],
     visit: &'a mut F,
+    /// Calls of [`Walk::enumerate`] so far.
+    nodes: usize,
 }
 
 impl<F: FnMut(usize)> Walk<'_, F> {
     /// Coordinates i.. with `left` units to place and squared distance `budget` to spend;
     /// `rank` counts the compositions before this branch.
     fn enumerate(&mut self, i: usize, left: usize, budget: f64, rank: usize) {
+        self.nodes += 1;
         let m = self.c.len();
         let ci = self.c[i];
         if i == m - 1 {
@@ -452,8 +500,8 @@ mod tests {
         let lines = ReferenceLines::new(2, Partitions::One(2)).unwrap(); // (1,0), (.5,.5), (0,1)
         let pts = [[0.9, 0.1], [0.5, 0.45], [0.0, 1.0]];
         let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-        for search in [false, true] {
-            let a = lines.associate_with(&refs, &[0.0, 0.0], &[1.0, 1.0], search);
+        for how in [How::Scan, How::Search, How::Choose] {
+            let a = lines.associate_with(&refs, &[0.0, 0.0], &[1.0, 1.0], how);
             assert_eq!(a.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0, 1, 2]);
             assert!(a[2].1.abs() < 1e-12);
         }
@@ -551,8 +599,8 @@ mod tests {
             let pts: Vec<Vec<f64>> = (0..120).map(|i| point(i as u8, m, &dirs, &mut rng)).collect();
             let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
             let (ideal, nadir) = (vec![0.0; m], vec![1.0; m]);
-            let scan = lines.associate_with(&refs, &ideal, &nadir, false);
-            let search = lines.associate_with(&refs, &ideal, &nadir, true);
+            let scan = lines.associate_with(&refs, &ideal, &nadir, How::Scan);
+            let search = lines.associate_with(&refs, &ideal, &nadir, How::Search);
             for (i, (a, b)) in scan.iter().zip(&search).enumerate() {
                 prop_assert_eq!(a.0, b.0, "point {:?}", pts[i]);
                 prop_assert_eq!(a.1.to_bits(), b.1.to_bits());
@@ -577,14 +625,14 @@ mod tests {
             .collect();
         let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
         let (ideal, nadir) = (vec![0.0; 7], vec![1.0; 7]);
-        let scan = lines.associate_with(&refs, &ideal, &nadir, false);
-        let search = lines.associate_with(&refs, &ideal, &nadir, true);
+        let scan = lines.associate_with(&refs, &ideal, &nadir, How::Scan);
+        let search = lines.associate_with(&refs, &ideal, &nadir, How::Search);
         assert_eq!(scan, search);
         let searched = pts
             .iter()
             .filter(|z| {
                 lines
-                    .search_lattice(z, z.iter().map(|v| v * v).sum())
+                    .search_lattice(z, z.iter().map(|v| v * v).sum(), &mut 0)
                     .is_some()
             })
             .count();
