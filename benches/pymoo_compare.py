@@ -5,6 +5,7 @@ Sections (run all, or name some):
   zdt1      NSGA-II on ZDT1, pop 1 000 / 4 000 / 16 000 x 10 generations: wall time, RSS
   survival  NSGA-II survival (sort + crowding + truncation to half) of random candidates
   nsga3     NSGA-III IGD and time on DTLZ1/DTLZ2 at the issue's settings, several seeds
+  nsga3-scale  NSGA-III at pop 10 000 on DTLZ2 with 7 objectives (8 008 two-layer directions)
   mopso     MOPSO-CD median hypervolume against pymoo NSGA-II's on CONSTR/TNK/BNH/SRN
 
 Usage: python3 benches/pymoo_compare.py [--ridepop target/release/ridepop] [--seeds 1-11]
@@ -226,6 +227,37 @@ def section_mopso(exe, seeds, set_size=None, only=None):
             print(f"| {name.upper()} | {label} | {mo:.5f} | {mn:.5f} | {mt:.5f} | {mo / mt:.4f} | {mn / mt:.4f} |", flush=True)
 
 
+def section_nsga3_scale(exe, seeds):
+    """NSGA-III where the association matters: pop 10 000, 7 objectives, the two-layer
+    directions (9, 8) that ridepop picks for that population, 2 generations, both sides."""
+    from pymoo.algorithms.moo.nsga3 import NSGA3
+    from pymoo.indicators.igd import IGD
+    from pymoo.optimize import minimize
+    from pymoo.problems import get_problem
+    from pymoo.util.ref_dirs import get_reference_directions
+
+    m, pop, gens = 7, 10_000, 2
+    # Deb & Jain's two layers: the inner one shrunk halfway towards the centre, as ridepop's.
+    ref = np.concatenate([get_reference_directions("das-dennis", m, n_partitions=9),
+                          0.5 * get_reference_directions("das-dennis", m, n_partitions=8) + 0.5 / m])
+    problem = get_problem("dtlz2", n_var=m + 9, n_obj=m)
+    indicator = IGD(problem.pareto_front(ref))
+    print(f"\n## NSGA-III at scale: DTLZ2, M = {m}, pop {pop} × {gens} generations, {len(ref)} directions (partitions 9,8)")
+    print("| seed | ridepop s | pymoo s | pymoo / ridepop time | ridepop IGD | pymoo IGD |")
+    print("|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as d:
+        for seed in seeds:
+            out = os.path.join(d, "front.csv")
+            wall, _ = ridepop_run(exe, [
+                "problem", "dtlz2", "--objectives", str(m), "--algorithm", "nsga3", "--pop", str(pop),
+                "--generations", str(gens), "--partitions", "9,8", "--seed", str(seed), "--out", out,
+            ])
+            t = time.perf_counter()
+            res = minimize(problem, NSGA3(ref_dirs=ref, pop_size=pop), ("n_gen", gens + 1), seed=seed, verbose=False)
+            theirs = time.perf_counter() - t
+            print(f"| {seed} | {wall:.2f} | {theirs:.1f} | {theirs / wall:.0f}x | {indicator(read_front(out, m)):.5f} | {indicator(res.F):.5f} |", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ridepop", default="target/release/ridepop")
@@ -255,8 +287,10 @@ def main():
             section_nsga3(a.ridepop, seeds, a.quick, only, a.igd_csv)
         elif s == "mopso":
             section_mopso(a.ridepop, seeds, a.set_size, only)
+        elif s == "nsga3-scale":
+            section_nsga3_scale(a.ridepop, seeds)
         else:
-            sys.exit(f"unknown section `{s}`: expected zdt1, survival, nsga3 or mopso")
+            sys.exit(f"unknown section `{s}`: expected zdt1, survival, nsga3, nsga3-scale or mopso")
 
 
 if __name__ == "__main__":
