@@ -133,10 +133,13 @@ pub struct ReferenceLines {
 
 impl ReferenceLines {
     /// The directions of `partitions` in `m` objectives ([`reference_directions`]), searched
-    /// as a lattice.
+    /// as a lattice (up to 16 objectives; more always scan).
     pub fn new(m: usize, partitions: Partitions) -> Result<Self> {
         let dirs = reference_directions(m, partitions)?;
         let mut lines = Self::from_directions(&dirs, m);
+        if m > SEARCH_MAX_OBJECTIVES {
+            return Ok(lines);
+        }
         let (layers, top) = match partitions {
             Partitions::One(p) => (vec![(p, 1.0)], p),
             Partitions::Two(p1, p2) => (vec![(p1, 1.0), (p2, 0.5)], p1.max(p2)),
