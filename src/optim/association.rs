@@ -9,8 +9,9 @@
 //! and the lattice points within that distance are enumerated. The search computes each
 //! candidate's projection exactly as the scan does and breaks ties the same way (first
 //! direction of equals), so it returns the scan's line and bits; a test holds it to that.
-//! At 93 024 directions (pop 100 000 in 7 objectives) it looks at a few dozen lattice
-//! points per point instead of every direction.
+//! At 93 024 directions (pop 100 000 in 7 objectives) a front-like point takes about 70
+//! steps of the walk and 11 projections instead of 93 024. Where the walk is long (10 or
+//! more objectives) each association finds that out on its first points and scans.
 
 use super::directions::{lattice_size, reference_directions, Partitions};
 use crate::error::Result;
