@@ -632,6 +632,7 @@ mod tests {
         let scan = lines.associate_with(&refs, &ideal, &nadir, How::Scan);
         let search = lines.associate_with(&refs, &ideal, &nadir, How::Search);
         assert_eq!(scan, search);
+        assert_eq!(scan, lines.associate(&refs, &ideal, &nadir));
         let searched = pts
             .iter()
             .filter(|z| {
