@@ -258,12 +258,13 @@ pub struct Coefficients<R> {
 impl<R: Real> Coefficients<R> {
     /// Builds each coefficient from `value(parameter index)`, computed in f64 and then
     /// rounded to `R` (for lanes, `value` assembles one value per lane).
+    #[inline(always)]
     pub fn from_fn(value: impl Fn(&dyn Fn(&Params) -> f64) -> R) -> Self {
         Self {
-            m: std::array::from_fn(|i| value(&|d| d.get(MASS_INDEX[i]))),
-            inv_m: std::array::from_fn(|i| value(&|d| 1.0 / d.get(MASS_INDEX[i]))),
-            k: std::array::from_fn(|i| value(&|d| d.get(STIFFNESS_INDEX[i]))),
-            c: std::array::from_fn(|i| value(&|d| DAMPING_INDEX[i].map_or(0.0, |j| d.get(j)))),
+            m: per_body(|i| value(&|d| d.get(MASS_INDEX[i]))),
+            inv_m: per_body(|i| value(&|d| 1.0 / d.get(MASS_INDEX[i]))),
+            k: per_body(|i| value(&|d| d.get(STIFFNESS_INDEX[i]))),
+            c: per_body(|i| value(&|d| DAMPING_INDEX[i].map_or(0.0, |j| d.get(j)))),
             k_tnl: value(&|d| d.get(p::K_TNL)),
             k_snl: value(&|d| d.get(p::K_SNL)),
         }
@@ -404,6 +405,7 @@ struct Stride<R> {
 }
 
 impl<R: Real> Stride<R> {
+    #[inline(always)]
     fn new(ahead: R, co: &Coefficients<R>) -> Self {
         Self {
             ahead,
@@ -445,7 +447,10 @@ pub struct Steps<R> {
 }
 
 impl<R: Real> Steps<R> {
-    /// Steps of `dt_s` (s) for the design(s) of `co`.
+    /// Steps of `dt_s` (s) for the design(s) of `co`. Always inlined, like everything the
+    /// kernels call: out of line, its lane arithmetic would lose the kernel's target
+    /// features and become calls.
+    #[inline(always)]
     pub fn new(dt_s: f64, co: &Coefficients<R>) -> Self {
         let two = R::splat(2.0);
         let sixth = R::splat(dt_s / 6.0);
@@ -593,6 +598,7 @@ pub struct DirectForm<R> {
 }
 
 impl<R: Real> DirectForm<R> {
+    #[inline(always)]
     pub fn new(filter: &WkFilter) -> Self {
         Self {
             sections: filter
@@ -634,6 +640,7 @@ pub struct DeltaForm<R> {
 }
 
 impl<R: Real> DeltaForm<R> {
+    #[inline(always)]
     pub fn new(filter: &WkFilter, dt: f64) -> Self {
         Self {
             sections: filter.sections.map(|b| {
