@@ -13,7 +13,7 @@
 //! steps of the walk and 11 projections instead of 93 024. Where the walk is long (10 or
 //! more objectives) each association finds that out on its first points and scans.
 
-use super::directions::{lattice_size, reference_directions, Partitions};
+use super::directions::{self, lattice_size, reference_directions, Partitions};
 use crate::error::Result;
 use rayon::prelude::*;
 
@@ -141,10 +141,8 @@ impl ReferenceLines {
         if m > SEARCH_MAX_OBJECTIVES {
             return Ok(lines);
         }
-        let (layers, top) = match partitions {
-            Partitions::One(p) => (vec![(p, 1.0)], p),
-            Partitions::Two(p1, p2) => (vec![(p1, 1.0), (p2, 0.5)], p1.max(p2)),
-        };
+        let layers = directions::layers(partitions);
+        let top = layers.iter().map(|&(parts, _)| parts).max().unwrap_or(0);
         let mut first = 0;
         for (parts, scale) in layers {
             lines.layers.push(Layer {
@@ -298,7 +296,9 @@ impl ReferenceLines {
     /// P/s times it.
     fn search_lattice(&self, z: &[f64], norm2: f64, nodes: &mut usize) -> Option<(usize, f64)> {
         let m = self.m;
-        if m > SEARCH_MAX_OBJECTIVES || !z.iter().all(|v| v.is_finite() && *v >= 0.0) {
+        // `new` builds no layers beyond this, so the search never runs there.
+        debug_assert!(m <= SEARCH_MAX_OBJECTIVES);
+        if !z.iter().all(|v| v.is_finite() && *v >= 0.0) {
             return None;
         }
         let total: f64 = z.iter().sum();

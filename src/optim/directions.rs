@@ -77,11 +77,7 @@ pub fn reference_directions(m: usize, partitions: Partitions) -> Result<Vec<Vec<
             "reference directions need at least 2 objectives, not {m}"
         )));
     }
-    let (p1, p2) = match partitions {
-        Partitions::One(p) => (p, None),
-        Partitions::Two(p1, p2) => (p1, Some(p2)),
-    };
-    if p1 == 0 || p2 == Some(0) {
+    if layers(partitions).iter().any(|&(parts, _)| parts == 0) {
         return Err(Error::Invalid(format!(
             "--partitions {partitions} is not valid: expected P >= 1 (or P1,P2 >= 1)"
         )));
@@ -92,16 +88,32 @@ pub fn reference_directions(m: usize, partitions: Partitions) -> Result<Vec<Vec<
             "--partitions {partitions} in {m} objectives gives {n} reference directions, more than the limit of {MAX_DIRECTIONS}: use fewer partitions"
         )));
     }
-    let mut dirs = das_dennis(m, p1);
-    if let Some(p2) = p2 {
-        let centre = 1.0 / m as f64;
-        dirs.extend(
-            das_dennis(m, p2)
-                .into_iter()
-                .map(|d| d.into_iter().map(|v| 0.5 * v + 0.5 * centre).collect()),
-        );
+    let centre = 1.0 / m as f64;
+    let mut dirs = Vec::with_capacity(n);
+    for (parts, scale) in layers(partitions) {
+        let layer = das_dennis(m, parts);
+        if scale == 1.0 {
+            dirs.extend(layer);
+        } else {
+            dirs.extend(layer.into_iter().map(|d| {
+                d.into_iter()
+                    .map(|v| scale * v + (1.0 - scale) * centre)
+                    .collect()
+            }));
+        }
     }
     Ok(dirs)
+}
+
+/// The Das–Dennis layers of `partitions`, in the order [`reference_directions`] lists them:
+/// (P, s) each, the layer's directions being s·w + (1 − s)/M for every lattice point w with
+/// P partitions. The boundary layer has s = 1; Deb & Jain's inner layer is shrunk halfway
+/// towards the centre, s = 1/2.
+pub fn layers(partitions: Partitions) -> Vec<(usize, f64)> {
+    match partitions {
+        Partitions::One(p) => vec![(p, 1.0)],
+        Partitions::Two(p1, p2) => vec![(p1, 1.0), (p2, 0.5)],
+    }
 }
 
 /// Every vector of non-negative multiples of 1/p summing to 1, in lexicographic order of the
