@@ -43,6 +43,7 @@ macro_rules! widest_build {
 pub mod association;
 pub mod checkpoint;
 pub mod directions;
+mod distinct;
 pub mod mopso;
 pub mod nsga2;
 pub mod nsga3;

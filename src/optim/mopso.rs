@@ -15,13 +15,13 @@
 //! the paper's penalty function is asked for.
 
 use super::checkpoint::{self, EvaluationBits, RngState};
+use super::distinct::DistinctVectors;
 use super::pareto::{constrained_dominates, crowding_distance};
 use super::sorting::objective_fronts;
 use super::{
     check_resume, ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem,
 };
 use crate::error::Result;
-use foldhash::HashSet;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -99,13 +99,18 @@ impl Archive {
         capacity: usize,
         rng: &mut ChaCha8Rng,
     ) {
-        let key = |e: &Evaluation| -> Vec<u64> {
-            e.objectives.iter().map(|v| (v + 0.0).to_bits()).collect()
-        };
-        let mut seen: HashSet<Vec<u64>> = self.cmp.iter().map(key).collect();
+        let width = self
+            .cmp
+            .first()
+            .or(cmp.first())
+            .map_or(0, |e| e.objectives.len());
+        let mut seen = DistinctVectors::with_capacity(width, self.cmp.len() + x.len());
+        for e in &self.cmp {
+            seen.insert(&e.objectives);
+        }
         let before = self.cmp.len();
         for i in 0..x.len() {
-            if cmp[i].is_feasible() && seen.insert(key(&cmp[i])) {
+            if cmp[i].is_feasible() && seen.insert(&cmp[i].objectives) {
                 self.x.push(x[i].clone());
                 self.cmp.push(cmp[i].clone());
                 self.raw.push(raw[i].clone());

@@ -5,6 +5,7 @@
 //! call per generation.
 
 use super::checkpoint::{self, EvaluationBits, RngState};
+use super::distinct::DistinctVectors;
 use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
 use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
@@ -393,10 +394,10 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
 
 /// Offspring admitted one at a time: a child identical to a parent or to an earlier child is
 /// redrawn, up to 100 redraws a generation (then duplicates are let through), as pymoo's
-/// NSGA-II does: duplicates waste evaluations and crowd the front. Hashing keeps it O(1) a
-/// child.
+/// NSGA-II does: duplicates waste evaluations and crowd the front. Identity is by bit
+/// pattern ([`DistinctVectors`]), O(1) a child.
 pub(super) struct Offspring {
-    seen: foldhash::HashSet<Vec<u64>>,
+    seen: DistinctVectors,
     tries: usize,
     admitted: usize,
     want: usize,
@@ -404,8 +405,13 @@ pub(super) struct Offspring {
 
 impl Offspring {
     pub(super) fn new(parents: &[Vec<f64>], want: usize) -> Self {
+        let width = parents.first().map_or(0, Vec::len);
+        let mut seen = DistinctVectors::with_capacity(width, parents.len() + want);
+        for x in parents {
+            seen.insert(x);
+        }
         Self {
-            seen: parents.iter().map(|x| bit_key(x)).collect(),
+            seen,
             tries: 0,
             admitted: 0,
             want,
@@ -417,12 +423,11 @@ impl Offspring {
         if self.full() {
             return false;
         }
-        let key = bit_key(x);
-        if self.seen.contains(&key) && self.tries < 100 {
+        if self.seen.contains(x) && self.tries < 100 {
             self.tries += 1;
             return false;
         }
-        self.seen.insert(key);
+        self.seen.insert(x);
         self.admitted += 1;
         true
     }
@@ -430,12 +435,6 @@ impl Offspring {
     pub(super) fn full(&self) -> bool {
         self.admitted >= self.want
     }
-}
-
-/// A variable vector as bit patterns, for duplicate detection by hashing: equal keys exactly
-/// when the vectors are `==` (adding 0.0 turns -0.0 into 0.0).
-pub(super) fn bit_key(x: &[f64]) -> Vec<u64> {
-    x.iter().map(|v| (v + 0.0).to_bits()).collect()
 }
 
 /// The feasible non-dominated members of the population from their ranks: rank 0 under
