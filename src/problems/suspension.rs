@@ -313,7 +313,13 @@ impl Problem for SuspensionProblem<'_> {
     /// unstable at this dt) is scored infeasible instead of failing the run; the count and
     /// the first reason are kept in [`SuspensionProblem::refused`].
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
-        let designs: Vec<Params> = xs.iter().map(|x| self.design(x)).collect();
+        use rayon::prelude::*;
+        // The designs and the evaluations built in parallel: host time a GPU run waits
+        // through (at pop 100 000, 15–21 ms a call on one core, 11–15 ms on this 2-core VM).
+        let designs: Vec<Params> = {
+            let this = &*self;
+            xs.par_iter().map(|x| this.design(x)).collect()
+        };
         let (rows, verdicts) = self.backend_call(|p| {
             let (batch, verdicts) = p.template.with_accepted_designs(designs);
             (p.evaluator.evaluate(&batch), verdicts)
@@ -321,28 +327,39 @@ impl Problem for SuspensionProblem<'_> {
         let rows = rows?;
         let s = self.template.scenarios().len();
         let m = self.spec.objectives.len();
-        let mut accepted = rows.chunks(s);
-        let mut out = Vec::with_capacity(xs.len());
-        for verdict in verdicts {
-            match verdict {
-                None => {
-                    let per_design = accepted.next().expect("one row group per accepted design");
-                    let agg = self.aggregate(per_design);
-                    out.push(Evaluation::new(
-                        self.spec
+        // Each accepted design's first row: the accepted designs' rows come in order.
+        let mut next_row = 0;
+        let first_rows: Vec<Option<usize>> = verdicts
+            .iter()
+            .map(|v| {
+                v.is_none().then(|| {
+                    next_row += s;
+                    next_row - s
+                })
+            })
+            .collect();
+        debug_assert_eq!(next_row, rows.len(), "one row group per accepted design");
+        let this = &*self;
+        let out = first_rows
+            .par_iter()
+            .map(|first| match *first {
+                Some(r) => {
+                    let agg = this.aggregate(&rows[r..r + s]);
+                    Evaluation::new(
+                        this.spec
                             .objectives
                             .iter()
                             .map(|&k| agg.values[k])
                             .collect(),
                         agg.violation,
-                    ));
+                    )
                 }
-                Some(reason) => {
-                    self.refused += 1;
-                    self.first_refusal.get_or_insert_with(|| reason.to_string());
-                    out.push(Evaluation::new(vec![f64::NAN; m], f64::INFINITY));
-                }
-            }
+                None => Evaluation::new(vec![f64::NAN; m], f64::INFINITY),
+            })
+            .collect();
+        for reason in verdicts.into_iter().flatten() {
+            self.refused += 1;
+            self.first_refusal.get_or_insert_with(|| reason.to_string());
         }
         Ok(out)
     }
