@@ -190,7 +190,38 @@ const WIDE: usize = 32;
 const NARROW: usize = 8;
 
 /// One bit per member of a batch (bit i: the batch's i-th solution in lexicographic order).
-type Mask<const W: usize> = [u64; W];
+///
+/// Aligned to a cache line: in a plain `[u64; W]` (8-byte aligned) every 64-byte load of a
+/// mask straddled two lines.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Mask<const W: usize>([u64; W]);
+
+impl<const W: usize> Mask<W> {
+    const EMPTY: Self = Self([0; W]);
+    const FULL: Self = Self([!0; W]);
+}
+
+impl<const W: usize> std::ops::Deref for Mask<W> {
+    type Target = [u64; W];
+    fn deref(&self) -> &[u64; W] {
+        &self.0
+    }
+}
+
+impl<const W: usize> std::ops::DerefMut for Mask<W> {
+    fn deref_mut(&mut self) -> &mut [u64; W] {
+        &mut self.0
+    }
+}
+
+impl<'a, const W: usize> IntoIterator for &'a Mask<W> {
+    type Item = &'a u64;
+    type IntoIter = std::slice::Iter<'a, u64>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.0.iter()
+    }
+}
 
 /// 64 consecutive ranks of one objective's order: which of them are end ranks of a batch's
 /// members, and where in [`BatchTables::sets`] the set for the lowest of them lies.
@@ -227,7 +258,7 @@ impl<const W: usize> BatchTables<W> {
             objectives,
             cells_per,
             cells: vec![Cell::default(); objectives * cells_per],
-            sets: vec![[0; W]; objectives * (batch + 1)],
+            sets: vec![Mask::EMPTY; objectives * (batch + 1)],
             sets_per: batch + 1,
             by_end: vec![Vec::new(); objectives],
         }
@@ -261,8 +292,8 @@ impl<const W: usize> BatchTables<W> {
                     first_set += cell.ends.count_ones();
                 }
                 // From the highest end rank down, each set adds the members of one end rank.
-                sets[distinct] = [0; W];
-                let mut acc = [0; W];
+                sets[distinct] = Mask::EMPTY;
+                let mut acc = Mask::EMPTY;
                 let mut c = distinct;
                 for (i, &(end, member)) in by_end.iter().enumerate().rev() {
                     acc[member as usize / WORD] |= 1 << (member as usize % WORD);
@@ -278,7 +309,7 @@ impl<const W: usize> BatchTables<W> {
     /// in every objective k ≥ 1.
     #[inline(always)]
     fn covered(&self, ranks: &[u32]) -> Mask<W> {
-        let mut m = [!0; W];
+        let mut m = Mask::FULL;
         for (k, &r) in ranks.iter().enumerate() {
             let r = r as usize;
             let cell = self.cells[k * self.cells_per + r / WORD];
@@ -414,7 +445,7 @@ fn place_generic<const W: usize>(
             }
             if lo == placed.fronts.len() {
                 placed.fronts.push(Vec::new());
-                credit.push([0; W]);
+                credit.push(Mask::EMPTY);
             }
             let pos = s + member;
             placed.fronts[lo].push(sorted.ids[pos]);
@@ -594,7 +625,7 @@ fn batched_fronts<const W: usize>(
         // The members identical to solutions before the batch (a group that began before
         // it), to be cleared from those solutions' masks.
         let straddle = same_start[s];
-        let mut not_identical = [!0; W];
+        let mut not_identical = Mask::FULL;
         for i in (0..e - s).take_while(|&i| same_start[s + i] == straddle && straddle < s) {
             not_identical[i / WORD] &= !(1 << (i % WORD));
         }
@@ -606,8 +637,8 @@ fn batched_fronts<const W: usize>(
         let front_of = &placed.front_of;
         let credit_of = |from: usize| {
             let to = (from + piece).min(s);
-            let mut credit = vec![[0; W]; fronts];
-            let all = [!0; W];
+            let mut credit = vec![Mask::EMPTY; fronts];
+            let all = Mask::FULL;
             credit_pass(
                 current,
                 sorted.ranks,
@@ -629,11 +660,11 @@ fn batched_fronts<const W: usize>(
             credit
         };
         // And, alongside, the members each member dominates, for the serial placement.
-        let mut own = vec![[0; W]; e - s];
+        let mut own = vec![Mask::EMPTY; e - s];
         let (mut credit, ()) = rayon::join(
             || {
                 (0..s).into_par_iter().step_by(piece).map(credit_of).reduce(
-                    || vec![[0; W]; fronts],
+                    || vec![Mask::EMPTY; fronts],
                     |mut a, b| {
                         for (x, y) in a.iter_mut().zip(&b) {
                             for (p, q) in x.iter_mut().zip(y) {
