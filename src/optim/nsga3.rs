@@ -393,17 +393,20 @@ pub fn run(
                     e.objectives.len()
                 )));
             }
+            let mut norm = Normalisation::new(m);
+            // pymoo's initial survival, which sets the normalisation from the first population.
+            let (keep, non_dominated) = survival(&evals, s.pop, &lines, &mut norm, &mut rng);
+            // Its first `non_dominated` are the feasible front (no second sort for it).
+            let mut first = keep[..non_dominated].to_vec();
+            first.sort_unstable();
             on_generation(&GenerationStats::of(
                 0,
                 xs.len(),
                 &evals,
-                &feasible_front(&evals),
+                &first,
                 reference.as_deref(),
                 &mut best,
             ));
-            let mut norm = Normalisation::new(m);
-            // pymoo's initial survival, which sets the normalisation from the first population.
-            let (keep, _) = survival(&evals, s.pop, &lines, &mut norm, &mut rng);
             let xs = keep.iter().map(|&i| xs[i].clone()).collect();
             let evals = keep.iter().map(|&i| evals[i].clone()).collect();
             (rng, 0, s.pop, xs, evals, norm)
