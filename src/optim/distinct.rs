@@ -19,7 +19,8 @@ pub(super) struct DistinctVectors {
     width: usize,
     /// The members' bit patterns, `width` per member, in insertion order.
     bits: Vec<u64>,
-    /// Member indices, by the hash of their bits.
+    /// Member indices, by the hash of their bits (u32: a set holds a population and its
+    /// offspring, or an archive and a swarm, a few times `MAX_POPULATION` at most).
     table: HashTable<u32>,
     state: FixedState,
 }
@@ -77,7 +78,9 @@ impl DistinctVectors {
         if found.is_some() {
             return false;
         }
-        let index = (self.bits.len() / self.width.max(1)) as u32;
+        let index = self.bits.len() / self.width.max(1);
+        debug_assert!(index < u32::MAX as usize, "member indices fit in u32");
+        let index = index as u32;
         self.bits.extend(x.iter().map(|&v| pattern(v)));
         let (bits, width, state) = (&self.bits, self.width, &self.state);
         self.table.insert_unique(hash, index, |&i| {
