@@ -68,7 +68,8 @@ impl DistinctVectors {
     }
 
     /// Whether a vector with `x`'s bit pattern is in the set.
-    pub(super) fn contains(&self, x: &[f64]) -> bool {
+    #[cfg(test)]
+    fn contains(&self, x: &[f64]) -> bool {
         self.find(x).1.is_some()
     }
 

@@ -423,11 +423,11 @@ impl Offspring {
         if self.full() {
             return false;
         }
-        if self.seen.contains(x) && self.tries < 100 {
+        // One probe: `insert` remembers a new vector and says whether it was new.
+        if !self.seen.insert(x) && self.tries < 100 {
             self.tries += 1;
             return false;
         }
-        self.seen.insert(x);
         self.admitted += 1;
         true
     }
