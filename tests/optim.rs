@@ -171,6 +171,56 @@ fn suspension_problem_makes_one_backend_call_per_generation() {
         .all(|e| e.is_feasible() && e.objectives.len() == 7));
 }
 
+/// Designs the model refuses (non-physical, or unstable at the run's dt) are scored
+/// infeasible where they stand, counted, and the first reason kept; the designs around them
+/// get exactly the evaluations they get alone.
+#[test]
+fn refused_designs_are_scored_infeasible_in_place() {
+    use ridepop::eval::{cpu::CpuEvaluator, Scenario};
+    use ridepop::problems::suspension::SuspensionProblem;
+    let mut cfg = ridepop::config::Config::default();
+    cfg.simulation.duration = 0.2;
+    let cpu = CpuEvaluator::new();
+    let scenarios = vec![Scenario {
+        speed_kmh: 80.0,
+        road_seed: 0,
+    }];
+    let problem = || {
+        SuspensionProblem::new(
+            cfg.suspension_spec().unwrap(),
+            cfg.batch(Vec::new(), scenarios.clone()).unwrap(),
+            &cpu,
+        )
+        .unwrap()
+    };
+    let good = [
+        vec![20_000.0, 600.0, 5_000.0, 400.0],
+        vec![30_000.0, 900.0, 15_000.0, 1_200.0],
+    ];
+    let xs = vec![
+        good[0].clone(),
+        vec![20_000.0, -1.0, 5_000.0, 400.0], // negative damping: non-physical
+        good[1].clone(),
+        vec![1e12, 600.0, 5_000.0, 400.0], // far too stiff for dt = 0.5 ms
+    ];
+    let mut p = problem();
+    let evals = p.evaluate(&xs).unwrap();
+    assert_eq!(evals.len(), 4);
+    assert_eq!(p.refused, 2);
+    assert!(p.first_refusal.is_some());
+    for e in [&evals[1], &evals[3]] {
+        assert!(!e.is_feasible() && e.violation == f64::INFINITY);
+        assert!(e.objectives.len() == 7 && e.objectives.iter().all(|v| v.is_nan()));
+    }
+    let alone = problem().evaluate(&good).unwrap();
+    for (e, a) in [&evals[0], &evals[2]].into_iter().zip(&alone) {
+        assert!(e.is_feasible());
+        assert_eq!(e.violation.to_bits(), a.violation.to_bits());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&e.objectives), bits(&a.objectives));
+    }
+}
+
 /// A test problem that counts its batch evaluations.
 struct Counting(TestProblem, usize);
 

@@ -327,24 +327,21 @@ impl Problem for SuspensionProblem<'_> {
         let rows = rows?;
         let s = self.template.scenarios().len();
         let m = self.spec.objectives.len();
-        // Each accepted design's first row: the accepted designs' rows come in order.
-        let mut next_row = 0;
-        let first_rows: Vec<Option<usize>> = verdicts
+        // Each accepted design's rows (they come in order), none for a refused one.
+        let mut groups = rows.chunks(s);
+        let per_design: Vec<Option<&[Metrics]>> = verdicts
             .iter()
             .map(|v| {
-                v.is_none().then(|| {
-                    next_row += s;
-                    next_row - s
-                })
+                v.is_none()
+                    .then(|| groups.next().expect("one row group per accepted design"))
             })
             .collect();
-        debug_assert_eq!(next_row, rows.len(), "one row group per accepted design");
         let this = &*self;
-        let out = first_rows
+        let out = per_design
             .par_iter()
-            .map(|first| match *first {
-                Some(r) => {
-                    let agg = this.aggregate(&rows[r..r + s]);
+            .map(|rows| match rows {
+                Some(rows) => {
+                    let agg = this.aggregate(rows);
                     Evaluation::new(
                         this.spec
                             .objectives
