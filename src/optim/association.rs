@@ -361,12 +361,21 @@ impl ReferenceLines {
         let mut left = parts;
         let mut rank = 0;
         for (i, &ki) in k.iter().enumerate().take(m - 1) {
-            if left > ki {
-                rank += self.compositions[m - i][left - ki - 1];
-            }
+            rank += larger_first(&self.compositions, m - i, left, ki);
             left -= ki;
         }
         rank
+    }
+}
+
+/// How many compositions of `left` into `r` parts come before those whose first part is
+/// `first` in [`super::directions::das_dennis`]'s order (those with a larger first part):
+/// C(left − first − 1 + r − 1, r − 1), from `compositions` ([`ReferenceLines`]'s table).
+fn larger_first(compositions: &[Vec<usize>], r: usize, left: usize, first: usize) -> usize {
+    if left > first {
+        compositions[r][left - first - 1]
+    } else {
+        0
     }
 }
 
@@ -448,11 +457,7 @@ impl<F: FnMut(usize)> Walk<'_, F> {
             // The remaining coordinates sum to left − v: at best (left − v − Σc)²/(M − i − 1).
             let gap = (left - vu) as f64 - self.suffix[i + 1];
             if cost + gap * gap / rest <= budget {
-                let before = if left > vu {
-                    self.compositions[m - i][left - vu - 1]
-                } else {
-                    0
-                };
+                let before = larger_first(self.compositions, m - i, left, vu);
                 self.enumerate(i + 1, left - vu, budget - cost, rank + before);
             }
             v -= 1;
