@@ -91,16 +91,12 @@ pub fn reference_directions(m: usize, partitions: Partitions) -> Result<Vec<Vec<
     let centre = 1.0 / m as f64;
     let mut dirs = Vec::with_capacity(n);
     for (parts, scale) in layers(partitions) {
-        let layer = das_dennis(m, parts);
-        if scale == 1.0 {
-            dirs.extend(layer);
-        } else {
-            dirs.extend(layer.into_iter().map(|d| {
-                d.into_iter()
-                    .map(|v| scale * v + (1.0 - scale) * centre)
-                    .collect()
-            }));
-        }
+        // At s = 1 the shift is 0 and each value is kept exactly.
+        dirs.extend(das_dennis(m, parts).into_iter().map(|d| {
+            d.into_iter()
+                .map(|v| scale * v + (1.0 - scale) * centre)
+                .collect()
+        }));
     }
     Ok(dirs)
 }
