@@ -1,5 +1,3 @@
-use clap::Parser;
-
 fn main() {
     // Die quietly when the reader of stdout goes away (`ridepop … | head`), as Unix tools do,
     // instead of panicking on a broken pipe.
@@ -17,7 +15,7 @@ fn main() {
             std::env::set_var("XDG_RUNTIME_DIR", &dir);
         }
     }
-    let cli = ridepop::cli::Cli::parse();
+    let cli = ridepop::cli::Cli::from_env();
     if let Err(e) = ridepop::cli::run(cli) {
         eprintln!("error: {e:#}");
         // Status 2: the GPU that was asked for is not there (scripts can fall back to the CPU).

@@ -179,6 +179,29 @@ fn bad_lists_and_config_keys_are_explained() {
 }
 
 #[test]
+fn negative_numbers_reach_the_checks_that_explain_them() {
+    // As separate arguments (not `--dt=-0.001`), which clap would otherwise take for a flag.
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--dt", "-0.001"],
+        &["simulation.dt", "-0.001", "expected > 0 s"],
+    );
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--speed", "-5"],
+        &["--speed", "-5 km/h", "(0, 1000]"],
+    );
+    ridepop()
+        .args(["optimize", "--backend", "cpu", "--duration", "-0.5"])
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("simulation.duration")
+                .and(predicate::str::contains("unexpected argument").not()),
+        );
+}
+
+#[test]
 fn road_file_that_is_too_short_or_uneven_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let short = write(&dir, "short.csv", "x,z\n0,0\n0.005,0.001\n0.01,0\n");

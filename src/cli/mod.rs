@@ -40,6 +40,22 @@ pub struct Cli {
     pub precision: Option<args::PrecisionArg>,
 }
 
+impl Cli {
+    /// Parses the process's arguments. Every command takes an argument that looks like a
+    /// negative number as a value, so `--duration -1` reaches the check that says what is
+    /// valid instead of clap's "unexpected argument '-1' found".
+    pub fn from_env() -> Self {
+        use clap::{CommandFactory, FromArgMatches};
+        fn negatives_as_values(command: clap::Command) -> clap::Command {
+            command
+                .allow_negative_numbers(true)
+                .mut_subcommands(negatives_as_values)
+        }
+        let matches = negatives_as_values(Self::command()).get_matches();
+        Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+    }
+}
+
 /// `--devices`, set once by [`run`] before any evaluator is made.
 static DEVICES: std::sync::OnceLock<Option<Vec<usize>>> = std::sync::OnceLock::new();
 /// `--precision`, likewise.
