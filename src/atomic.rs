@@ -3,6 +3,10 @@
 //! its path only when it is complete. A full disk, a killed process or an error half way
 //! leaves the old file (or none) and removes the temporary one. Errors name the file.
 //!
+//! A path that is not a plain file (`/dev/null`, a terminal, a pipe such as `/dev/stdout`
+//! in a pipeline) is written in place instead: a rename would put a plain file where the
+//! device or pipe was. A symlink to a plain file keeps the link: its target is replaced.
+//!
 //! [`CsvOut`] is a CSV writer over such a file. Also [`check_writable`], which a command
 //! runs on its output paths before any work.
 
@@ -16,8 +20,33 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// removes it.
 pub struct AtomicFile {
     path: PathBuf,
-    tmp: PathBuf,
+    /// The temporary file renamed over the path's target on commit; `None` when the path is
+    /// written in place ([`Destination::InPlace`]).
+    tmp: Option<(PathBuf, PathBuf)>,
     file: Option<BufWriter<File>>,
+}
+
+/// Where an output path's bytes go.
+enum Destination {
+    /// A temporary file beside `target` (the path with its symlinks resolved, or the path
+    /// itself when it does not exist yet), renamed over `target` when complete.
+    Replace { target: PathBuf },
+    /// The path itself: it exists and is not a plain file (a device, a pipe, a socket).
+    InPlace,
+}
+
+impl Destination {
+    fn of(path: &Path) -> Self {
+        match std::fs::metadata(path) {
+            Ok(m) if !m.is_file() => Self::InPlace,
+            Ok(_) => Self::Replace {
+                target: path.canonicalize().unwrap_or_else(|_| path.into()),
+            },
+            Err(_) => Self::Replace {
+                target: path.into(),
+            },
+        }
+    }
 }
 
 fn file_error(path: &Path, what: &str, e: std::io::Error) -> Error {
@@ -51,12 +80,24 @@ impl AtomicFile {
                 message: "is a folder: give a file name".into(),
             });
         }
-        let tmp = temporary_path(path);
-        let file = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            .map_err(|e| file_error(path, "create it", e))?;
+        let (file, tmp) = match Destination::of(path) {
+            Destination::InPlace => {
+                let file = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(path)
+                    .map_err(|e| file_error(path, "open it for writing", e))?;
+                (file, None)
+            }
+            Destination::Replace { target } => {
+                let tmp = temporary_path(&target);
+                let file = std::fs::OpenOptions::new()
+                    .write(true)
+                    .create_new(true)
+                    .open(&tmp)
+                    .map_err(|e| file_error(path, "create it", e))?;
+                (file, Some((tmp, target)))
+            }
+        };
         Ok(Self {
             path: path.into(),
             tmp,
@@ -64,21 +105,32 @@ impl AtomicFile {
         })
     }
 
-    /// The temporary path being written (for writers that take a path, like plotters).
+    /// The path being written (for writers that take a path, like plotters): the temporary
+    /// file, or the path itself when it is written in place.
     pub fn temporary(&self) -> &Path {
-        &self.tmp
+        self.tmp.as_ref().map_or(&self.path, |(tmp, _)| tmp)
     }
 
-    /// Flushes the data to disk and renames the file into place.
+    /// Flushes the data to disk and renames the file into place (in place: flushes it).
     pub fn commit(mut self) -> Result<()> {
         let file = self.file.take().expect("not committed yet");
         let file = file
             .into_inner()
             .map_err(|e| file_error(&self.path, "write it", e.into_error()))?;
-        file.sync_all()
-            .map_err(|e| file_error(&self.path, "write it", e))?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| file_error(&self.path, "write it", e))
+        let Some((tmp, target)) = self.tmp.take() else {
+            return Ok(());
+        };
+        let replaced = file
+            .sync_all()
+            .and_then(|()| {
+                drop(file);
+                std::fs::rename(&tmp, &target)
+            })
+            .map_err(|e| file_error(&self.path, "write it", e));
+        if replaced.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        replaced
     }
 }
 
@@ -93,9 +145,11 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        // After a commit the temporary name is gone and this fails quietly.
         drop(self.file.take());
-        let _ = std::fs::remove_file(&self.tmp);
+        // Uncommitted: the temporary file goes (a path written in place is left alone).
+        if let Some((tmp, _)) = self.tmp.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
     }
 }
 
@@ -177,8 +231,15 @@ pub fn check_writable(flag: &str, path: &Path, inputs: &[&Path]) -> Result<()> {
             input.display()
         )));
     }
-    // Proves the folder is writable (the probe is removed on drop).
-    drop(AtomicFile::create(path).map_err(|e| refuse(format!("{flag}: {e}")))?);
+    match Destination::of(path) {
+        // Opening a pipe to probe it would block until a reader comes, and closing it would
+        // end the reader's input: it is opened once, when the output is written.
+        Destination::InPlace => {}
+        // Proves the folder is writable (the probe is removed on drop).
+        Destination::Replace { .. } => {
+            drop(AtomicFile::create(path).map_err(|e| refuse(format!("{flag}: {e}")))?)
+        }
+    }
     Ok(())
 }
 
@@ -201,6 +262,50 @@ mod tests {
         write_file(&path, b"new").unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "new");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_pipe_is_written_in_place_and_stays_a_pipe() {
+        use std::io::Read;
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("out.csv");
+        let name = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: a valid NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(name.as_ptr(), 0o600) }, 0);
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || {
+                let mut text = String::new();
+                File::open(fifo).unwrap().read_to_string(&mut text).unwrap();
+                text
+            })
+        };
+        check_writable("--out", &fifo, &[]).unwrap();
+        let mut out = CsvOut::create(&fifo).unwrap();
+        out.record(["a", "b"]).unwrap();
+        out.commit().unwrap();
+        // Checked before the reader is joined: had the pipe been replaced, the reader would
+        // wait for a writer forever.
+        let kind = std::fs::symlink_metadata(&fifo).unwrap().file_type();
+        assert!(kind.is_fifo(), "the pipe was replaced by {kind:?}");
+        assert_eq!(reader.join().unwrap(), "a,b\n");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_symlink_keeps_pointing_at_its_replaced_target() {
+        let dir = tempfile::tempdir().unwrap();
+        let (target, link) = (dir.path().join("real.csv"), dir.path().join("link.csv"));
+        std::fs::write(&target, "old").unwrap();
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        check_writable("--out", &link, &[]).unwrap();
+        write_file(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().is_symlink());
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 
     #[test]
