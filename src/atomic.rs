@@ -200,6 +200,24 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     f.commit()
 }
 
+/// Whether `a` and `b` name the same file, existing or not: their folders with symlinks
+/// resolved, and the same name in them (or the same file, through symlinks).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    let resolved = |p: &Path| {
+        p.canonicalize().ok().or_else(|| {
+            let folder = match p.parent() {
+                Some(f) if !f.as_os_str().is_empty() => f,
+                _ => Path::new("."),
+            };
+            Some(folder.canonicalize().ok()?.join(p.file_name()?))
+        })
+    };
+    match (resolved(a), resolved(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 /// Checks, before any work, that `path` can be written: its folder exists, it is not a
 /// folder, a temporary file can be created beside it, and it is none of `inputs` (an output
 /// over an input would destroy it). `flag` names the option in the error.

@@ -202,6 +202,49 @@ fn negative_numbers_reach_the_checks_that_explain_them() {
 }
 
 #[test]
+fn outputs_that_would_overwrite_each_other_or_cannot_be_drawn_are_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let front = dir.path().join("front.csv");
+    let cases: [(&[&str], &[&str]); 3] = [
+        (
+            &["--history", "front.csv"],
+            &["--history and --out name the same file"],
+        ),
+        (
+            &["--checkpoint", "./front.csv"],
+            &["--checkpoint and --out name the same file"],
+        ),
+        (
+            &["--plot", "front.xyz"],
+            &["front.xyz", "--plot", ".png or .svg"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let mut assert = ridepop()
+            .current_dir(dir.path())
+            .args([
+                "optimize",
+                "--backend",
+                "cpu",
+                "--pop",
+                "4",
+                "--generations",
+                "1",
+            ])
+            .args(["--duration", "0.01", "--out", "front.csv"])
+            .args(extra)
+            .assert()
+            .failure()
+            .stderr(predicate::str::starts_with("error: "));
+        for n in needles {
+            assert = assert.stderr(predicate::str::contains(*n));
+        }
+        assert!(!front.exists(), "{extra:?}: the run went ahead");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0, "{extra:?}");
+    }
+}
+
+#[test]
 fn road_file_that_is_too_short_or_uneven_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let short = write(&dir, "short.csv", "x,z\n0,0\n0.005,0.001\n0.01,0\n");

@@ -331,7 +331,18 @@ fn resume_matches(algorithm: &str, p: TestProblem) {
         },
         |_| {},
     );
-    assert!(err.unwrap_err().to_string().contains("checkpoint"));
+    let err = err.unwrap_err().to_string();
+    // Another optimiser's checkpoint is refused by name, before its fields are read.
+    let reason = if algorithm == "nsga2" {
+        "resume with the same problem, algorithm, --pop and --seed".to_string()
+    } else {
+        format!("not nsga2: resume with --algorithm {algorithm}")
+    };
+    assert!(
+        err.contains(&format!("the checkpoint is for {algorithm} on")),
+        "{err}"
+    );
+    assert!(err.contains(&reason), "{err}");
 }
 
 #[test]

@@ -250,15 +250,31 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
 }
 
 /// Checks every output path before any work (its folder exists and is writable, it is no
-/// input file), so a long run cannot fail at its end for a bad `--out`.
+/// input file and no other output, and a `--plot` names a figure format), so a long run
+/// cannot fail at its end, or lose one output under another, for a bad path.
 pub fn check_outputs(
     outputs: &[(&str, Option<&PathBuf>)],
     inputs: &[Option<&PathBuf>],
 ) -> Result<()> {
     let inputs: Vec<&std::path::Path> = inputs.iter().flatten().map(|p| p.as_path()).collect();
-    for (flag, path) in outputs {
-        if let Some(path) = path {
-            crate::atomic::check_writable(flag, path, &inputs)?;
+    let given: Vec<(&str, &PathBuf)> = outputs
+        .iter()
+        .filter_map(|&(flag, path)| path.map(|p| (flag, p)))
+        .collect();
+    for (i, &(flag, path)) in given.iter().enumerate() {
+        crate::atomic::check_writable(flag, path, &inputs)?;
+        if flag == "--plot" {
+            crate::output::plot::check_path(flag, path)?;
+        }
+        if let Some((other, _)) = given[..i]
+            .iter()
+            .find(|(_, p)| crate::atomic::same_file(p, path))
+        {
+            anyhow::bail!(
+                "{}: {flag} and {other} name the same file: one output would overwrite the \
+                 other; give each its own name",
+                path.display()
+            );
         }
     }
     Ok(())

@@ -168,13 +168,35 @@ pub fn expect_evals(
     )
 }
 
-pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T> {
+/// What every optimiser's checkpoint begins with.
+#[derive(Deserialize)]
+struct Header {
+    algorithm: String,
+    problem: String,
+    pop: usize,
+    seed: u64,
+}
+
+/// Reads the checkpoint of an `algorithm` run. Another optimiser's checkpoint is refused by
+/// name (its fields differ, and serde's complaint about a missing one would not say why).
+pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::File {
         path: path.into(),
         message: format!("cannot read checkpoint: {e}"),
     })?;
-    serde_json::from_str(&text).map_err(|e| Error::File {
+    let refuse = |message: String| Error::File {
         path: path.into(),
-        message: format!("not a ridepop checkpoint of this kind: {e}"),
-    })
+        message,
+    };
+    if let Ok(h) = serde_json::from_str::<Header>(&text) {
+        if h.algorithm != algorithm {
+            return Err(refuse(format!(
+                "the checkpoint is for {} on {} (pop {}, seed {}), not {algorithm}: resume with \
+                 --algorithm {}",
+                h.algorithm, h.problem, h.pop, h.seed, h.algorithm
+            )));
+        }
+    }
+    serde_json::from_str(&text)
+        .map_err(|e| refuse(format!("not a ridepop {algorithm} checkpoint: {e}")))
 }

@@ -228,7 +228,7 @@ pub fn run(
     let (mut rng, mut t, mut used, mut x, mut v, mut pbest_x, mut pbest, mut archive, mut best) =
         match &control.resume {
             Some(path) => {
-                let snap: Snapshot = checkpoint::load(path)?;
+                let snap: Snapshot = checkpoint::load(path, "mopso-cd")?;
                 check_resume(
                     "mopso-cd",
                     ("mopso-cd", &name, s.pop, s.seed),

@@ -117,7 +117,7 @@ pub fn run(
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
         match &control.resume {
             Some(path) => {
-                let snap: Snapshot = checkpoint::load(path)?;
+                let snap: Snapshot = checkpoint::load(path, "nsga2")?;
                 check_resume(
                     "nsga2",
                     ("nsga2", &problem.name(), s.pop, s.seed),

@@ -337,7 +337,7 @@ pub fn run(
     let mut best = Vec::new();
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
-            let snap: Snapshot = checkpoint::load(path)?;
+            let snap: Snapshot = checkpoint::load(path, "nsga3")?;
             check_resume(
                 "nsga3",
                 ("nsga3", &name, s.pop, s.seed),

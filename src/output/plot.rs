@@ -30,6 +30,36 @@ fn register_font() {
     });
 }
 
+/// A figure's file format, from its path's extension.
+enum Format {
+    Png,
+    Svg,
+}
+
+impl Format {
+    fn of(path: &Path) -> std::result::Result<Self, String> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("png") => Ok(Self::Png),
+            Some("svg") => Ok(Self::Svg),
+            _ => Err("the file name must end in .png or .svg".into()),
+        }
+    }
+}
+
+/// Checks, before any work, that `path` names a format [`render`] draws; `flag` names the
+/// option in the error.
+pub fn check_path(flag: &str, path: &Path) -> Result<()> {
+    Format::of(path).map(|_| ()).map_err(|e| Error::File {
+        path: path.into(),
+        message: format!("{flag}: {e}"),
+    })
+}
+
 /// Renders `fig` to `path`: `.png` or `.svg`.
 pub fn render(fig: &impl Figure, path: &Path) -> Result<()> {
     register_font();
@@ -37,29 +67,24 @@ pub fn render(fig: &impl Figure, path: &Path) -> Result<()> {
         path: path.into(),
         message: format!("cannot draw the figure: {e}"),
     };
+    let format = Format::of(path).map_err(err)?;
     let size = (WIDTH, fig.height());
     // Drawn into a temporary file beside `path`, then renamed over it.
     let out = crate::atomic::AtomicFile::create(path)?;
     let target = out.temporary().to_path_buf();
-    let drawn = match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .as_deref()
-    {
-        Some("png") => {
+    let drawn = match format {
+        Format::Png => {
             let root = BitMapBackend::new(&target, size).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
             fig.draw(&root).map_err(|e| err(e.to_string()))?;
             root.present().map_err(|e| err(e.to_string()))
         }
-        Some("svg") => {
+        Format::Svg => {
             let root = SVGBackend::new(&target, size).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
             fig.draw(&root).map_err(|e| err(e.to_string()))?;
             root.present().map_err(|e| err(e.to_string()))
         }
-        _ => Err(err("the file name must end in .png or .svg".into())),
     };
     drawn?;
     out.commit()
