@@ -14,14 +14,29 @@ pymoo Problem driving the evaluator, one batch call per population.
 
 from __future__ import annotations
 
+import functools
 import os
+import re
+import sys
 import tempfile
 from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
+# Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on headless
+# machines while adapters are listed, which reads like one of ridepop's errors. As the CLI
+# does, a session without one gets a private directory (before the extension opens a device).
+if sys.platform.startswith("linux") and not os.environ.get("XDG_RUNTIME_DIR"):
+    _runtime = os.path.join(tempfile.gettempdir(), f"ridepop-runtime-{os.getuid()}")
+    try:
+        os.makedirs(_runtime, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = _runtime
+    except OSError:
+        pass
+
 from . import _ridepop
-from ._ridepop import METRICS, PARAMETERS, __version__, optimize, paper_problem, problem, simulate
+from ._ridepop import METRICS, PARAMETERS, __version__, paper_problem
+from ._ridepop import optimize as _optimize, problem as _problem, simulate as _simulate
 
 __all__ = [
     "evaluate", "simulate", "road", "optimize", "problem", "paper_problem",
@@ -46,6 +61,44 @@ def _columns(designs: Any) -> "dict[str, np.ndarray]":
         "designs must be a dict of arrays, a numpy structured array or a pandas DataFrame "
         f"with parameter-name columns, not {type(designs).__name__}"
     )
+
+
+def _negative(value: Any) -> bool:
+    values = np.atleast_1d(np.asarray(value, dtype=object)).ravel().tolist()
+    return any(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v < 0 for v in values)
+
+
+def _counts_named(f: Any) -> Any:
+    """`f` with the extension's OverflowError for a negative count or seed ("can't convert
+    negative int to unsigned", which names no argument) raised as a ValueError naming it."""
+
+    @functools.wraps(f)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return f(*args, **kwargs)
+        except OverflowError:
+            bad = next((k for k, v in kwargs.items() if _negative(v)), None)
+            if bad is None:
+                raise
+            raise ValueError(f"{bad} = {kwargs[bad]!r} is not valid: expected integers >= 0") from None
+
+    return call
+
+
+optimize = _counts_named(_optimize)
+problem = _counts_named(_problem)
+simulate = _counts_named(_simulate)
+
+
+def _profile_error(message: str, file: str) -> str:
+    """A road-file message about the temporary CSV that carries `road_profile`, in the
+    caller's terms: `road_profile z[1]` for the file's row 3, column `z`."""
+    rows = re.sub(
+        re.escape(file) + r", row (\d+), column `(\w+)`",
+        lambda m: f"road_profile {m[2]}[{int(m[1]) - 2}]",
+        message,
+    )
+    return rows.replace(file, "road_profile")
 
 
 def _list(value: Any, kind: type, name: str) -> list:
@@ -94,6 +147,8 @@ def evaluate(
         raise ValueError(f"designs: a parameter column is not numeric: {e}") from None
     speeds = None if speeds_kmh is None else _list(speeds_kmh, float, "speeds_kmh")
     seeds = None if road_seeds is None else _list(road_seeds, int, "road_seeds")
+    if seeds is not None and min(seeds) < 0:
+        raise ValueError(f"road_seeds: {min(seeds)} is not valid: expected integers >= 0")
     road_file = None
     tmp = None
     try:
@@ -116,6 +171,10 @@ def evaluate(
             bool(linear), backend,
             None if config is None else os.fspath(config), precision,
         )
+    except ValueError as e:
+        if tmp is None or tmp.name not in str(e):
+            raise
+        raise ValueError(_profile_error(str(e), tmp.name)) from None
     finally:
         if tmp is not None:
             os.unlink(tmp.name)
@@ -142,6 +201,8 @@ def road(
 ) -> "tuple[np.ndarray, np.ndarray]":
     """One road profile `(x, z)` in m, as `ridepop road` exports it (road and class from
     `config` when not given; without a config ISO 8608 class C)."""
+    if int(seed) < 0:
+        raise ValueError(f"seed = {seed} is not valid: expected an integer >= 0")
     return _ridepop.road_profile(
         road, road_class, int(seed), float(length), float(dx),
         None if config is None else os.fspath(config),

@@ -71,6 +71,25 @@ def test_a_measured_road_profile_drives_the_runs():
     assert np.allclose(a["a_wh"], b["a_wh"], rtol=1e-12)
 
 
+def test_bad_profiles_and_negative_counts_are_named_in_the_callers_terms():
+    # The profile travels as a temporary CSV; its errors name the array element, not the file.
+    with pytest.raises(ValueError, match=r"^road_profile z\[1\]: `nan` is not a finite number"):
+        ridepop.evaluate({"k_s": [2e4]}, road_profile=([0, 0.005, 0.01], [0, np.nan, 0]), duration=0.001, backend="cpu")
+    with pytest.raises(ValueError, match=r"^road_profile x\[0\]: x starts at 1 m"):
+        ridepop.evaluate({"k_s": [2e4]}, road_profile=([1, 2, 3], [0, 0, 0]), duration=0.001, backend="cpu")
+    # A negative count or seed says which argument, where the extension's OverflowError did not.
+    with pytest.raises(ValueError, match=r"^road_seeds: -1 is not valid"):
+        ridepop.evaluate({"k_s": [2e4]}, road_seeds=[3, -1], duration=0.1, backend="cpu")
+    with pytest.raises(ValueError, match=r"^generations = -1 is not valid"):
+        ridepop.optimize(generations=-1)
+    with pytest.raises(ValueError, match=r"^pop = -3 is not valid"):
+        ridepop.problem("zdt1", pop=-3)
+    with pytest.raises(ValueError, match=r"^road_seed = -1 is not valid"):
+        ridepop.simulate({"k_s": 2e4}, road_seed=-1, duration=0.1)
+    with pytest.raises(ValueError, match=r"^seed = -1 is not valid"):
+        ridepop.road("iso8608", seed=-1)
+
+
 def test_a_config_sets_what_the_keywords_leave_out(tmp_path):
     config = tmp_path / "c.toml"
     config.write_text('[scenarios]\nspeeds_kmh = [50.0, 90.0]\n[simulation]\nduration = 0.5\n')
