@@ -909,6 +909,27 @@ fn shards_merge_into_the_single_process_output() {
     merge(&[&parts[0], &parts[1], &parts[2], &parts[3]])
         .failure()
         .stderr(predicate::str::contains("p2.csv").and(predicate::str::contains("rows")));
+    // A part edited with its row count kept (one digit of a metric changed) is caught by
+    // the hash of its bytes.
+    run(&parts[1], Some("2/4"));
+    let text = fs::read_to_string(&parts[1]).unwrap();
+    let at = text
+        .rfind(|c: char| c.is_ascii_digit() && c != '9')
+        .unwrap();
+    let digit = (text.as_bytes()[at] + 1) as char;
+    fs::write(
+        &parts[1],
+        format!("{}{digit}{}", &text[..at], &text[at + 1..]),
+    )
+    .unwrap();
+    merge(&[&parts[0], &parts[1], &parts[2], &parts[3]])
+        .failure()
+        .stderr(
+            predicate::str::contains("p2.csv")
+                .and(predicate::str::contains("not those its manifest recorded"))
+                .and(predicate::str::contains("--shard 2/4")),
+        );
+    assert!(!merged.exists());
     // A part whose manifest is gone (its task stopped early) is a missing shard, named.
     let manifest = dir.path().join("p2.csv.manifest.json");
     fs::rename(&manifest, dir.path().join("kept.json")).unwrap();

@@ -6,7 +6,8 @@
 //! Shard K of N (1-based) owns rows `[⌊(K−1)·T/N⌋, ⌊K·T/N⌋)` of the T rows the unsharded
 //! command would write, in the same order. Its manifest (`PART.manifest.json`) records the
 //! command, a hash of everything that decides the rows (input file bytes, resolved config,
-//! backend, ridepop version), K, N and the row range.
+//! backend, ridepop version), K, N, the row range and a hash of the part's own bytes, so a
+//! part edited or damaged after it was written is refused by the merge.
 
 use crate::atomic::write_file;
 use crate::error::{Error, Result};
@@ -71,22 +72,59 @@ pub struct Manifest {
     pub first_row: usize,
     pub end_row: usize,
     pub total_rows: usize,
+    /// FNV-1a 64 of the part file's bytes, as hex ([`file_hash`]). Absent in the manifests
+    /// of builds before it was recorded; such parts are merged without the check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub part: Option<String>,
+}
+
+/// The 64-bit FNV-1a hash, fed in pieces.
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+
+    fn eat(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    /// 16 hex digits.
+    fn hex(&self) -> String {
+        format!("{:016x}", self.0)
+    }
 }
 
 /// A stable 64-bit hash (FNV-1a) of `parts`, each length-prefixed, as 16 hex digits.
 pub fn inputs_hash(parts: &[&[u8]]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
+    let mut h = Fnv1a::new();
     for p in parts {
-        eat(&(p.len() as u64).to_le_bytes());
-        eat(p);
+        h.eat(&(p.len() as u64).to_le_bytes());
+        h.eat(p);
     }
-    format!("{h:016x}")
+    h.hex()
+}
+
+/// The FNV-1a hash of the bytes of the file at `path`, as 16 hex digits.
+pub fn file_hash(path: &Path) -> Result<String> {
+    let read_err = |e: std::io::Error| Error::File {
+        path: path.into(),
+        message: format!("cannot read it back to record its hash: {e}"),
+    };
+    let mut file = std::fs::File::open(path).map_err(read_err)?;
+    let (mut h, mut buf) = (Fnv1a::new(), vec![0u8; 1 << 20]);
+    loop {
+        match std::io::Read::read(&mut file, &mut buf) {
+            Ok(0) => return Ok(h.hex()),
+            Ok(n) => h.eat(&buf[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(read_err(e)),
+        }
+    }
 }
 
 /// Where a part's manifest lives: beside it, `PART.manifest.json`.
@@ -237,7 +275,14 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
             1 << 20,
             std::fs::File::open(part).map_err(read_err)?,
         );
-        let mut lines = reader.split(b'\n');
+        // The part's bytes, hashed as they are read (every line ends in \n as written).
+        let mut bytes = Fnv1a::new();
+        let mut lines = reader.split(b'\n').inspect(|line| {
+            if let Ok(line) = line {
+                bytes.eat(line);
+                bytes.eat(b"\n");
+            }
+        });
         let head = lines
             .next()
             .transpose()
@@ -259,7 +304,7 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
             Some(_) => {}
         }
         let mut rows = 0usize;
-        for line in lines {
+        for line in lines.by_ref() {
             let line = line.map_err(read_err)?;
             if line.is_empty() {
                 continue;
@@ -279,6 +324,18 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
                     m.shards
                 ),
             });
+        }
+        drop(lines);
+        if let Some(recorded) = &m.part {
+            if *recorded != bytes.hex() {
+                return Err(Error::File {
+                    path: part.clone(),
+                    message: format!(
+                        "its bytes are not those its manifest recorded (edited or damaged after it was written): rerun --shard {}/{}",
+                        m.shard, m.shards
+                    ),
+                });
+            }
         }
         written += rows;
     }
