@@ -31,7 +31,7 @@ pub struct ResponseArgs {
     /// Highest frequency (Hz).
     #[arg(long, default_value_t = 30.0)]
     pub fmax: f64,
-    /// Frequencies, log-spaced.
+    /// Frequencies, log-spaced (3 to 10 000).
     #[arg(long, default_value_t = 80)]
     pub points: usize,
     /// Road sine amplitude for the nonlinear stepped-sine estimate (m).
@@ -50,6 +50,9 @@ pub struct ResponseArgs {
     #[arg(long)]
     pub quiet: bool,
 }
+
+/// The most frequencies a response may have: 100 per octave over 0.5–30 Hz is about 600.
+const MAX_POINTS: usize = 10_000;
 
 /// `ridepop response`.
 pub fn run(args: ResponseArgs) -> Result<()> {
@@ -72,8 +75,12 @@ pub fn run(args: ResponseArgs) -> Result<()> {
             args.fmax
         );
     }
-    if args.points < 3 {
-        bail!("--points {} is not valid: expected at least 3", args.points);
+    if !(3..=MAX_POINTS).contains(&args.points) {
+        bail!(
+            "--points {} is not valid: expected 3 to {MAX_POINTS} log-spaced frequencies (the \
+             nonlinear model's estimate runs one simulation per frequency)",
+            args.points
+        );
     }
     if !(args.amplitude > 0.0 && args.amplitude.is_finite()) {
         bail!(

@@ -162,10 +162,27 @@ pub fn log_frequencies(fmin: f64, fmax: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Frequencies (Hz) of the local maxima of `gain` sampled at `freqs` (ascending).
+/// Least prominence of a peak, as a share of its gain: a local maximum that rises less above
+/// the deeper of the troughs on its two sides is ripple, not a resonance. On the paper's
+/// design at 10 000 frequencies the stepped-sine estimate's ripple rises at most 0.02 % of
+/// its gain, and the resonances rise 8–99 %.
+const MIN_PROMINENCE: f64 = 0.01;
+
+/// Frequencies (Hz) of the peaks of `gain` sampled at `freqs` (ascending): local maxima
+/// whose topographic prominence (the rise above the higher of the lowest points between it
+/// and a higher sample, or the end, on either side) is at least [`MIN_PROMINENCE`] of the
+/// gain there.
 pub fn peaks(freqs: &[f64], gain: &[f64]) -> Vec<f64> {
+    let lowest_before_higher = |i: usize, side: &mut dyn Iterator<Item = f64>| {
+        side.take_while(|&g| g <= gain[i]).fold(gain[i], f64::min)
+    };
     (1..gain.len().saturating_sub(1))
         .filter(|&i| gain[i] > gain[i - 1] && gain[i] >= gain[i + 1])
+        .filter(|&i| {
+            let left = lowest_before_higher(i, &mut gain[..i].iter().rev().copied());
+            let right = lowest_before_higher(i, &mut gain[i + 1..].iter().copied());
+            gain[i] - left.max(right) >= MIN_PROMINENCE * gain[i]
+        })
         .map(|i| freqs[i])
         .collect()
 }
@@ -208,6 +225,32 @@ mod tests {
         assert!(
             sp.iter().any(|&p| (8.0..13.0).contains(&p)),
             "sprung-mass peaks {sp:?}"
+        );
+    }
+
+    #[test]
+    fn ripple_is_not_a_peak_but_a_shoulder_resonance_is() {
+        // Two resonances (the second a shoulder on the first's flank, rising 6 % above
+        // the trough between them) under a ripple of 0.1 % of the gain.
+        let f = log_frequencies(0.5, 30.0, 4000);
+        let resonance = |x: f64, at: f64, width: f64| 1.0 / (1.0 + ((x - at) / width).powi(2));
+        let gain: Vec<f64> = f
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                let g = 10.0 * resonance(x, 1.5, 0.4) + 0.8 * resonance(x, 3.0, 0.3);
+                g * (1.0 + 1e-3 * (2.1 * i as f64).sin())
+            })
+            .collect();
+        let plain = (1..gain.len() - 1)
+            .filter(|&i| gain[i] > gain[i - 1] && gain[i] >= gain[i + 1])
+            .count();
+        assert!(plain > 20, "the ripple makes many local maxima ({plain})");
+        let p = peaks(&f, &gain);
+        assert_eq!(p.len(), 2, "{p:?}");
+        assert!(
+            (p[0] - 1.5).abs() < 0.05 && (p[1] - 3.0).abs() < 0.1,
+            "{p:?}"
         );
     }
 
