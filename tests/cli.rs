@@ -343,6 +343,32 @@ fn simulate_prints_units_and_constraint_check_and_writes_series() {
 }
 
 #[test]
+fn simulate_refuses_a_series_too_long_to_write_before_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let series = dir.path().join("s.csv");
+    // 1.2e7 samples: within the per-run step limit, over the series limit.
+    ridepop()
+        .args([
+            "simulate",
+            "--speed",
+            "20",
+            "--duration",
+            "6000",
+            "--series",
+        ])
+        .arg(&series)
+        .timeout(std::time::Duration::from_secs(60))
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("12000000 samples")
+                .and(predicate::str::contains("--duration"))
+                .and(predicate::str::contains("--dt")),
+        );
+    assert!(!series.exists());
+}
+
+#[test]
 fn simulate_refuses_unknown_set() {
     ridepop()
         .args(["simulate", "--set", "k_q=5"])

@@ -65,6 +65,9 @@ fn aligned_text(t: &Table) -> String {
     s
 }
 
+/// The most samples `--series` writes: 10⁷ rows of about 375 bytes, some 4 GB of CSV.
+const MAX_SERIES_SAMPLES: usize = 10_000_000;
+
 pub fn run(args: SimulateArgs) -> Result<()> {
     super::args::check_outputs(
         &[
@@ -83,6 +86,16 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     let batch = cfg
         .batch(vec![design], scen.clone())
         .map_err(Error::without_design)?;
+    if args.series.is_some() && batch.steps() > MAX_SERIES_SAMPLES {
+        anyhow::bail!(
+            "--series: {} s at dt = {} s is {} samples, about {:.0} GB of CSV, more than the \
+             limit of {MAX_SERIES_SAMPLES}: use a shorter --duration or a larger --dt",
+            cfg.simulation.duration,
+            cfg.simulation.dt,
+            batch.steps(),
+            batch.steps() as f64 * 375e-9
+        );
+    }
     let rows = match Backend::from(args.backend) {
         Backend::Cpu => eval::cpu::CpuEvaluator::new().evaluate(&batch)?,
         other => super::make_evaluator(other)?.evaluate(&batch)?,
