@@ -754,6 +754,23 @@ fn no_work_is_lost_to_a_bad_output_path() {
         ],
         &["optimize.lower/upper", "c_c = 3350", "unstable"],
     );
+    // A variable or an objective listed twice.
+    for (body, needles) in [
+        (
+            "variables = [\"k_s\", \"c_s\", \"k_s\"]\nlower = [1e4, 400, 1e4]\nupper = [3e4, 900, 3e4]\n",
+            ["optimize.variables", "k_s is listed twice"],
+        ),
+        (
+            "objectives = [\"a_wh\", \"vdv_h\", \"a_wh\"]\n",
+            ["optimize.objectives", "a_wh is listed twice"],
+        ),
+    ] {
+        fs::write(&cfg, format!("[optimize]\n{body}")).unwrap();
+        refuses(
+            &["optimize", "--config", cfg.to_str().unwrap()],
+            &needles,
+        );
+    }
     // Nothing but the input is left behind by the refusals.
     assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 2);
 }

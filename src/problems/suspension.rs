@@ -58,7 +58,8 @@ impl SuspensionSpec {
     }
 
     /// The first thing wrong with the spec, as `(field, value, what would be valid)`: one
-    /// finite bound pair with lower < upper per variable, at least one variable and objective.
+    /// finite bound pair with lower < upper per variable, at least one variable and objective,
+    /// none of them twice.
     pub fn check(&self) -> Option<(&'static str, String, String)> {
         let n = self.variables.len();
         if n == 0 {
@@ -70,6 +71,40 @@ impl SuspensionSpec {
         }
         if self.objectives.is_empty() {
             return Some(("objectives", "[]".into(), "at least one metric name".into()));
+        }
+        // A repeated variable would be two genes setting one parameter (the last wins); a
+        // repeated objective would weigh one metric twice in every dominance test.
+        let repeated = |ids: &[usize]| {
+            ids.iter()
+                .enumerate()
+                .find(|&(k, i)| ids[..k].contains(i))
+                .map(|(_, &i)| i)
+        };
+        if let Some(i) = repeated(&self.variables) {
+            return Some((
+                "variables",
+                format!(
+                    "{:?}",
+                    self.variables
+                        .iter()
+                        .map(|&v| PARAM_NAMES[v])
+                        .collect::<Vec<_>>()
+                ),
+                format!("each parameter once ({} is listed twice)", PARAM_NAMES[i]),
+            ));
+        }
+        if let Some(i) = repeated(&self.objectives) {
+            return Some((
+                "objectives",
+                format!(
+                    "{:?}",
+                    self.objectives
+                        .iter()
+                        .map(|&o| METRIC_NAMES[o])
+                        .collect::<Vec<_>>()
+                ),
+                format!("each metric once ({} is listed twice)", METRIC_NAMES[i]),
+            ));
         }
         if self.lower.len() != n || self.upper.len() != n {
             return Some((
