@@ -29,6 +29,7 @@ pub mod config;
 pub mod equations;
 pub mod error;
 pub mod eval;
+pub mod fingerprint;
 pub mod metrics;
 pub mod model;
 pub mod optim;

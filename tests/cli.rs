@@ -776,6 +776,54 @@ fn no_work_is_lost_to_a_bad_output_path() {
 }
 
 #[test]
+fn a_checkpoint_resumes_only_on_the_problem_it_was_saved_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("ck.json");
+    let optimize = |extra: &[&str]| {
+        let mut c = ridepop();
+        c.current_dir(dir.path())
+            .args([
+                "optimize",
+                "--backend",
+                "cpu",
+                "--pop",
+                "8",
+                "--generations",
+                "4",
+            ])
+            .args(["--duration", "0.1", "--quiet", "--out", "front.csv"])
+            .args(extra);
+        c.assert()
+    };
+    optimize(&["--max-evaluations", "24", "--checkpoint", "ck.json"]).success();
+    assert!(ck.exists());
+    // Other scenarios, or other bounds, would mix the saved population's evaluations with
+    // evaluations of another problem.
+    let bounds = write(
+        &dir,
+        "bounds.toml",
+        "[optimize]\nlower = [20000.0, 350.0, 2500.0, 131.59]\n",
+    );
+    for extra in [
+        &["--speed", "60"][..],
+        &["--road-seed", "1"],
+        &["--config", bounds.to_str().unwrap()],
+    ] {
+        optimize(&[&["--resume", "ck.json"], extra].concat())
+            .failure()
+            .stderr(
+                predicate::str::contains("another definition of the problem")
+                    .and(predicate::str::contains("ck.json")),
+            );
+    }
+    // The same settings resume, to the uninterrupted run's front.
+    optimize(&["--resume", "ck.json"]).success();
+    let resumed = fs::read(dir.path().join("front.csv")).unwrap();
+    optimize(&[]).success();
+    assert_eq!(resumed, fs::read(dir.path().join("front.csv")).unwrap());
+}
+
+#[test]
 fn a_corrupt_checkpoint_names_its_field() {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("ck.json");

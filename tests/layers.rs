@@ -1,6 +1,6 @@
 //! The one-way layering rule of docs/ARCHITECTURE.md, checked by scanning the sources:
 //! cli → config → studies / optim / problems / output → eval → model / road / weighting /
-//! metrics (→ error, atomic). Only `src/cli/` and `src/main.rs` may know clap or print; every other
+//! metrics (→ error, atomic, fingerprint). Only `src/cli/` and `src/main.rs` may know clap or print; every other
 //! module uses only modules of its own layer or below.
 
 use std::path::{Path, PathBuf};
@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 /// Layer of each top-level module of the crate: a module may use its own layer and lower ones.
 fn layer(module: &str) -> Option<u8> {
     Some(match module {
-        "error" | "atomic" => 0,
+        "error" | "atomic" | "fingerprint" => 0,
         "model" | "road" | "weighting" | "metrics" | "equations" => 1,
         "eval" => 2,
         "studies" | "optim" | "problems" | "output" => 3,

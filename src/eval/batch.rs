@@ -4,6 +4,7 @@
 
 use super::{RunSettings, Scenario};
 use crate::error::{number, Error, Result};
+use crate::fingerprint::Fingerprint;
 use crate::model::{self, Params};
 use crate::road::{RoadProfile, RoadSpec};
 use crate::weighting::WkFilter;
@@ -207,6 +208,30 @@ impl Batch {
     /// Number of samples (and RK4 steps) per run, N = round(T/dt).
     pub fn steps(&self) -> usize {
         self.steps
+    }
+
+    /// Adds to `h` everything of the batch that decides a design's results apart from the
+    /// design: the scenarios, their roads' heights, dt, the duration and the constraint
+    /// limits.
+    pub fn fingerprint_runs(&self, h: &mut Fingerprint) {
+        h.u64(self.scenarios.len() as u64);
+        for (s, &road) in self.scenarios.iter().zip(&self.scenario_road) {
+            let profile = &self.roads[road];
+            h.f64s(&[s.speed_kmh, profile.dx]).u64(s.road_seed);
+            h.f64s(&profile.z);
+        }
+        let RunSettings {
+            dt,
+            duration,
+            limits,
+        } = self.settings;
+        h.f64s(&[
+            dt,
+            duration,
+            limits.max_a_seat,
+            limits.max_susp,
+            limits.max_tyre,
+        ]);
     }
 
     /// The W_k coefficients at fs = 1/dt.

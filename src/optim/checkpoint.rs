@@ -168,6 +168,24 @@ pub fn expect_evals(
     )
 }
 
+/// Refuses a checkpoint saved on another definition of the problem (for the suspension
+/// problem: other scenarios, roads, run settings, bounds, variables, objectives or base
+/// design), whose population would be mixed with evaluations of this one. A checkpoint from
+/// before definitions were recorded carries none and is not checked.
+pub fn expect_definition(path: &Path, saved: &str, now: &str) -> Result<()> {
+    if saved.is_empty() || saved == now {
+        return Ok(());
+    }
+    Err(Error::File {
+        path: path.into(),
+        message: format!(
+            "the checkpoint was saved on another definition of the problem (fingerprint {saved}, \
+             this run's {now}): its config, scenarios, roads, run settings or bounds differ; \
+             resume with the settings it was saved with"
+        ),
+    })
+}
+
 /// What every optimiser's checkpoint begins with.
 #[derive(Deserialize)]
 struct Header {

@@ -92,6 +92,12 @@ impl Evaluation {
 /// A problem evaluated a population at a time.
 pub trait Problem {
     fn name(&self) -> String;
+    /// What a checkpoint records of the problem's definition, beyond its name, so that a
+    /// run is resumed only on the problem it was saved on: a fingerprint of whatever a
+    /// config decides (nothing for the fixed test problems).
+    fn definition(&self) -> String {
+        String::new()
+    }
     /// Lower and upper bounds of each variable.
     fn bounds(&self) -> (Vec<f64>, Vec<f64>);
     fn objective_count(&self) -> usize;

@@ -189,6 +189,9 @@ fn mutate(x: &mut [f64], lo: &[f64], hi: &[f64], strength: f64, rng: &mut ChaCha
 struct Snapshot {
     algorithm: String,
     problem: String,
+    /// [`Problem::definition`] when saved (empty in checkpoints from before it was kept).
+    #[serde(default)]
+    definition: String,
     pop: usize,
     seed: u64,
     generation: usize,
@@ -219,6 +222,7 @@ pub fn run(
     let n = lo.len();
     let reference = control.hypervolume_reference(problem);
     let name = problem.name();
+    let definition = problem.definition();
     let archive_stats = |archive: &Archive, t: usize, used: usize, best: &mut Vec<f64>| {
         let all: Vec<usize> = (0..archive.raw.len())
             .filter(|&i| archive.raw[i].is_feasible())
@@ -234,6 +238,7 @@ pub fn run(
                     ("mopso-cd", &name, s.pop, s.seed),
                     (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
                 )?;
+                checkpoint::expect_definition(path, &snap.definition, &definition)?;
                 let m = problem.objective_count();
                 for (field, rows) in [("x", &snap.x), ("v", &snap.v), ("pbest_x", &snap.pbest_x)] {
                     checkpoint::expect_matrix(path, field, rows, s.pop, n)?;
@@ -351,6 +356,7 @@ pub fn run(
             let snap = Snapshot {
                 algorithm: "mopso-cd".into(),
                 problem: name.clone(),
+                definition: definition.clone(),
                 pop: s.pop,
                 seed: s.seed,
                 generation: t,

@@ -62,6 +62,9 @@ impl Default for Nsga2Settings {
 struct Snapshot {
     algorithm: String,
     problem: String,
+    /// [`Problem::definition`] when saved (empty in checkpoints from before it was kept).
+    #[serde(default)]
+    definition: String,
     pop: usize,
     seed: u64,
     encoding: String,
@@ -113,6 +116,7 @@ pub fn run(
     };
     let total_bits: usize = bits.iter().sum();
     let mut best = Vec::new();
+    let definition = problem.definition();
     // Genotypes: real vectors, or bit strings decoded to real vectors.
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
         match &control.resume {
@@ -123,6 +127,7 @@ pub fn run(
                     ("nsga2", &problem.name(), s.pop, s.seed),
                     (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
                 )?;
+                checkpoint::expect_definition(path, &snap.definition, &definition)?;
                 let m = problem.objective_count();
                 checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
                 checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
@@ -204,6 +209,7 @@ pub fn run(
         let snap = Snapshot {
             algorithm: "nsga2".into(),
             problem: name.clone(),
+            definition: definition.clone(),
             pop: s.pop,
             seed: s.seed,
             encoding: encoding_name.clone(),

@@ -291,6 +291,9 @@ fn niching(
 struct Snapshot {
     algorithm: String,
     problem: String,
+    /// [`Problem::definition`] when saved (empty in checkpoints from before it was kept).
+    #[serde(default)]
+    definition: String,
     pop: usize,
     seed: u64,
     partitions: Partitions,
@@ -334,6 +337,7 @@ pub fn run(
     let lines = ReferenceLines::new(m, partitions)?;
     let reference = control.hypervolume_reference(problem);
     let name = problem.name();
+    let definition = problem.definition();
     let mut best = Vec::new();
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
@@ -343,6 +347,7 @@ pub fn run(
                 ("nsga3", &name, s.pop, s.seed),
                 (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
             )?;
+            checkpoint::expect_definition(path, &snap.definition, &definition)?;
             checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
             checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
             for (field, v) in [("ideal", &snap.ideal), ("worst", &snap.worst)] {
@@ -499,6 +504,7 @@ pub fn run(
             let snap = Snapshot {
                 algorithm: "nsga3".into(),
                 problem: name.clone(),
+                definition: definition.clone(),
                 pop: s.pop,
                 seed: s.seed,
                 partitions,

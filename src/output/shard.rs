@@ -11,6 +11,7 @@
 
 use crate::atomic::write_file;
 use crate::error::{Error, Result};
+use crate::fingerprint::Fingerprint;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
 use std::ops::Range;
@@ -78,33 +79,11 @@ pub struct Manifest {
     pub part: Option<String>,
 }
 
-/// The 64-bit FNV-1a hash, fed in pieces.
-struct Fnv1a(u64);
-
-impl Fnv1a {
-    fn new() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-
-    fn eat(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-
-    /// 16 hex digits.
-    fn hex(&self) -> String {
-        format!("{:016x}", self.0)
-    }
-}
-
 /// A stable 64-bit hash (FNV-1a) of `parts`, each length-prefixed, as 16 hex digits.
 pub fn inputs_hash(parts: &[&[u8]]) -> String {
-    let mut h = Fnv1a::new();
+    let mut h = Fingerprint::new();
     for p in parts {
-        h.eat(&(p.len() as u64).to_le_bytes());
-        h.eat(p);
+        h.piece(p);
     }
     h.hex()
 }
@@ -116,11 +95,13 @@ pub fn file_hash(path: &Path) -> Result<String> {
         message: format!("cannot read it back to record its hash: {e}"),
     };
     let mut file = std::fs::File::open(path).map_err(read_err)?;
-    let (mut h, mut buf) = (Fnv1a::new(), vec![0u8; 1 << 20]);
+    let (mut h, mut buf) = (Fingerprint::new(), vec![0u8; 1 << 20]);
     loop {
         match std::io::Read::read(&mut file, &mut buf) {
             Ok(0) => return Ok(h.hex()),
-            Ok(n) => h.eat(&buf[..n]),
+            Ok(n) => {
+                h.bytes(&buf[..n]);
+            }
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(e) => return Err(read_err(e)),
         }
@@ -276,11 +257,10 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
             std::fs::File::open(part).map_err(read_err)?,
         );
         // The part's bytes, hashed as they are read (every line ends in \n as written).
-        let mut bytes = Fnv1a::new();
+        let mut bytes = Fingerprint::new();
         let mut lines = reader.split(b'\n').inspect(|line| {
             if let Ok(line) = line {
-                bytes.eat(line);
-                bytes.eat(b"\n");
+                bytes.bytes(line).bytes(b"\n");
             }
         });
         let head = lines

@@ -5,6 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::eval::{Batch, Evaluator};
+use crate::fingerprint::Fingerprint;
 use crate::metrics::{metric_index, Metrics, METRIC_COUNT, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
 use crate::optim::{Evaluation, Problem};
@@ -322,6 +323,28 @@ impl<'a> SuspensionProblem<'a> {
 impl Problem for SuspensionProblem<'_> {
     fn name(&self) -> String {
         "suspension".into()
+    }
+    fn definition(&self) -> String {
+        let SuspensionSpec {
+            base,
+            variables,
+            lower,
+            upper,
+            objectives,
+            aggregate,
+            linear,
+        } = &self.spec;
+        let mut h = Fingerprint::new();
+        h.f64s(&base.values).f64s(lower).f64s(upper);
+        for list in [variables, objectives] {
+            h.u64(list.len() as u64);
+            list.iter().for_each(|&i| {
+                h.u64(i as u64);
+            });
+        }
+        h.u64(*aggregate as u64).u64(*linear as u64);
+        self.template.fingerprint_runs(&mut h);
+        h.hex()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         (self.spec.lower.clone(), self.spec.upper.clone())
