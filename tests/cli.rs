@@ -776,6 +776,26 @@ fn no_work_is_lost_to_a_bad_output_path() {
 }
 
 #[test]
+fn flags_the_algorithm_ignores_are_noted() {
+    ridepop()
+        .args(["problem", "zdt1", "--pop", "8", "--generations", "2"])
+        .args(["--partitions", "4", "--archive", "50"])
+        .assert()
+        .success()
+        .stderr(
+            predicate::str::contains("note: --partitions applies to NSGA-III only").and(
+                predicate::str::contains("note: --archive applies to MOPSO-CD only"),
+            ),
+        );
+    ridepop()
+        .args(["problem", "zdt1", "--pop", "8", "--generations", "2"])
+        .args(["--algorithm", "mopso-cd", "--archive", "50"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("note:").not());
+}
+
+#[test]
 fn a_checkpoint_resumes_only_on_the_problem_it_was_saved_on() {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("ck.json");

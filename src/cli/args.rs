@@ -106,6 +106,30 @@ value_enum! {
     }
 }
 
+impl OptimiserArgs {
+    /// A note for each flag given that `algorithm` has no use for (printed on stderr, so a
+    /// script passing one set of flags to every algorithm still runs).
+    pub fn unused_by(&self, algorithm: Algorithm) -> Vec<String> {
+        let only = |flag: &str, given: bool, user: Algorithm| {
+            (given && algorithm != user)
+                .then(|| format!("note: {flag} applies to {user} only; {algorithm} ignores it"))
+        };
+        [
+            only("--partitions", self.partitions.is_some(), Algorithm::Nsga3),
+            only("--archive", self.archive.is_some(), Algorithm::MopsoCd),
+            only("--encoding", self.encoding.is_some(), Algorithm::Nsga2),
+            only(
+                "--constraints",
+                self.constraints.is_some(),
+                Algorithm::MopsoCd,
+            ),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
+    }
+}
+
 /// Optimiser flags shared by `problem` and `optimize`.
 #[derive(Args, Debug, Clone)]
 pub struct OptimiserArgs {

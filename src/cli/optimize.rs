@@ -205,6 +205,9 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         opt.seed.unwrap_or(1),
     );
     let algorithm = opt.algorithm.map_or(Algorithm::Nsga2, Algorithm::from);
+    for note in opt.unused_by(algorithm) {
+        eprintln!("{note}");
+    }
     let mut monitor = Monitor::new(opt, generations, None)?;
     let start = Instant::now();
     // The reference front (a dense grid for the constrained problems) is built on the other
@@ -300,6 +303,9 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let opt = &args.opt;
     let o = &cfg.optimize;
     let algorithm = opt.algorithm.map_or(o.algorithm, Algorithm::from);
+    for note in opt.unused_by(algorithm) {
+        eprintln!("{note}");
+    }
     let encoding = opt.encoding.map_or(o.encoding, Encoding::from);
     let constraints = opt.constraints.map_or(o.constraint_handling, Into::into);
     let (pop, generations, seed) = (
