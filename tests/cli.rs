@@ -793,6 +793,21 @@ fn flags_the_algorithm_ignores_are_noted() {
         .assert()
         .success()
         .stderr(predicate::str::contains("note:").not());
+    ridepop()
+        .args([
+            "problem",
+            "dtlz2",
+            "--objectives",
+            "3",
+            "--algorithm",
+            "nsga3",
+        ])
+        .args(["--partitions", "12", "--pop", "8", "--generations", "2"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "note: --pop 8 is smaller than the 91 reference directions",
+        ));
 }
 
 #[test]

@@ -107,9 +107,27 @@ value_enum! {
 }
 
 impl OptimiserArgs {
-    /// A note for each flag given that `algorithm` has no use for (printed on stderr, so a
-    /// script passing one set of flags to every algorithm still runs).
-    pub fn unused_by(&self, algorithm: Algorithm) -> Vec<String> {
+    /// Notes for stderr on a run of `algorithm` with population `pop` on `objectives`
+    /// objectives: each flag given that the algorithm has no use for (a note, not an
+    /// error, so a script passing one set of flags to every algorithm still runs), and an
+    /// NSGA-III population smaller than its reference directions.
+    pub fn notes(&self, algorithm: Algorithm, objectives: usize, pop: usize) -> Vec<String> {
+        let mut notes = self.unused_by(algorithm);
+        if algorithm == Algorithm::Nsga3 {
+            let parts = crate::optim::nsga3::partitions_for(objectives, pop, self.partitions);
+            let directions = crate::optim::directions::count(objectives, parts);
+            if pop < directions {
+                notes.push(format!(
+                    "note: --pop {pop} is smaller than the {directions} reference directions of \
+                     --partitions {parts}: at most {pop} of them can hold a solution (Deb & Jain \
+                     use about one solution per direction)"
+                ));
+            }
+        }
+        notes
+    }
+
+    fn unused_by(&self, algorithm: Algorithm) -> Vec<String> {
         let only = |flag: &str, given: bool, user: Algorithm| {
             (given && algorithm != user)
                 .then(|| format!("note: {flag} applies to {user} only; {algorithm} ignores it"))

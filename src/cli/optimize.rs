@@ -205,7 +205,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         opt.seed.unwrap_or(1),
     );
     let algorithm = opt.algorithm.map_or(Algorithm::Nsga2, Algorithm::from);
-    for note in opt.unused_by(algorithm) {
+    for note in opt.notes(algorithm, m, pop) {
         eprintln!("{note}");
     }
     let mut monitor = Monitor::new(opt, generations, None)?;
@@ -303,9 +303,6 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     let opt = &args.opt;
     let o = &cfg.optimize;
     let algorithm = opt.algorithm.map_or(o.algorithm, Algorithm::from);
-    for note in opt.unused_by(algorithm) {
-        eprintln!("{note}");
-    }
     let encoding = opt.encoding.map_or(o.encoding, Encoding::from);
     let constraints = opt.constraints.map_or(o.constraint_handling, Into::into);
     let (pop, generations, seed) = (
@@ -321,6 +318,9 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         evaluator.as_ref(),
     )?;
     problem.check_bounds()?;
+    for note in opt.notes(algorithm, problem.objective_count(), pop) {
+        eprintln!("{note}");
+    }
     let best_index = problem
         .objective_names()
         .iter()
