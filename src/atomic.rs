@@ -239,11 +239,7 @@ pub fn check_writable(flag: &str, path: &Path, inputs: &[&Path]) -> Result<()> {
     if path.is_dir() {
         return Err(refuse(format!("{flag}: is a folder; give a file name")));
     }
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    };
-    if let Some(input) = inputs.iter().find(|i| same(path, i)) {
+    if let Some(input) = inputs.iter().find(|i| same_file(path, i)) {
         return Err(refuse(format!(
             "{flag} is the input file {}: writing it would destroy the input; choose another name",
             input.display()
