@@ -348,23 +348,16 @@ fn simulate_refuses_a_series_too_long_to_write_before_running() {
     let series = dir.path().join("s.csv");
     // 1.2e7 samples: within the per-run step limit, over the series limit.
     ridepop()
-        .args([
-            "simulate",
-            "--speed",
-            "20",
-            "--duration",
-            "6000",
-            "--series",
-        ])
+        .args(["simulate", "--speed", "20", "--duration", "6000"])
+        .arg("--series")
         .arg(&series)
         .timeout(std::time::Duration::from_secs(60))
         .assert()
         .failure()
-        .stderr(
-            predicate::str::contains("12000000 samples")
-                .and(predicate::str::contains("--duration"))
-                .and(predicate::str::contains("--dt")),
-        );
+        .stderr(predicate::str::contains(
+            "is 12000000 samples, about 4 GB of CSV, more than the limit of 10000000: use a \
+             shorter --duration or a larger --dt",
+        ));
     assert!(!series.exists());
 }
 
@@ -817,15 +810,8 @@ fn a_checkpoint_resumes_only_on_the_problem_it_was_saved_on() {
     let optimize = |extra: &[&str]| {
         let mut c = ridepop();
         c.current_dir(dir.path())
-            .args([
-                "optimize",
-                "--backend",
-                "cpu",
-                "--pop",
-                "8",
-                "--generations",
-                "4",
-            ])
+            .args(["optimize", "--backend", "cpu"])
+            .args(["--pop", "8", "--generations", "4"])
             .args(["--duration", "0.1", "--quiet", "--out", "front.csv"])
             .args(extra);
         c.assert()

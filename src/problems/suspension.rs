@@ -75,37 +75,19 @@ impl SuspensionSpec {
         }
         // A repeated variable would be two genes setting one parameter (the last wins); a
         // repeated objective would weigh one metric twice in every dominance test.
-        let repeated = |ids: &[usize]| {
-            ids.iter()
-                .enumerate()
-                .find(|&(k, i)| ids[..k].contains(i))
-                .map(|(_, &i)| i)
-        };
-        if let Some(i) = repeated(&self.variables) {
-            return Some((
-                "variables",
-                format!(
-                    "{:?}",
-                    self.variables
-                        .iter()
-                        .map(|&v| PARAM_NAMES[v])
-                        .collect::<Vec<_>>()
-                ),
-                format!("each parameter once ({} is listed twice)", PARAM_NAMES[i]),
-            ));
-        }
-        if let Some(i) = repeated(&self.objectives) {
-            return Some((
-                "objectives",
-                format!(
-                    "{:?}",
-                    self.objectives
-                        .iter()
-                        .map(|&o| METRIC_NAMES[o])
-                        .collect::<Vec<_>>()
-                ),
-                format!("each metric once ({} is listed twice)", METRIC_NAMES[i]),
-            ));
+        let lists: [(&'static str, &[usize], &[&str], &str); 2] = [
+            ("variables", &self.variables, &PARAM_NAMES, "parameter"),
+            ("objectives", &self.objectives, &METRIC_NAMES, "metric"),
+        ];
+        for (field, ids, names, what) in lists {
+            let named: Vec<&str> = ids.iter().map(|&i| names[i]).collect();
+            if let Some(k) = (0..ids.len()).find(|&k| ids[..k].contains(&ids[k])) {
+                return Some((
+                    field,
+                    format!("{named:?}"),
+                    format!("each {what} once ({} is listed twice)", named[k]),
+                ));
+            }
         }
         if self.lower.len() != n || self.upper.len() != n {
             return Some((
