@@ -41,13 +41,14 @@ impl Table {
                 if !self.title.is_empty() {
                     s.push_str(&format!("{}\n\n", self.title));
                 }
-                s.push_str(&format!(
-                    "| {} |\n|{}\n",
-                    self.header.join(" | "),
-                    "---|".repeat(self.header.len())
-                ));
+                let row = |cells: &[String]| {
+                    let cells: Vec<String> = cells.iter().map(|c| markdown_cell(c)).collect();
+                    format!("| {} |\n", cells.join(" | "))
+                };
+                s.push_str(&row(&self.header));
+                s.push_str(&format!("|{}\n", "---|".repeat(self.header.len())));
                 for r in &self.rows {
-                    s.push_str(&format!("| {} |\n", r.join(" | ")));
+                    s.push_str(&row(r));
                 }
                 s
             }
@@ -82,6 +83,14 @@ impl Table {
             }
         }
     }
+}
+
+/// A cell as markdown table text: a `|` (a design's carried-through label may hold one)
+/// would end the cell and a line break the row, so they become `\|` and `<br>`.
+fn markdown_cell(cell: &str) -> String {
+    cell.replace('|', "\\|")
+        .replace("\r\n", "<br>")
+        .replace(['\n', '\r'], "<br>")
 }
 
 /// Several tables as one document: markdown and CSV one after another (CSV titles as `#`
@@ -128,5 +137,15 @@ mod tests {
         let json: Value = serde_json::from_str(&t.render(Format::Json)).unwrap();
         assert_eq!(json[0]["speed_kmh"], 80.0);
         assert_eq!(json[0]["comfort"], "a little uncomfortable");
+    }
+
+    #[test]
+    fn a_markdown_cell_keeps_its_row_whole() {
+        let mut t = Table::new("", &["design", "a|b"]);
+        t.push(vec!["label=x|y".into(), "two\r\nlines\nhere".into()]);
+        assert_eq!(
+            t.render(Format::Markdown),
+            "| design | a\\|b |\n|---|---|\n| label=x\\|y | two<br>lines<br>here |\n"
+        );
     }
 }
