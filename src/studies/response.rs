@@ -170,7 +170,7 @@ const MIN_PROMINENCE: f64 = 0.01;
 
 /// Frequencies (Hz) of the peaks of `gain` sampled at `freqs` (ascending): local maxima
 /// whose topographic prominence (the rise above the higher of the lowest points between it
-/// and a higher sample, or the end, on either side) is at least [`MIN_PROMINENCE`] of the
+/// and a higher sample, or the end, on either side) is at least 1 % (`MIN_PROMINENCE`) of the
 /// gain there.
 pub fn peaks(freqs: &[f64], gain: &[f64]) -> Vec<f64> {
     let lowest_before_higher = |i: usize, side: &mut dyn Iterator<Item = f64>| {
