@@ -3,9 +3,11 @@
 //! its path only when it is complete. A full disk, a killed process or an error half way
 //! leaves the old file (or none) and removes the temporary one. Errors name the file.
 //!
-//! A path that is not a plain file (`/dev/null`, a terminal, a pipe such as `/dev/stdout`
-//! in a pipeline) is written in place instead: a rename would put a plain file where the
-//! device or pipe was. A symlink to a plain file keeps the link: its target is replaced.
+//! A path that is not a plain file (`/dev/null`, a terminal, a pipe), or that is one of the
+//! process's file descriptors (`/dev/stdout`, whatever the shell connected it to), is
+//! appended to in place instead: a rename would put a plain file where the device or pipe
+//! was, or replace the file of a `>>` redirection. A symlink to a plain file keeps the link:
+//! its target is replaced.
 //!
 //! [`CsvOut`] is a CSV writer over such a file. Also [`check_writable`], which a command
 //! runs on its output paths before any work.
@@ -31,12 +33,29 @@ enum Destination {
     /// A temporary file beside `target` (the path with its symlinks resolved, or the path
     /// itself when it does not exist yet), renamed over `target` when complete.
     Replace { target: PathBuf },
-    /// The path itself: it exists and is not a plain file (a device, a pipe, a socket).
+    /// The path itself, appended to: it exists and is not a plain file (a device, a pipe, a
+    /// socket), or it is a process's file descriptor ([`is_descriptor`]), where appending
+    /// keeps what a `>>` redirection's file already holds.
     InPlace,
+}
+
+/// Whether `path` reaches one of a process's file descriptors (`/dev/stdout`, `/dev/fd/1`,
+/// `/proc/self/fd/1`). What such a path points at is the caller's own open file: a pipe, or
+/// a file the shell opened (`> out.csv`, `>> log`), which a replacement would take away.
+fn is_descriptor(path: &Path) -> bool {
+    let under_proc = |p: &Path| p.starts_with("/proc");
+    std::fs::read_link(path).is_ok_and(|target| under_proc(&target))
+        || path
+            .parent()
+            .and_then(|folder| folder.canonicalize().ok())
+            .is_some_and(|folder| under_proc(&folder))
 }
 
 impl Destination {
     fn of(path: &Path) -> Self {
+        if is_descriptor(path) {
+            return Self::InPlace;
+        }
         match std::fs::metadata(path) {
             Ok(m) if !m.is_file() => Self::InPlace,
             Ok(_) => Self::Replace {
@@ -83,7 +102,7 @@ impl AtomicFile {
         let (file, tmp) = match Destination::of(path) {
             Destination::InPlace => {
                 let file = std::fs::OpenOptions::new()
-                    .write(true)
+                    .append(true)
                     .open(path)
                     .map_err(|e| file_error(path, "open it for writing", e))?;
                 (file, None)

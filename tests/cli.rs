@@ -662,6 +662,41 @@ fn a_full_stdout_is_an_error_not_a_panic() {
     );
 }
 
+/// `--out /dev/stdout` writes to whatever the shell connected standard output to: a file
+/// opened for appending (`>> log.csv`) keeps what it held, and no device node is replaced.
+#[cfg(target_os = "linux")]
+#[test]
+fn out_to_standard_output_appends_to_the_redirected_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n23500\n20000\n");
+    let log = write(&dir, "log.csv", "kept\n");
+    let appending = fs::OpenOptions::new().append(true).open(&log).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ridepop"))
+        .args([
+            "evaluate",
+            "--backend",
+            "cpu",
+            "--duration",
+            "0.05",
+            "--designs",
+        ])
+        .arg(&designs)
+        .args(["--out", "/dev/stdout"])
+        .stdout(appending)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = fs::read_to_string(&log).unwrap();
+    assert!(text.starts_with("kept\nk_s,speed_kmh,"), "{text}");
+    assert_eq!(text.lines().count(), 1 + 1 + 2, "{text}");
+    // Not replaced by a plain file.
+    assert!(!fs::symlink_metadata("/dev/stdout").unwrap().is_file());
+}
+
 #[test]
 fn silently_accepted_inputs_are_now_refused() {
     let dir = tempfile::tempdir().unwrap();
