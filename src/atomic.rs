@@ -219,6 +219,12 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     f.commit()
 }
 
+/// Whether `path` is written as a plain file (a temporary file renamed over it), not in
+/// place: false for a device, a pipe or a file descriptor such as `/dev/stdout`.
+pub fn is_plain_file_output(path: &Path) -> bool {
+    matches!(Destination::of(path), Destination::Replace { .. })
+}
+
 /// Whether `a` and `b` name the same file, existing or not: their folders with symlinks
 /// resolved, and the same name in them (or the same file, through symlinks).
 pub fn same_file(a: &Path, b: &Path) -> bool {

@@ -1016,6 +1016,18 @@ fn shards_merge_into_the_single_process_output() {
         c.arg("--out").arg(&merged);
         c.assert()
     };
+    // A part must be a file (its hash is read back for the manifest): not a device or pipe.
+    let mut to_device = ridepop();
+    to_device
+        .args(["evaluate", "--designs"])
+        .arg(&designs)
+        .args(common)
+        .args(["--shard", "1/4", "--out", "/dev/null"]);
+    to_device
+        .timeout(std::time::Duration::from_secs(60))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("not a device or pipe"));
     merge(&[&parts[2], &parts[0], &parts[3], &parts[1]]).success();
     assert_eq!(fs::read(&full).unwrap(), fs::read(&merged).unwrap());
     fs::remove_file(&merged).unwrap();

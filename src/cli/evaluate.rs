@@ -49,9 +49,14 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     let total = table.designs.len() * scen.len();
     let rows_wanted = shard.map_or(0..total, |s| s.rows(total));
     let designs = items_for(&rows_wanted, scen.len());
-    if shard.is_some() && args.out.is_none() {
+    let plain_out = args
+        .out
+        .as_deref()
+        .is_some_and(crate::atomic::is_plain_file_output);
+    if shard.is_some() && !plain_out {
         anyhow::bail!(
-            "--shard needs --out: each part goes to its own file, with a manifest beside it"
+            "--shard needs --out naming a file (not a device or pipe): each part goes to its \
+             own file, with a manifest beside it"
         );
     }
     let batch = cfg

@@ -82,8 +82,15 @@ pub fn run(args: SweepArgs) -> Result<()> {
     }
     let (speeds, seeds) = (&cfg.scenarios.speeds_kmh, &cfg.scenarios.road_seeds);
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
-    if shard.is_some() && (args.out.is_none() || args.plot.is_some()) {
-        anyhow::bail!("--shard needs --out and no --plot: each part goes to its own file; plot the merged CSV");
+    let plain_out = args
+        .out
+        .as_deref()
+        .is_some_and(crate::atomic::is_plain_file_output);
+    if shard.is_some() && (!plain_out || args.plot.is_some()) {
+        anyhow::bail!(
+            "--shard needs --out naming a file (not a device or pipe) and no --plot: each part \
+             goes to its own file; plot the merged CSV"
+        );
     }
     let total = table.designs.len() * speeds.len();
     let wanted = shard.map_or(0..total, |s| s.rows(total));
