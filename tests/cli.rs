@@ -1107,6 +1107,25 @@ fn shards_merge_into_the_single_process_output() {
 }
 
 #[test]
+fn a_slurm_job_refuses_a_device_as_its_merged_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n23500\n");
+    let work = dir.path().join("w");
+    ridepop()
+        .args(["slurm", "evaluate", "--shards", "2", "--workdir"])
+        .arg(&work)
+        .arg("--designs")
+        .arg(&designs)
+        .args(["--out", "/dev/null"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "/dev/null: --out is a device or pipe",
+        ));
+    assert!(!work.exists(), "nothing is written before the refusal");
+}
+
+#[test]
 fn a_sharded_sweep_merges_into_the_single_process_output() {
     let dir = tempfile::tempdir().unwrap();
     let designs = write(&dir, "d.csv", "k_s,c_s\n12000,500\n20000,700\n30000,900\n");

@@ -150,6 +150,13 @@ pub fn run(args: SlurmArgs) -> Result<()> {
     let cwd = std::env::current_dir()?;
     let work = absolute(&slurm.workdir)?;
     let out = absolute(&out)?;
+    if !crate::atomic::is_plain_file_output(&out) {
+        anyhow::bail!(
+            "{}: --out is a device or pipe; the merge job runs later on a compute node, so \
+             give a file on storage every node shares",
+            out.display()
+        );
+    }
     std::fs::create_dir_all(work.join("logs"))
         .with_context(|| format!("cannot create {}", work.display()))?;
     super::args::check_outputs(&[("--out", Some(&out))], &[])?;
