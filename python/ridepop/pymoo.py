@@ -13,9 +13,10 @@ from . import evaluate, paper_problem
 
 
 class SuspensionProblem(Problem):
-    """SPEC §6: minimise `objectives` (default the paper's seven) over `variables` (default
-    k_s, c_s, k_c, c_c within Table 3's bounds), with G holding the three constraints as
-    g = value / limit - 1 <= 0 (max_a_seat, max_susp, max_tyre). Over several speeds or seeds
+    """SPEC §6: minimise `objectives` (default: `config`'s, or the paper's seven) over
+    `variables` (default: `config`'s, or k_s, c_s, k_c, c_c within Table 3's bounds), with G
+    holding the three constraints as g = value / limit - 1 <= 0 (max_a_seat, max_susp,
+    max_tyre; the limits are `config`'s, or the paper's). Over several speeds or seeds
     an objective is the mean (a `max_*` metric the worst) and a constraint the worst. A run
     that blows up is infeasible (G = +inf) with objectives +inf. Scenario keywords left at
     None take `config`'s values (without a config the paper's: 10 s, 80 km/h, seed 0)."""
@@ -32,7 +33,7 @@ class SuspensionProblem(Problem):
         config: Optional[str] = None,
         **scenario: Any,
     ) -> None:
-        paper = paper_problem()
+        paper = paper_problem(config)
         if variables is None:
             variables = {v: (lo, hi) for v, lo, hi in zip(paper["variables"], paper["lower"], paper["upper"])}
         self.variables = list(variables)

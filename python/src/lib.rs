@@ -337,10 +337,16 @@ fn road_profile<'py>(
     Ok((PyArray1::from_vec(py, x), PyArray1::from_vec(py, p.z)))
 }
 
-/// SPEC §6's problem: variables with their bounds, the objectives, and the constraint limits.
+/// SPEC §6's problem as `config` sets it (without one, the paper's): variables with their
+/// bounds, the objectives, and the constraint limits.
 #[pyfunction]
-fn paper_problem(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let spec = ridepop::problems::suspension::SuspensionSpec::paper();
+#[pyo3(signature = (config=None))]
+fn paper_problem(py: Python<'_>, config: Option<PathBuf>) -> PyResult<Bound<'_, PyDict>> {
+    let cfg = match &config {
+        Some(p) => Config::load(p).map_err(py_err)?,
+        None => Config::default(),
+    };
+    let spec = cfg.suspension_spec().map_err(py_err)?;
     let d = PyDict::new(py);
     let vars: Vec<&str> = spec.variables.iter().map(|&i| PARAM_NAMES[i]).collect();
     let objs: Vec<&str> = spec.objectives.iter().map(|&k| METRIC_NAMES[k]).collect();
@@ -348,9 +354,8 @@ fn paper_problem(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("lower", spec.lower)?;
     d.set_item("upper", spec.upper)?;
     d.set_item("objectives", objs)?;
-    let limits = ridepop::metrics::Limits::default();
     let lim = PyDict::new(py);
-    for (name, v) in limits.constraints() {
+    for (name, v) in cfg.constraints.constraints() {
         lim.set_item(name, v)?;
     }
     d.set_item("limits", lim)?;

@@ -153,6 +153,28 @@ def test_pymoo_nsga2_drives_the_suspension_problem():
     assert (res.G <= 0).all(), "the returned front is feasible"
 
 
+def test_the_pymoo_problem_takes_its_limits_and_defaults_from_the_config(tmp_path):
+    pytest.importorskip("pymoo")
+    from ridepop.pymoo import SuspensionProblem
+
+    config = tmp_path / "c.toml"
+    config.write_text(
+        '[constraints]\nmax_a_seat = 0.5\n'
+        '[optimize]\nvariables = ["k_s", "c_s"]\nlower = [12000.0, 400.0]\nupper = [30000.0, 900.0]\n'
+        'objectives = ["a_wh", "vdv_h"]\n'
+    )
+    assert ridepop.paper_problem(config)["limits"]["max_a_seat"] == 0.5
+    problem = SuspensionProblem(config=config, duration=1.0, backend="cpu")
+    assert problem.variables == ["k_s", "c_s"] and problem.objective_names == ["a_wh", "vdv_h"]
+    x = np.array([[20000.0, 700.0]])
+    out: dict = {}
+    problem._evaluate(x, out)
+    rows = ridepop.evaluate({"k_s": x[:, 0], "c_s": x[:, 1]}, config=config, duration=1.0, backend="cpu")
+    # G is the config's limit, the same feasibility the library reports.
+    assert np.isclose(out["G"][0, 0], rows["max_a_seat"][0] / 0.5 - 1.0)
+    assert (out["G"][0] <= 0).all() == bool(rows["feasible"][0])
+
+
 def test_a_second_thread_runs_while_evaluate_is_in_progress():
     designs = {"k_s": np.linspace(12000.0, 35000.0, 3000)}
     ticks = []
