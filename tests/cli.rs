@@ -672,24 +672,15 @@ fn out_to_standard_output_appends_to_the_redirected_file() {
     let log = write(&dir, "log.csv", "kept\n");
     let appending = fs::OpenOptions::new().append(true).open(&log).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_ridepop"))
-        .args([
-            "evaluate",
-            "--backend",
-            "cpu",
-            "--duration",
-            "0.05",
-            "--designs",
-        ])
+        .args(["evaluate", "--backend", "cpu", "--duration", "0.05"])
+        .arg("--designs")
         .arg(&designs)
         .args(["--out", "/dev/stdout"])
         .stdout(appending)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
     let text = fs::read_to_string(&log).unwrap();
     assert!(text.starts_with("kept\nk_s,speed_kmh,"), "{text}");
     assert_eq!(text.lines().count(), 1 + 1 + 2, "{text}");
