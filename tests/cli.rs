@@ -169,6 +169,17 @@ fn bad_lists_and_config_keys_are_explained() {
         &["--speed", "50:120:10"],
     );
     evaluate_fails("k_s\n23500\n", &["--road-seed", "5..2"], &["--road-seed"]);
+    // 200 000 roads of 0.5 s at 80 km/h (11.1 m, 2 224 heights each) are 4.4e8 heights
+    // (3.6 GB): refused before any is built, instead of running out of memory.
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--road-seed", "0..199999"],
+        &[
+            "200000 road seeds",
+            "more than the limit",
+            "fewer road seeds",
+        ],
+    );
     let dir = tempfile::tempdir().unwrap();
     let cfg = write(&dir, "c.toml", "[simulation]\ndtt = 0.001\n");
     evaluate_fails(

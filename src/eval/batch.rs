@@ -102,14 +102,32 @@ impl Batch {
 
         let max_speed = scenarios.iter().map(|s| s.speed_kmh).fold(0.0, f64::max) / 3.6;
         let needed = max_speed * steps as f64 * dt;
-        let mut seeds: Vec<u64> = Vec::new();
+        // Deterministic roads are the same for every seed: built once.
+        let key = |s: &Scenario| if road.is_random() { s.road_seed } else { 0 };
+        let distinct = scenarios
+            .iter()
+            .map(key)
+            .collect::<std::collections::HashSet<u64>>()
+            .len();
+        let samples = distinct as f64 * (needed / dx + 2.0);
+        if road.is_random() && samples > MAX_BATCH_ROAD_SAMPLES as f64 {
+            return Err(Error::Road(format!(
+                "{distinct} road seeds of {needed:.1} m each at dx = {} m are {samples:.3e} road \
+                 samples ({:.1} GB), more than the limit of {} ({} GB): give fewer road seeds \
+                 per run (split them over several runs) or a shorter --duration",
+                number(dx),
+                samples * 8e-9,
+                number(MAX_BATCH_ROAD_SAMPLES as f64),
+                number(MAX_BATCH_ROAD_SAMPLES as f64 * 8e-9)
+            )));
+        }
+        let mut road_of_key = std::collections::HashMap::<u64, usize>::new();
         let mut roads = Vec::new();
         let mut scenario_road = Vec::with_capacity(scenarios.len());
         for s in &scenarios {
-            // Deterministic roads are the same for every seed: build them once.
-            let key = if road.is_random() { s.road_seed } else { 0 };
-            let idx = match seeds.iter().position(|&k| k == key) {
-                Some(i) => i,
+            let key = key(s);
+            let idx = match road_of_key.get(&key) {
+                Some(&i) => i,
                 None => {
                     let profile = RoadProfile::generate(road, key, needed, dx)?;
                     if profile.length() < needed {
@@ -119,7 +137,7 @@ impl Batch {
                             max_speed * 3.6
                         )));
                     }
-                    seeds.push(key);
+                    road_of_key.insert(key, roads.len());
                     roads.push(profile);
                     roads.len() - 1
                 }
@@ -279,6 +297,10 @@ pub const MAX_STEPS_PER_RUN: usize = 100_000_000;
 /// The most runs (designs × scenarios) one batch may hold: each keeps a metrics row and its
 /// share of the backend's buffers (about 200 bytes).
 pub const MAX_BATCH_RUNS: usize = 50_000_000;
+
+/// Most road heights a batch holds over all its random road seeds: 2.5e8, 2 GB (10 s at
+/// 80 km/h on the 5 mm grid is 44 445 heights a seed, so about 5 600 seeds).
+pub const MAX_BATCH_ROAD_SAMPLES: usize = 250_000_000;
 
 /// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
 fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {

@@ -7,7 +7,9 @@ pub mod cpu;
 pub mod gpu;
 mod reference;
 
-pub use batch::{validate_design, Batch, MAX_BATCH_RUNS, MAX_STEPS_PER_RUN};
+pub use batch::{
+    validate_design, Batch, MAX_BATCH_ROAD_SAMPLES, MAX_BATCH_RUNS, MAX_STEPS_PER_RUN,
+};
 pub use reference::{simulate_reference, SeriesRow};
 
 use crate::error::Result;
