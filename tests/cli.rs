@@ -119,6 +119,20 @@ fn unknown_parameter_column_lists_valid_names() {
 }
 
 #[test]
+fn a_semicolon_or_tab_separated_file_is_named_as_such() {
+    evaluate_fails(
+        "k_s;c_s\n23500;700\n",
+        &[],
+        &[
+            "no column is a parameter",
+            "`k_s;c_s`",
+            "semicolon-separated",
+        ],
+    );
+    evaluate_fails("k_s\tc_s\n23500\t700\n", &[], &["tab-separated"]);
+}
+
+#[test]
 fn out_of_range_value_names_bound() {
     evaluate_fails(
         "m_c\n-1\n",

@@ -135,8 +135,21 @@ impl DesignTable {
             }
         }
         if param_cols.is_empty() {
+            // A spreadsheet's export with another separator reads as one column `k_s;c_s`.
+            let separator = match &header[..] {
+                [only] => [';', '\t'].into_iter().find(|&c| only.contains(c)),
+                _ => None,
+            };
+            let hint = separator.map_or(String::new(), |c| {
+                format!(
+                    " (the header is one column, `{}`: the file looks {}-separated, and ridepop \
+                     reads comma-separated CSV)",
+                    header[0].escape_debug(),
+                    if c == ';' { "semicolon" } else { "tab" }
+                )
+            });
             return Err(file_err(format!(
-                "no column is a parameter, so every row would be the same design: name columns after parameters ({})",
+                "no column is a parameter, so every row would be the same design: name columns after parameters ({}){hint}",
                 PARAM_NAMES.join(", ")
             )));
         }
