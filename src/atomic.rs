@@ -13,6 +13,7 @@
 //! runs on its output paths before any work.
 
 use crate::error::{Error, Result};
+use crate::fingerprint::Fingerprint;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -26,6 +27,8 @@ pub struct AtomicFile {
     /// written in place ([`Destination::InPlace`]).
     tmp: Option<(PathBuf, PathBuf)>,
     file: Option<BufWriter<File>>,
+    /// The fingerprint of every byte written, when asked for ([`AtomicFile::fingerprinted`]).
+    written: Option<Fingerprint>,
 }
 
 /// Where an output path's bytes go.
@@ -121,7 +124,20 @@ impl AtomicFile {
             path: path.into(),
             tmp,
             file: Some(BufWriter::new(file)),
+            written: None,
         })
+    }
+
+    /// Keeps a fingerprint of every byte written from now on ([`AtomicFile::fingerprint`]),
+    /// as a shard part's manifest records it.
+    pub fn fingerprinted(mut self) -> Self {
+        self.written = Some(Fingerprint::new());
+        self
+    }
+
+    /// The fingerprint of the bytes written so far, if [`AtomicFile::fingerprinted`].
+    pub fn fingerprint(&self) -> Option<String> {
+        self.written.as_ref().map(Fingerprint::hex)
     }
 
     /// The path being written (for writers that take a path, like plotters): the temporary
@@ -155,7 +171,11 @@ impl AtomicFile {
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.file.as_mut().expect("not committed yet").write(buf)
+        let n = self.file.as_mut().expect("not committed yet").write(buf)?;
+        if let Some(h) = &mut self.written {
+            h.bytes(&buf[..n]);
+        }
+        Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.file.as_mut().expect("not committed yet").flush()
@@ -181,10 +201,15 @@ pub struct CsvOut {
 
 impl CsvOut {
     pub fn create(path: &Path) -> Result<Self> {
-        Ok(Self {
-            w: csv::Writer::from_writer(AtomicFile::create(path)?),
-            path: path.into(),
-        })
+        Ok(Self::over(AtomicFile::create(path)?))
+    }
+
+    /// A CSV writer over `file` (one made [`AtomicFile::fingerprinted`], say).
+    pub fn over(file: AtomicFile) -> Self {
+        Self {
+            path: file.path.clone(),
+            w: csv::Writer::from_writer(file),
+        }
     }
 
     pub fn record<I, T>(&mut self, record: I) -> Result<()>
@@ -196,6 +221,15 @@ impl CsvOut {
             path: self.path.clone(),
             message: format!("cannot write it: {e}"),
         })
+    }
+
+    /// The fingerprint of the records written so far, if the file is
+    /// [`AtomicFile::fingerprinted`].
+    pub fn fingerprint(&mut self) -> Result<Option<String>> {
+        self.w
+            .flush()
+            .map_err(|e| file_error(&self.path, "write it", e))?;
+        Ok(self.w.get_ref().fingerprint())
     }
 
     /// Puts the file in place.

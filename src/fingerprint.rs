@@ -54,6 +54,34 @@ impl Fingerprint {
     }
 }
 
+/// A reader that fingerprints every byte read through it.
+pub struct FingerprintedReader<R> {
+    inner: R,
+    read: Fingerprint,
+}
+
+impl<R> FingerprintedReader<R> {
+    pub fn new(inner: R) -> Self {
+        Self {
+            inner,
+            read: Fingerprint::new(),
+        }
+    }
+
+    /// The fingerprint of the bytes read so far, as 16 hex digits.
+    pub fn fingerprint(&self) -> String {
+        self.read.hex()
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for FingerprintedReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read.bytes(&buf[..n]);
+        Ok(n)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +102,8 @@ mod tests {
         let mut split = Fingerprint::new();
         split.bytes(b"ab").bytes(b"c");
         assert_eq!(split.hex(), Fingerprint::new().bytes(b"abc").hex());
+        let mut reader = FingerprintedReader::new(&b"abc"[..]);
+        std::io::copy(&mut reader, &mut std::io::sink()).unwrap();
+        assert_eq!(reader.fingerprint(), split.hex());
     }
 }

@@ -324,11 +324,12 @@ pub fn check_outputs(
 
 /// Writes the manifest beside shard part `path` of `command`: a hash of the designs
 /// (`designs`: the file's bytes, or the `--set`s), the resolved config, the backend and any
-/// `--precision`, with the shard's place in the whole output and the hash of the part as
-/// written (so `path` must be committed first).
+/// `--precision`, with the shard's place in the whole output and `part`, the fingerprint of
+/// the part's bytes as written.
 #[allow(clippy::too_many_arguments)]
 pub fn write_part_manifest(
     path: &std::path::Path,
+    part: String,
     command: &str,
     shard: crate::output::shard::Shard,
     rows: &std::ops::Range<usize>,
@@ -337,7 +338,7 @@ pub fn write_part_manifest(
     cfg: &Config,
     backend: Backend,
 ) -> Result<()> {
-    use crate::output::shard::{file_hash, inputs_hash, write_manifest, Manifest};
+    use crate::output::shard::{inputs_hash, write_manifest, Manifest};
     let config = serde_json::to_vec(cfg).expect("a config serialises");
     // The CPU backend's precision changes the rows: parts of an f32 and an f64 run are foreign.
     let backend = match super::precision() {
@@ -355,7 +356,7 @@ pub fn write_part_manifest(
             first_row: rows.start,
             end_row: rows.end,
             total_rows,
-            part: Some(file_hash(path)?),
+            part: Some(part),
         },
     )?;
     Ok(())

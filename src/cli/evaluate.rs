@@ -82,6 +82,9 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     match &args.out {
         Some(path) => {
             let mut f = AtomicFile::create(path)?;
+            if shard.is_some() {
+                f = f.fingerprinted();
+            }
             table::write_metrics_rows(
                 &mut f,
                 &table,
@@ -91,12 +94,14 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
                 rows_wanted.clone(),
             )
             .with_context(|| format!("cannot write {}", path.display()))?;
+            let part = f.fingerprint();
             f.commit()?;
-            if let Some(s) = shard {
+            if let (Some(s), Some(part)) = (shard, part) {
                 let designs_bytes = std::fs::read(&args.designs)
                     .with_context(|| format!("cannot read {}", args.designs.display()))?;
                 write_part_manifest(
                     path,
+                    part,
                     "evaluate",
                     s,
                     &rows_wanted,

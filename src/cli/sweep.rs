@@ -5,7 +5,7 @@ use super::args::{
 };
 use super::emit;
 use super::progress::spinner;
-use crate::atomic::CsvOut;
+use crate::atomic::{AtomicFile, CsvOut};
 use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
 use crate::model::Params;
 use crate::output::plot::{self, SweepFigure, SweepSeries};
@@ -150,7 +150,11 @@ pub fn run(args: SweepArgs) -> Result<()> {
         evaluator.describe()
     );
     if let Some(path) = &args.out {
-        let mut w = CsvOut::create(path)?;
+        let mut file = AtomicFile::create(path)?;
+        if shard.is_some() {
+            file = file.fingerprinted();
+        }
+        let mut w = CsvOut::over(file);
         let mut header = table.header.clone();
         header.extend(sweep_header());
         w.record(&header)?;
@@ -161,14 +165,16 @@ pub fn run(args: SweepArgs) -> Result<()> {
             }
             w.record(&rec)?;
         }
+        let part = w.fingerprint()?;
         w.commit()?;
-        if let Some(s) = shard {
+        if let (Some(s), Some(part)) = (shard, part) {
             let designs_bytes = match &args.designs {
                 Some(p) => std::fs::read(p)?,
                 None => args.set.join(" ").into_bytes(),
             };
             write_part_manifest(
                 path,
+                part,
                 "sweep",
                 s,
                 &wanted,

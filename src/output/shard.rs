@@ -11,7 +11,7 @@
 
 use crate::atomic::write_file;
 use crate::error::{Error, Result};
-use crate::fingerprint::Fingerprint;
+use crate::fingerprint::{Fingerprint, FingerprintedReader};
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, Write};
 use std::ops::Range;
@@ -73,7 +73,7 @@ pub struct Manifest {
     pub first_row: usize,
     pub end_row: usize,
     pub total_rows: usize,
-    /// FNV-1a 64 of the part file's bytes, as hex ([`file_hash`]). Absent in the manifests
+    /// FNV-1a 64 of the part file's bytes, as hex ([`Fingerprint`]). Absent in the manifests
     /// of builds before it was recorded; such parts are merged without the check.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub part: Option<String>,
@@ -86,26 +86,6 @@ pub fn inputs_hash(parts: &[&[u8]]) -> String {
         h.piece(p);
     }
     h.hex()
-}
-
-/// The FNV-1a hash of the bytes of the file at `path`, as 16 hex digits.
-pub fn file_hash(path: &Path) -> Result<String> {
-    let read_err = |e: std::io::Error| Error::File {
-        path: path.into(),
-        message: format!("cannot read it back to record its hash: {e}"),
-    };
-    let mut file = std::fs::File::open(path).map_err(read_err)?;
-    let (mut h, mut buf) = (Fingerprint::new(), vec![0u8; 1 << 20]);
-    loop {
-        match std::io::Read::read(&mut file, &mut buf) {
-            Ok(0) => return Ok(h.hex()),
-            Ok(n) => {
-                h.bytes(&buf[..n]);
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(read_err(e)),
-        }
-    }
 }
 
 /// Where a part's manifest lives: beside it, `PART.manifest.json`.
@@ -252,17 +232,12 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
             path: part.clone(),
             message: format!("cannot read it: {e}"),
         };
-        let reader = std::io::BufReader::with_capacity(
+        // The part's bytes are fingerprinted as they are read.
+        let mut reader = std::io::BufReader::with_capacity(
             1 << 20,
-            std::fs::File::open(part).map_err(read_err)?,
+            FingerprintedReader::new(std::fs::File::open(part).map_err(read_err)?),
         );
-        // The part's bytes, hashed as they are read (every line ends in \n as written).
-        let mut bytes = Fingerprint::new();
-        let mut lines = reader.split(b'\n').inspect(|line| {
-            if let Ok(line) = line {
-                bytes.bytes(line).bytes(b"\n");
-            }
-        });
+        let mut lines = (&mut reader).split(b'\n');
         let head = lines
             .next()
             .transpose()
@@ -284,7 +259,7 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
             Some(_) => {}
         }
         let mut rows = 0usize;
-        for line in lines.by_ref() {
+        for line in lines {
             let line = line.map_err(read_err)?;
             if line.is_empty() {
                 continue;
@@ -305,9 +280,8 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
                 ),
             });
         }
-        drop(lines);
         if let Some(recorded) = &m.part {
-            if *recorded != bytes.hex() {
+            if *recorded != reader.get_ref().fingerprint() {
                 return Err(Error::File {
                     path: part.clone(),
                     message: format!(
