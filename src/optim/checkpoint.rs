@@ -168,20 +168,38 @@ pub fn expect_evals(
     )
 }
 
-/// Refuses a checkpoint saved on another definition of the problem (for the suspension
-/// problem: other scenarios, roads, run settings, bounds, variables, objectives or base
-/// design), whose population would be mixed with evaluations of this one. A checkpoint from
-/// before definitions were recorded carries none and is not checked.
-pub fn expect_definition(path: &Path, saved: &str, now: &str) -> Result<()> {
-    if saved.is_empty() || saved == now {
+/// What identifies a run besides its optimiser: the problem's name and
+/// [`super::Problem::definition`], the population size and the seed.
+pub struct Run<'a> {
+    pub problem: &'a str,
+    pub definition: &'a str,
+    pub pop: usize,
+    pub seed: u64,
+}
+
+/// Refuses a checkpoint of another run of `algorithm` (which [`load`] has already checked):
+/// another problem, population or seed, or another definition of the problem (for the
+/// suspension problem: other scenarios, roads, run settings, bounds, variables, objectives
+/// or base design), whose population would be mixed with evaluations of this one. A
+/// checkpoint from before definitions were recorded carries none, and its definition is not
+/// checked.
+pub fn expect_same_run(path: &Path, algorithm: &str, want: Run<'_>, saved: Run<'_>) -> Result<()> {
+    if (want.problem, want.pop, want.seed) != (saved.problem, saved.pop, saved.seed) {
+        return Err(Error::Invalid(format!(
+            "the checkpoint is for {algorithm} on {} (pop {}, seed {}), not {algorithm} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
+            saved.problem, saved.pop, saved.seed, want.problem, want.pop, want.seed
+        )));
+    }
+    if saved.definition.is_empty() || saved.definition == want.definition {
         return Ok(());
     }
     Err(Error::File {
         path: path.into(),
         message: format!(
-            "the checkpoint was saved on another definition of the problem (fingerprint {saved}, \
-             this run's {now}): its config, scenarios, roads, run settings or bounds differ; \
-             resume with the settings it was saved with"
+            "the checkpoint was saved on another definition of the problem (fingerprint {}, \
+             this run's {}): its config, scenarios, roads, run settings or bounds differ; \
+             resume with the settings it was saved with",
+            saved.definition, want.definition
         ),
     })
 }

@@ -175,21 +175,6 @@ pub(crate) fn check_size(what: &str, n: usize) -> Result<()> {
     Ok(())
 }
 
-/// Checks that a checkpoint belongs to this run.
-pub(crate) fn check_resume(
-    kind: &str,
-    want: (&str, &str, usize, u64),
-    got: (&str, &str, usize, u64),
-) -> Result<()> {
-    if want != got {
-        return Err(crate::error::Error::Invalid(format!(
-            "the checkpoint is for {} on {} (pop {}, seed {}), not {kind} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
-            got.0, got.1, got.2, got.3, want.1, want.2, want.3
-        )));
-    }
-    Ok(())
-}
-
 /// Per-generation statistics for progress bars and `--history`.
 #[derive(Clone, Debug)]
 pub struct GenerationStats {

@@ -18,9 +18,7 @@ use super::checkpoint::{self, EvaluationBits, RngState};
 use super::distinct::DistinctVectors;
 use super::pareto::{constrained_dominates, crowding_distance};
 use super::sorting::objective_fronts;
-use super::{
-    check_resume, ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem,
-};
+use super::{ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -233,12 +231,22 @@ pub fn run(
         match &control.resume {
             Some(path) => {
                 let snap: Snapshot = checkpoint::load(path, "mopso-cd")?;
-                check_resume(
+                checkpoint::expect_same_run(
+                    path,
                     "mopso-cd",
-                    ("mopso-cd", &name, s.pop, s.seed),
-                    (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                    checkpoint::Run {
+                        problem: &name,
+                        definition: &definition,
+                        pop: s.pop,
+                        seed: s.seed,
+                    },
+                    checkpoint::Run {
+                        problem: &snap.problem,
+                        definition: &snap.definition,
+                        pop: snap.pop,
+                        seed: snap.seed,
+                    },
                 )?;
-                checkpoint::expect_definition(path, &snap.definition, &definition)?;
                 let m = problem.objective_count();
                 for (field, rows) in [("x", &snap.x), ("v", &snap.v), ("pbest_x", &snap.pbest_x)] {
                     checkpoint::expect_matrix(path, field, rows, s.pop, n)?;

@@ -8,7 +8,7 @@ use super::checkpoint::{self, EvaluationBits, RngState};
 use super::distinct::DistinctVectors;
 use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
-use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
+use super::{Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -122,12 +122,22 @@ pub fn run(
         match &control.resume {
             Some(path) => {
                 let snap: Snapshot = checkpoint::load(path, "nsga2")?;
-                check_resume(
+                checkpoint::expect_same_run(
+                    path,
                     "nsga2",
-                    ("nsga2", &problem.name(), s.pop, s.seed),
-                    (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                    checkpoint::Run {
+                        problem: &problem.name(),
+                        definition: &definition,
+                        pop: s.pop,
+                        seed: s.seed,
+                    },
+                    checkpoint::Run {
+                        problem: &snap.problem,
+                        definition: &snap.definition,
+                        pop: snap.pop,
+                        seed: snap.seed,
+                    },
                 )?;
-                checkpoint::expect_definition(path, &snap.definition, &definition)?;
                 let m = problem.objective_count();
                 checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
                 checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;

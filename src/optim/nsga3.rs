@@ -30,7 +30,7 @@ use super::directions::{default_partitions, Partitions};
 use super::nsga2::{polynomial_mutation, sbx, Offspring};
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
-use super::{check_resume, Control, Evaluation, Front, GenerationStats, Problem};
+use super::{Control, Evaluation, Front, GenerationStats, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -342,12 +342,22 @@ pub fn run(
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
             let snap: Snapshot = checkpoint::load(path, "nsga3")?;
-            check_resume(
+            checkpoint::expect_same_run(
+                path,
                 "nsga3",
-                ("nsga3", &name, s.pop, s.seed),
-                (&snap.algorithm, &snap.problem, snap.pop, snap.seed),
+                checkpoint::Run {
+                    problem: &name,
+                    definition: &definition,
+                    pop: s.pop,
+                    seed: s.seed,
+                },
+                checkpoint::Run {
+                    problem: &snap.problem,
+                    definition: &snap.definition,
+                    pop: snap.pop,
+                    seed: snap.seed,
+                },
             )?;
-            checkpoint::expect_definition(path, &snap.definition, &definition)?;
             checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
             checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
             for (field, v) in [("ideal", &snap.ideal), ("worst", &snap.worst)] {
