@@ -102,47 +102,44 @@ impl Batch {
 
         let max_speed = scenarios.iter().map(|s| s.speed_kmh).fold(0.0, f64::max) / 3.6;
         let needed = max_speed * steps as f64 * dt;
-        // Deterministic roads are the same for every seed: built once.
-        let key = |s: &Scenario| if road.is_random() { s.road_seed } else { 0 };
-        let distinct = scenarios
+        // Each distinct road seed's profile, built once (deterministic roads are the same for
+        // every seed: one profile).
+        let mut road_of_key = std::collections::HashMap::<u64, usize>::new();
+        let mut keys = Vec::new();
+        let scenario_road: Vec<usize> = scenarios
             .iter()
-            .map(key)
-            .collect::<std::collections::HashSet<u64>>()
-            .len();
-        let samples = distinct as f64 * (needed / dx + 2.0);
+            .map(|s| {
+                let key = if road.is_random() { s.road_seed } else { 0 };
+                *road_of_key.entry(key).or_insert_with(|| {
+                    keys.push(key);
+                    keys.len() - 1
+                })
+            })
+            .collect();
+        let samples = keys.len() as f64 * (needed / dx + 2.0);
         if road.is_random() && samples > MAX_BATCH_ROAD_SAMPLES as f64 {
             return Err(Error::Road(format!(
-                "{distinct} road seeds of {needed:.1} m each at dx = {} m are {samples:.3e} road \
+                "{} road seeds of {needed:.1} m each at dx = {} m are {samples:.3e} road \
                  samples ({:.1} GB), more than the limit of {} ({} GB): give fewer road seeds \
                  per run (split them over several runs) or a shorter --duration",
+                keys.len(),
                 number(dx),
                 samples * 8e-9,
                 number(MAX_BATCH_ROAD_SAMPLES as f64),
                 number(MAX_BATCH_ROAD_SAMPLES as f64 * 8e-9)
             )));
         }
-        let mut road_of_key = std::collections::HashMap::<u64, usize>::new();
-        let mut roads = Vec::new();
-        let mut scenario_road = Vec::with_capacity(scenarios.len());
-        for s in &scenarios {
-            let key = key(s);
-            let idx = match road_of_key.get(&key) {
-                Some(&i) => i,
-                None => {
-                    let profile = RoadProfile::generate(road, key, needed, dx)?;
-                    if profile.length() < needed {
-                        return Err(Error::Road(format!(
-                            "the road is {:.3} m long but a run of {duration} s at {:.1} km/h drives {needed:.3} m: use a longer road file or a shorter --duration",
-                            profile.length(),
-                            max_speed * 3.6
-                        )));
-                    }
-                    road_of_key.insert(key, roads.len());
-                    roads.push(profile);
-                    roads.len() - 1
-                }
-            };
-            scenario_road.push(idx);
+        let mut roads = Vec::with_capacity(keys.len());
+        for key in keys {
+            let profile = RoadProfile::generate(road, key, needed, dx)?;
+            if profile.length() < needed {
+                return Err(Error::Road(format!(
+                    "the road is {:.3} m long but a run of {duration} s at {:.1} km/h drives {needed:.3} m: use a longer road file or a shorter --duration",
+                    profile.length(),
+                    max_speed * 3.6
+                )));
+            }
+            roads.push(profile);
         }
         let dx_used = roads[0].dx;
         if roads.iter().any(|r| r.dx != dx_used) {
