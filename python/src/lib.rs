@@ -73,6 +73,14 @@ fn backend(name: &str) -> PyResult<Backend> {
     }
 }
 
+/// The config file at `path`, or without one the paper's defaults (`configs/paper.toml`).
+fn config_file(path: Option<&std::path::Path>) -> PyResult<Config> {
+    match path {
+        Some(p) => Config::load(p).map_err(py_err),
+        None => Ok(Config::default()),
+    }
+}
+
 /// The config of a call: the file (or the paper's defaults, `configs/paper.toml`), then the
 /// keyword arguments that were given (`None`: not given, the config's value stands).
 #[allow(clippy::too_many_arguments)]
@@ -87,10 +95,7 @@ fn config(
     speeds: Option<Vec<f64>>,
     seeds: Option<Vec<u64>>,
 ) -> PyResult<Config> {
-    let mut cfg = match &config {
-        Some(p) => Config::load(p).map_err(py_err)?,
-        None => Config::default(),
-    };
+    let mut cfg = config_file(config.as_deref())?;
     if let Some(road) = road {
         cfg.road.kind = road_kind(road)?;
     }
@@ -342,10 +347,7 @@ fn road_profile<'py>(
 #[pyfunction]
 #[pyo3(signature = (config=None))]
 fn paper_problem(py: Python<'_>, config: Option<PathBuf>) -> PyResult<Bound<'_, PyDict>> {
-    let cfg = match &config {
-        Some(p) => Config::load(p).map_err(py_err)?,
-        None => Config::default(),
-    };
+    let cfg = config_file(config.as_deref())?;
     let spec = cfg.suspension_spec().map_err(py_err)?;
     let d = PyDict::new(py);
     let vars: Vec<&str> = spec.variables.iter().map(|&i| PARAM_NAMES[i]).collect();
