@@ -1032,7 +1032,7 @@ fn shards_merge_into_the_single_process_output() {
         c.arg("--out").arg(&merged);
         c.assert()
     };
-    // A part must be a file (its hash is read back for the manifest): not a device or pipe.
+    // A part must be a file with its manifest beside it: not a device or pipe.
     let mut to_device = ridepop();
     to_device
         .args(["evaluate", "--designs"])
