@@ -177,13 +177,13 @@ pub struct Run<'a> {
     pub seed: u64,
 }
 
-/// Refuses a checkpoint of another run of `algorithm` (which [`load`] has already checked):
+/// Refuses a checkpoint of another run of `algorithm` (which [`load`] checks first):
 /// another problem, population or seed, or another definition of the problem (for the
 /// suspension problem: other scenarios, roads, run settings, bounds, variables, objectives
 /// or base design), whose population would be mixed with evaluations of this one. A
 /// checkpoint from before definitions were recorded carries none, and its definition is not
 /// checked.
-pub fn expect_same_run(path: &Path, algorithm: &str, want: Run<'_>, saved: Run<'_>) -> Result<()> {
+fn expect_same_run(path: &Path, algorithm: &str, want: Run<'_>, saved: Run<'_>) -> Result<()> {
     if (want.problem, want.pop, want.seed) != (saved.problem, saved.pop, saved.seed) {
         return Err(Error::Invalid(format!(
             "the checkpoint is for {algorithm} on {} (pop {}, seed {}), not {algorithm} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
@@ -209,13 +209,17 @@ pub fn expect_same_run(path: &Path, algorithm: &str, want: Run<'_>, saved: Run<'
 struct Header {
     algorithm: String,
     problem: String,
+    /// Empty in checkpoints from before definitions were recorded.
+    #[serde(default)]
+    definition: String,
     pop: usize,
     seed: u64,
 }
 
-/// Reads the checkpoint of an `algorithm` run. Another optimiser's checkpoint is refused by
-/// name (its fields differ, and serde's complaint about a missing one would not say why).
-pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str) -> Result<T> {
+/// Reads the checkpoint of `run`, a run of `algorithm`. Another optimiser's checkpoint is
+/// refused by name (its fields differ, and serde's complaint about a missing one would not
+/// say why), and so is another run's ([`expect_same_run`]).
+pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: Run<'_>) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::File {
         path: path.into(),
         message: format!("cannot read checkpoint: {e}"),
@@ -232,6 +236,13 @@ pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str) -> Result<T> {
                 h.algorithm, h.problem, h.pop, h.seed, h.algorithm
             )));
         }
+        let saved = Run {
+            problem: &h.problem,
+            definition: &h.definition,
+            pop: h.pop,
+            seed: h.seed,
+        };
+        expect_same_run(path, algorithm, run, saved)?;
     }
     serde_json::from_str(&text)
         .map_err(|e| refuse(format!("not a ridepop {algorithm} checkpoint: {e}")))

@@ -230,8 +230,7 @@ pub fn run(
     let (mut rng, mut t, mut used, mut x, mut v, mut pbest_x, mut pbest, mut archive, mut best) =
         match &control.resume {
             Some(path) => {
-                let snap: Snapshot = checkpoint::load(path, "mopso-cd")?;
-                checkpoint::expect_same_run(
+                let snap: Snapshot = checkpoint::load(
                     path,
                     "mopso-cd",
                     checkpoint::Run {
@@ -239,12 +238,6 @@ pub fn run(
                         definition: &definition,
                         pop: s.pop,
                         seed: s.seed,
-                    },
-                    checkpoint::Run {
-                        problem: &snap.problem,
-                        definition: &snap.definition,
-                        pop: snap.pop,
-                        seed: snap.seed,
                     },
                 )?;
                 let m = problem.objective_count();

@@ -121,8 +121,7 @@ pub fn run(
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
         match &control.resume {
             Some(path) => {
-                let snap: Snapshot = checkpoint::load(path, "nsga2")?;
-                checkpoint::expect_same_run(
+                let snap: Snapshot = checkpoint::load(
                     path,
                     "nsga2",
                     checkpoint::Run {
@@ -130,12 +129,6 @@ pub fn run(
                         definition: &definition,
                         pop: s.pop,
                         seed: s.seed,
-                    },
-                    checkpoint::Run {
-                        problem: &snap.problem,
-                        definition: &snap.definition,
-                        pop: snap.pop,
-                        seed: snap.seed,
                     },
                 )?;
                 let m = problem.objective_count();

@@ -341,8 +341,7 @@ pub fn run(
     let mut best = Vec::new();
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
-            let snap: Snapshot = checkpoint::load(path, "nsga3")?;
-            checkpoint::expect_same_run(
+            let snap: Snapshot = checkpoint::load(
                 path,
                 "nsga3",
                 checkpoint::Run {
@@ -350,12 +349,6 @@ pub fn run(
                     definition: &definition,
                     pop: s.pop,
                     seed: s.seed,
-                },
-                checkpoint::Run {
-                    problem: &snap.problem,
-                    definition: &snap.definition,
-                    pop: snap.pop,
-                    seed: snap.seed,
                 },
             )?;
             checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
