@@ -183,7 +183,7 @@ pub struct Run<'a> {
 /// or base design), whose population would be mixed with evaluations of this one. A
 /// checkpoint from before definitions were recorded carries none, and its definition is not
 /// checked.
-fn expect_same_run(path: &Path, algorithm: &str, want: Run<'_>, saved: Run<'_>) -> Result<()> {
+fn expect_same_run(path: &Path, algorithm: &str, want: &Run<'_>, saved: Run<'_>) -> Result<()> {
     if (want.problem, want.pop, want.seed) != (saved.problem, saved.pop, saved.seed) {
         return Err(Error::Invalid(format!(
             "the checkpoint is for {algorithm} on {} (pop {}, seed {}), not {algorithm} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
@@ -204,9 +204,10 @@ fn expect_same_run(path: &Path, algorithm: &str, want: Run<'_>, saved: Run<'_>) 
     })
 }
 
-/// What every optimiser's checkpoint begins with.
-#[derive(Deserialize)]
-struct Header {
+/// What every optimiser's checkpoint begins with (each snapshot holds it flattened): the
+/// optimiser and the [`Run`].
+#[derive(Serialize, Deserialize)]
+pub struct Header {
     algorithm: String,
     problem: String,
     /// Empty in checkpoints from before definitions were recorded.
@@ -216,10 +217,23 @@ struct Header {
     seed: u64,
 }
 
+impl Header {
+    /// The header of a checkpoint of `run`, a run of `algorithm`.
+    pub fn new(algorithm: &str, run: &Run<'_>) -> Self {
+        Self {
+            algorithm: algorithm.into(),
+            problem: run.problem.into(),
+            definition: run.definition.into(),
+            pop: run.pop,
+            seed: run.seed,
+        }
+    }
+}
+
 /// Reads the checkpoint of `run`, a run of `algorithm`. Another optimiser's checkpoint is
 /// refused by name (its fields differ, and serde's complaint about a missing one would not
 /// say why), and so is another run's ([`expect_same_run`]).
-pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: Run<'_>) -> Result<T> {
+pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run<'_>) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::File {
         path: path.into(),
         message: format!("cannot read checkpoint: {e}"),

@@ -185,13 +185,8 @@ fn mutate(x: &mut [f64], lo: &[f64], hi: &[f64], strength: f64, rng: &mut ChaCha
 /// The whole state of a swarm between iterations (what a checkpoint holds).
 #[derive(Serialize, Deserialize)]
 struct Snapshot {
-    algorithm: String,
-    problem: String,
-    /// [`Problem::definition`] when saved (empty in checkpoints from before it was kept).
-    #[serde(default)]
-    definition: String,
-    pop: usize,
-    seed: u64,
+    #[serde(flatten)]
+    header: checkpoint::Header,
     generation: usize,
     used: usize,
     x: Vec<Vec<u64>>,
@@ -219,8 +214,13 @@ pub fn run(
     let (lo, hi) = problem.bounds();
     let n = lo.len();
     let reference = control.hypervolume_reference(problem);
-    let name = problem.name();
-    let definition = problem.definition();
+    let (name, definition) = (problem.name(), problem.definition());
+    let run = checkpoint::Run {
+        problem: &name,
+        definition: &definition,
+        pop: s.pop,
+        seed: s.seed,
+    };
     let archive_stats = |archive: &Archive, t: usize, used: usize, best: &mut Vec<f64>| {
         let all: Vec<usize> = (0..archive.raw.len())
             .filter(|&i| archive.raw[i].is_feasible())
@@ -230,16 +230,7 @@ pub fn run(
     let (mut rng, mut t, mut used, mut x, mut v, mut pbest_x, mut pbest, mut archive, mut best) =
         match &control.resume {
             Some(path) => {
-                let snap: Snapshot = checkpoint::load(
-                    path,
-                    "mopso-cd",
-                    checkpoint::Run {
-                        problem: &name,
-                        definition: &definition,
-                        pop: s.pop,
-                        seed: s.seed,
-                    },
-                )?;
+                let snap: Snapshot = checkpoint::load(path, "mopso-cd", &run)?;
                 let m = problem.objective_count();
                 for (field, rows) in [("x", &snap.x), ("v", &snap.v), ("pbest_x", &snap.pbest_x)] {
                     checkpoint::expect_matrix(path, field, rows, s.pop, n)?;
@@ -355,11 +346,7 @@ pub fn run(
         let last = t == s.generations || control.should_stop(used, started);
         if let (true, Some(path)) = (control.checkpoint_due(t, last), &control.checkpoint) {
             let snap = Snapshot {
-                algorithm: "mopso-cd".into(),
-                problem: name.clone(),
-                definition: definition.clone(),
-                pop: s.pop,
-                seed: s.seed,
+                header: checkpoint::Header::new("mopso-cd", &run),
                 generation: t,
                 used,
                 x: checkpoint::matrix_bits(&x),

@@ -60,13 +60,8 @@ impl Default for Nsga2Settings {
 /// The whole state of a run between generations (what a checkpoint holds).
 #[derive(Serialize, Deserialize)]
 struct Snapshot {
-    algorithm: String,
-    problem: String,
-    /// [`Problem::definition`] when saved (empty in checkpoints from before it was kept).
-    #[serde(default)]
-    definition: String,
-    pop: usize,
-    seed: u64,
+    #[serde(flatten)]
+    header: checkpoint::Header,
     encoding: String,
     generation: usize,
     used: usize,
@@ -116,21 +111,18 @@ pub fn run(
     };
     let total_bits: usize = bits.iter().sum();
     let mut best = Vec::new();
-    let definition = problem.definition();
+    let (name, definition) = (problem.name(), problem.definition());
+    let run = checkpoint::Run {
+        problem: &name,
+        definition: &definition,
+        pop: s.pop,
+        seed: s.seed,
+    };
     // Genotypes: real vectors, or bit strings decoded to real vectors.
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
         match &control.resume {
             Some(path) => {
-                let snap: Snapshot = checkpoint::load(
-                    path,
-                    "nsga2",
-                    checkpoint::Run {
-                        problem: &problem.name(),
-                        definition: &definition,
-                        pop: s.pop,
-                        seed: s.seed,
-                    },
-                )?;
+                let snap: Snapshot = checkpoint::load(path, "nsga2", &run)?;
                 let m = problem.objective_count();
                 checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
                 checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
@@ -196,7 +188,6 @@ pub fn run(
                 (rng, 0, used, xs, chroms, evals, rank, crowd)
             }
         };
-    let name = problem.name();
     let save = |generation: usize,
                 used: usize,
                 xs: &[Vec<f64>],
@@ -210,11 +201,7 @@ pub fn run(
             return Ok(());
         };
         let snap = Snapshot {
-            algorithm: "nsga2".into(),
-            problem: name.clone(),
-            definition: definition.clone(),
-            pop: s.pop,
-            seed: s.seed,
+            header: checkpoint::Header::new("nsga2", &run),
             encoding: encoding_name.clone(),
             generation,
             used,

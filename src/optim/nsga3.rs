@@ -289,13 +289,8 @@ fn niching(
 /// The whole state of a run between generations (what a checkpoint holds).
 #[derive(Serialize, Deserialize)]
 struct Snapshot {
-    algorithm: String,
-    problem: String,
-    /// [`Problem::definition`] when saved (empty in checkpoints from before it was kept).
-    #[serde(default)]
-    definition: String,
-    pop: usize,
-    seed: u64,
+    #[serde(flatten)]
+    header: checkpoint::Header,
     partitions: Partitions,
     generation: usize,
     used: usize,
@@ -336,21 +331,17 @@ pub fn run(
     let partitions = partitions_for(m, s.pop, s.partitions);
     let lines = ReferenceLines::new(m, partitions)?;
     let reference = control.hypervolume_reference(problem);
-    let name = problem.name();
-    let definition = problem.definition();
+    let (name, definition) = (problem.name(), problem.definition());
+    let run = checkpoint::Run {
+        problem: &name,
+        definition: &definition,
+        pop: s.pop,
+        seed: s.seed,
+    };
     let mut best = Vec::new();
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
-            let snap: Snapshot = checkpoint::load(
-                path,
-                "nsga3",
-                checkpoint::Run {
-                    problem: &name,
-                    definition: &definition,
-                    pop: s.pop,
-                    seed: s.seed,
-                },
-            )?;
+            let snap: Snapshot = checkpoint::load(path, "nsga3", &run)?;
             checkpoint::expect_matrix(path, "xs", &snap.xs, s.pop, n)?;
             checkpoint::expect_evals(path, "evals", &snap.evals, s.pop, m)?;
             for (field, v) in [("ideal", &snap.ideal), ("worst", &snap.worst)] {
@@ -505,11 +496,7 @@ pub fn run(
             &control.checkpoint,
         ) {
             let snap = Snapshot {
-                algorithm: "nsga3".into(),
-                problem: name.clone(),
-                definition: definition.clone(),
-                pop: s.pop,
-                seed: s.seed,
+                header: checkpoint::Header::new("nsga3", &run),
                 partitions,
                 generation,
                 used,
