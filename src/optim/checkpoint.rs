@@ -170,11 +170,23 @@ pub fn expect_evals(
 
 /// What identifies a run besides its optimiser: the problem's name and
 /// [`super::Problem::definition`], the population size and the seed.
-pub struct Run<'a> {
-    pub problem: &'a str,
-    pub definition: &'a str,
+pub struct Run {
+    pub problem: String,
+    pub definition: String,
     pub pop: usize,
     pub seed: u64,
+}
+
+impl Run {
+    /// The run of population `pop` and seed `seed` on `problem`.
+    pub fn of(problem: &dyn super::Problem, pop: usize, seed: u64) -> Self {
+        Self {
+            problem: problem.name(),
+            definition: problem.definition(),
+            pop,
+            seed,
+        }
+    }
 }
 
 /// Refuses a checkpoint of another run of `algorithm` (which [`load`] checks first):
@@ -183,8 +195,8 @@ pub struct Run<'a> {
 /// or base design), whose population would be mixed with evaluations of this one. A
 /// checkpoint from before definitions were recorded carries none, and its definition is not
 /// checked.
-fn expect_same_run(path: &Path, algorithm: &str, want: &Run<'_>, saved: Run<'_>) -> Result<()> {
-    if (want.problem, want.pop, want.seed) != (saved.problem, saved.pop, saved.seed) {
+fn expect_same_run(path: &Path, algorithm: &str, want: &Run, saved: Run) -> Result<()> {
+    if (&want.problem, want.pop, want.seed) != (&saved.problem, saved.pop, saved.seed) {
         return Err(Error::Invalid(format!(
             "the checkpoint is for {algorithm} on {} (pop {}, seed {}), not {algorithm} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
             saved.problem, saved.pop, saved.seed, want.problem, want.pop, want.seed
@@ -219,11 +231,11 @@ pub struct Header {
 
 impl Header {
     /// The header of a checkpoint of `run`, a run of `algorithm`.
-    pub fn new(algorithm: &str, run: &Run<'_>) -> Self {
+    pub fn new(algorithm: &str, run: &Run) -> Self {
         Self {
             algorithm: algorithm.into(),
-            problem: run.problem.into(),
-            definition: run.definition.into(),
+            problem: run.problem.clone(),
+            definition: run.definition.clone(),
             pop: run.pop,
             seed: run.seed,
         }
@@ -233,7 +245,7 @@ impl Header {
 /// Reads the checkpoint of `run`, a run of `algorithm`. Another optimiser's checkpoint is
 /// refused by name (its fields differ, and serde's complaint about a missing one would not
 /// say why), and so is another run's ([`expect_same_run`]).
-pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run<'_>) -> Result<T> {
+pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::File {
         path: path.into(),
         message: format!("cannot read checkpoint: {e}"),
@@ -251,8 +263,8 @@ pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run<'_>) ->
             )));
         }
         let saved = Run {
-            problem: &h.problem,
-            definition: &h.definition,
+            problem: h.problem,
+            definition: h.definition,
             pop: h.pop,
             seed: h.seed,
         };

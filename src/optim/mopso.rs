@@ -214,13 +214,7 @@ pub fn run(
     let (lo, hi) = problem.bounds();
     let n = lo.len();
     let reference = control.hypervolume_reference(problem);
-    let (name, definition) = (problem.name(), problem.definition());
-    let run = checkpoint::Run {
-        problem: &name,
-        definition: &definition,
-        pop: s.pop,
-        seed: s.seed,
-    };
+    let run = checkpoint::Run::of(problem, s.pop, s.seed);
     let archive_stats = |archive: &Archive, t: usize, used: usize, best: &mut Vec<f64>| {
         let all: Vec<usize> = (0..archive.raw.len())
             .filter(|&i| archive.raw[i].is_feasible())

@@ -111,13 +111,7 @@ pub fn run(
     };
     let total_bits: usize = bits.iter().sum();
     let mut best = Vec::new();
-    let (name, definition) = (problem.name(), problem.definition());
-    let run = checkpoint::Run {
-        problem: &name,
-        definition: &definition,
-        pop: s.pop,
-        seed: s.seed,
-    };
+    let run = checkpoint::Run::of(problem, s.pop, s.seed);
     // Genotypes: real vectors, or bit strings decoded to real vectors.
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
         match &control.resume {

@@ -331,13 +331,7 @@ pub fn run(
     let partitions = partitions_for(m, s.pop, s.partitions);
     let lines = ReferenceLines::new(m, partitions)?;
     let reference = control.hypervolume_reference(problem);
-    let (name, definition) = (problem.name(), problem.definition());
-    let run = checkpoint::Run {
-        problem: &name,
-        definition: &definition,
-        pop: s.pop,
-        seed: s.seed,
-    };
+    let run = checkpoint::Run::of(problem, s.pop, s.seed);
     let mut best = Vec::new();
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
@@ -388,7 +382,8 @@ pub fn run(
             let evals = problem.evaluate(&xs)?;
             if let Some(e) = evals.iter().find(|e| e.objectives.len() != m) {
                 return Err(Error::Invalid(format!(
-                    "{name} returned {} objectives where it declares {m}",
+                    "{} returned {} objectives where it declares {m}",
+                    run.problem,
                     e.objectives.len()
                 )));
             }
