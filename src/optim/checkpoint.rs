@@ -170,8 +170,11 @@ pub fn expect_evals(
 
 /// What identifies a run besides its optimiser: the problem's name and
 /// [`super::Problem::definition`], the population size and the seed.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct Run {
     pub problem: String,
+    /// Empty in checkpoints from before definitions were recorded.
+    #[serde(default)]
     pub definition: String,
     pub pop: usize,
     pub seed: u64,
@@ -221,12 +224,8 @@ fn expect_same_run(path: &Path, algorithm: &str, want: &Run, saved: Run) -> Resu
 #[derive(Serialize, Deserialize)]
 pub struct Header {
     algorithm: String,
-    problem: String,
-    /// Empty in checkpoints from before definitions were recorded.
-    #[serde(default)]
-    definition: String,
-    pop: usize,
-    seed: u64,
+    #[serde(flatten)]
+    run: Run,
 }
 
 impl Header {
@@ -234,10 +233,7 @@ impl Header {
     pub fn new(algorithm: &str, run: &Run) -> Self {
         Self {
             algorithm: algorithm.into(),
-            problem: run.problem.clone(),
-            definition: run.definition.clone(),
-            pop: run.pop,
-            seed: run.seed,
+            run: run.clone(),
         }
     }
 }
@@ -259,16 +255,10 @@ pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run) -> Res
             return Err(refuse(format!(
                 "the checkpoint is for {} on {} (pop {}, seed {}), not {algorithm}: resume with \
                  --algorithm {}",
-                h.algorithm, h.problem, h.pop, h.seed, h.algorithm
+                h.algorithm, h.run.problem, h.run.pop, h.run.seed, h.algorithm
             )));
         }
-        let saved = Run {
-            problem: h.problem,
-            definition: h.definition,
-            pop: h.pop,
-            seed: h.seed,
-        };
-        expect_same_run(path, algorithm, run, saved)?;
+        expect_same_run(path, algorithm, run, h.run)?;
     }
     serde_json::from_str(&text)
         .map_err(|e| refuse(format!("not a ridepop {algorithm} checkpoint: {e}")))
