@@ -240,7 +240,8 @@ impl Header {
 
 /// Reads the checkpoint of `run`, a run of `algorithm`. Another optimiser's checkpoint is
 /// refused by name (its fields differ, and serde's complaint about a missing one would not
-/// say why), and so is another run's ([`expect_same_run`]).
+/// say why), and so is a checkpoint of another run: another problem, population, seed or
+/// definition of the problem.
 pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::File {
         path: path.into(),
