@@ -63,31 +63,133 @@ def _columns(designs: Any) -> "dict[str, np.ndarray]":
     )
 
 
-def _negative(value: Any) -> bool:
-    values = np.atleast_1d(np.asarray(value, dtype=object)).ravel().tolist()
-    return any(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v < 0 for v in values)
+_U64 = 2**64
 
 
-def _counts_named(f: Any) -> Any:
-    """`f` with the extension's OverflowError for a negative count or seed ("can't convert
-    negative int to unsigned", which names no argument) raised as a ValueError naming it."""
+def _count(name: str, value: Any) -> int:
+    """`value` as a count or seed (an integer from 0 to 2**64 - 1), or a ValueError naming
+    `name`; integral floats (2.0) are taken, 1.5 and True are not."""
+    if isinstance(value, (bool, np.bool_)):
+        ok = False
+    elif isinstance(value, (int, np.integer)):
+        ok = 0 <= int(value) < _U64
+    elif isinstance(value, (float, np.floating)):
+        ok = float(value).is_integer() and 0 <= value < _U64
+    else:
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} = {value!r} is not valid: expected an integer from 0 to 2**64 - 1")
+    return int(value)
+
+
+def _real(name: str, value: Any) -> float:
+    """`value` as a real number, or a ValueError naming `name` (strings, complex numbers and
+    True/False are refused rather than converted)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} = {value!r} is not valid: expected a number")
+    return float(value)
+
+
+def _values(name: str, value: Any, one: Any) -> list:
+    """A scalar or a sequence (list, tuple, range, numpy array) as a non-empty list, each
+    item checked by `one`."""
+    items = np.atleast_1d(np.asarray(value, dtype=object)).ravel().tolist()
+    if not items:
+        raise ValueError(f"{name} is empty: give at least one value")
+    return [one(f"{name}[{i}]" if len(items) > 1 else name, v) for i, v in enumerate(items)]
+
+
+def _text(name: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{name} = {value!r} is not valid: expected a string")
+    return value
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} = {value!r} is not valid: expected True or False")
+    return bool(value)
+
+
+def _counts(name: str, value: Any) -> "list[int]":
+    return _values(name, value, _count)
+
+
+def _reals(name: str, value: Any) -> "list[float]":
+    return _values(name, value, _real)
+
+
+# What each keyword of the wrapped extension functions must be.
+_SCENARIO = {"road": _text, "road_class": _text, "duration": _real, "dt": _real, "linear": _flag}
+_RUN = {"algorithm": _text, "pop": _count, "generations": _count, "seed": _count, "archive": _count,
+        "partitions": _counts}
+
+
+def _python_terms(message: str, keywords: "Sequence[str]") -> str:
+    """A library message in a Python caller's terms: the CLI flag `--pop 3` of a keyword this
+    function takes becomes `pop = 3`, and a flag named alone becomes the keyword."""
+    for k in sorted(keywords, key=len, reverse=True):
+        flag = "--" + k.replace("_", "-")
+        message = re.sub(re.escape(flag) + r" (?=[-+\d.])", f"{k} = ", message)
+        message = re.sub(re.escape(flag) + r"(?![\w-])", f"`{k}`", message)
+    return message
+
+
+def _checked(f: Any, kinds: "dict[str, Any]") -> Any:
+    """`f` with its keyword arguments checked and converted first, so that a wrong value
+    raises a ValueError naming the argument (the extension's TypeError and OverflowError
+    name none). A keyword given as None takes its default."""
 
     @functools.wraps(f)
     def call(*args: Any, **kwargs: Any) -> Any:
+        given = {}
+        for k, v in kwargs.items():
+            if v is None:
+                continue
+            check = kinds.get(k)
+            given[k] = check(k, v) if check else v
         try:
-            return f(*args, **kwargs)
-        except OverflowError:
-            bad = next((k for k, v in kwargs.items() if _negative(v)), None)
-            if bad is None:
-                raise
-            raise ValueError(f"{bad} = {kwargs[bad]!r} is not valid: expected integers >= 0") from None
+            return f(*args, **given)
+        except ValueError as e:
+            raise ValueError(_python_terms(str(e), list(kinds))) from None
 
     return call
 
 
-optimize = _counts_named(_optimize)
-problem = _counts_named(_problem)
-simulate = _counts_named(_simulate)
+optimize = _checked(_optimize, {**_RUN, **_SCENARIO, "speeds_kmh": _reals, "road_seeds": _counts,
+                                "backend": _text, "precision": _text})
+problem = _checked(_problem, {**_RUN, "objectives": _count})
+_simulate_checked = _checked(_simulate, {**_SCENARIO, "speed_kmh": _real, "road_seed": _count})
+
+
+@functools.wraps(_simulate)
+def simulate(design: Mapping[str, Any], **kwargs: Any) -> Any:
+    if not isinstance(design, Mapping):
+        raise ValueError(f"design must be a dict of parameter name -> value, not {type(design).__name__}")
+    return _simulate_checked({str(k): _real(f"design[{k!r}]", v) for k, v in design.items()}, **kwargs)
+
+
+def _real_dtype(dtype: np.dtype) -> bool:
+    return np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.floating)
+
+
+def _parameter_column(name: str, column: Any) -> np.ndarray:
+    """A parameter column as contiguous f64, or a ValueError naming the column and the first
+    row that is not a real number (True/False and complex values are refused, not cast)."""
+    a = np.asarray(column)
+    if _real_dtype(a.dtype):
+        return np.ascontiguousarray(a, dtype=np.float64)
+    if a.dtype == object or a.dtype.kind in "US":  # numbers as text or Python objects
+        out = np.empty(a.shape, dtype=np.float64)
+        for i, v in enumerate(a.tolist()):
+            try:
+                if isinstance(v, (bool, complex)):
+                    raise TypeError
+                out[i] = np.nan if v is None else float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"designs row {i}, column `{name}`: {v!r} is not a number") from None
+        return out
+    raise ValueError(f"designs column `{name}` holds {a.dtype} values: a parameter needs real numbers")
 
 
 def _profile_error(message: str, file: str) -> str:
@@ -101,11 +203,7 @@ def _profile_error(message: str, file: str) -> str:
     return rows.replace(file, "road_profile")
 
 
-def _list(value: Any, kind: type, name: str) -> list:
-    values = np.atleast_1d(np.asarray(value)).ravel().tolist()
-    if not values:
-        raise ValueError(f"{name} is empty: give at least one value")
-    return [kind(v) for v in values]
+_EVALUATE_KEYWORDS = ["speeds_kmh", "road_seeds", "road", "road_class", "duration", "dt", "linear", "backend", "precision"]
 
 
 def evaluate(
@@ -139,16 +237,11 @@ def evaluate(
     params = {k: v for k, v in cols.items() if k in PARAMETERS}
     others = {k: v for k, v in cols.items() if k not in PARAMETERS}
     # A typo of a parameter name is refused by the library, as the CLI refuses it.
-    suspicious = [k for k in others if np.issubdtype(np.asarray(others[k]).dtype, np.number)]
+    suspicious = [k for k in others if _real_dtype(np.asarray(others[k]).dtype)]
     names = list(params) + suspicious
-    try:
-        values = [np.ascontiguousarray(cols[k], dtype=np.float64) for k in names]
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"designs: a parameter column is not numeric: {e}") from None
-    speeds = None if speeds_kmh is None else _list(speeds_kmh, float, "speeds_kmh")
-    seeds = None if road_seeds is None else _list(road_seeds, int, "road_seeds")
-    if seeds is not None and min(seeds) < 0:
-        raise ValueError(f"road_seeds: {min(seeds)} is not valid: expected integers >= 0")
+    values = [_parameter_column(k, cols[k]) for k in names]
+    speeds = None if speeds_kmh is None else _reals("speeds_kmh", speeds_kmh)
+    seeds = None if road_seeds is None else _counts("road_seeds", road_seeds)
     road_file = None
     tmp = None
     try:
@@ -167,14 +260,18 @@ def evaluate(
             )
         out = _ridepop.evaluate_columns(
             names, values, speeds, seeds, road, road_class, road_file,
-            None if duration is None else float(duration), None if dt is None else float(dt),
-            bool(linear), backend,
+            None if duration is None else _real("duration", duration),
+            None if dt is None else _real("dt", dt),
+            _flag("linear", linear), _text("backend", backend),
             None if config is None else os.fspath(config), precision,
         )
-    except ValueError as e:
+    except (ValueError, OSError) as e:
+        # The profile's temporary file is the caller's arrays: its errors are value errors.
         if tmp is None or tmp.name not in str(e):
+            if isinstance(e, ValueError):
+                raise ValueError(_python_terms(str(e), _EVALUATE_KEYWORDS)) from None
             raise
-        raise ValueError(_profile_error(str(e), tmp.name)) from None
+        raise ValueError(_python_terms(_profile_error(str(e), tmp.name), _EVALUATE_KEYWORDS)) from None
     finally:
         if tmp is not None:
             os.unlink(tmp.name)
@@ -201,9 +298,7 @@ def road(
 ) -> "tuple[np.ndarray, np.ndarray]":
     """One road profile `(x, z)` in m, as `ridepop road` exports it (road and class from
     `config` when not given; without a config ISO 8608 class C)."""
-    if int(seed) < 0:
-        raise ValueError(f"seed = {seed} is not valid: expected an integer >= 0")
     return _ridepop.road_profile(
-        road, road_class, int(seed), float(length), float(dx),
+        road, road_class, _count("seed", seed), _real("length", length), _real("dx", dx),
         None if config is None else os.fspath(config),
     )

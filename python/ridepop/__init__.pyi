@@ -34,7 +34,7 @@ def road(
 ) -> tuple[np.ndarray, np.ndarray]: ...
 def paper_problem(config: Optional[Union[str, os.PathLike]] = None) -> dict[str, Any]: ...
 def simulate(
-    design: dict[str, float],
+    design: Mapping[str, float],
     *,
     speed_kmh: Optional[float] = ...,
     road_seed: Optional[int] = ...,
@@ -51,8 +51,8 @@ def optimize(
     pop: int = ...,
     generations: int = ...,
     seed: int = ...,
-    speeds_kmh: Optional[Sequence[float]] = ...,
-    road_seeds: Optional[Sequence[int]] = ...,
+    speeds_kmh: Optional[Union[float, Sequence[float]]] = ...,
+    road_seeds: Optional[Union[int, Sequence[int]]] = ...,
     road: Optional[str] = ...,
     road_class: Optional[str] = ...,
     duration: Optional[float] = ...,
@@ -60,7 +60,7 @@ def optimize(
     linear: bool = ...,
     backend: str = ...,
     config: Optional[str] = ...,
-    partitions: Optional[Sequence[int]] = ...,
+    partitions: Optional[Union[int, Sequence[int]]] = ...,
     archive: int = ...,
     precision: Optional[str] = ...,
 ) -> dict[str, Any]: ...
@@ -72,6 +72,6 @@ def problem(
     generations: int = ...,
     seed: int = ...,
     objectives: Optional[int] = ...,
-    partitions: Optional[Sequence[int]] = ...,
+    partitions: Optional[Union[int, Sequence[int]]] = ...,
     archive: int = ...,
 ) -> dict[str, Any]: ...

@@ -9,7 +9,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 from pymoo.core.problem import Problem
 
-from . import evaluate, paper_problem
+from . import METRICS, PARAMETERS, evaluate, paper_problem
 
 
 class SuspensionProblem(Problem):
@@ -39,6 +39,16 @@ class SuspensionProblem(Problem):
         self.variables = list(variables)
         self.objective_names = list(objectives if objectives is not None else paper["objectives"])
         self.limits = dict(paper["limits"])
+        # Checked here, where pymoo's first evaluation would fail with a KeyError.
+        for name in self.objective_names:
+            if name not in METRICS:
+                raise ValueError(f"objective `{name}` is not a metric (valid names: {', '.join(METRICS)})")
+        for name in self.variables:
+            if name not in PARAMETERS:
+                raise ValueError(f"variable `{name}` is not a parameter (valid names: {', '.join(PARAMETERS)})")
+            lo, hi = (float(b) for b in variables[name])
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise ValueError(f"variable `{name}` bounds ({lo}, {hi}) are not valid: expected finite lower < upper")
         self.options = dict(
             duration=duration, speeds_kmh=speeds_kmh, road_seeds=road_seeds,
             backend=backend, config=config, **scenario,

@@ -78,7 +78,7 @@ def test_bad_profiles_and_negative_counts_are_named_in_the_callers_terms():
     with pytest.raises(ValueError, match=r"^road_profile x\[0\]: x starts at 1 m"):
         ridepop.evaluate({"k_s": [2e4]}, road_profile=([1, 2, 3], [0, 0, 0]), duration=0.001, backend="cpu")
     # A negative count or seed says which argument, where the extension's OverflowError did not.
-    with pytest.raises(ValueError, match=r"^road_seeds: -1 is not valid"):
+    with pytest.raises(ValueError, match=r"^road_seeds\[1\] = -1 is not valid"):
         ridepop.evaluate({"k_s": [2e4]}, road_seeds=[3, -1], duration=0.1, backend="cpu")
     with pytest.raises(ValueError, match=r"^generations = -1 is not valid"):
         ridepop.optimize(generations=-1)
@@ -88,6 +88,43 @@ def test_bad_profiles_and_negative_counts_are_named_in_the_callers_terms():
         ridepop.simulate({"k_s": 2e4}, road_seed=-1, duration=0.1)
     with pytest.raises(ValueError, match=r"^seed = -1 is not valid"):
         ridepop.road("iso8608", seed=-1)
+
+
+def test_wrong_values_are_refused_naming_the_keyword_not_cast():
+    # The extension's TypeError/OverflowError named no argument, and int(1.5) took seed 1.
+    cases = [
+        (dict(road_seeds=[0, 1.5]), r"^road_seeds\[1\] = 1.5 is not valid: expected an integer"),
+        (dict(road_seeds=2**70), r"^road_seeds = 1180591620717411303424 is not valid"),
+        (dict(linear="no"), r"^linear = 'no' is not valid: expected True or False"),
+        (dict(duration="long"), r"^duration = 'long' is not valid: expected a number"),
+    ]
+    for kwargs, message in cases:
+        with pytest.raises(ValueError, match=message):
+            ridepop.evaluate({"k_s": [2e4]}, backend="cpu", **kwargs)
+    with pytest.raises(ValueError, match=r"^designs row 1, column `k_s`: 'stiff' is not a number"):
+        ridepop.evaluate({"k_s": ["20000", "stiff"]}, backend="cpu")
+    for column, kind in (([True, False], "bool"), (np.array([2e4 + 1j]), "complex128")):
+        with pytest.raises(ValueError, match=rf"^designs column `k_s` holds {kind} values"):
+            ridepop.evaluate({"k_s": column}, backend="cpu")
+    with pytest.raises(ValueError, match=r"^seed = 1.5 is not valid"):
+        ridepop.optimize(seed=1.5)
+    with pytest.raises(ValueError, match=r"^speed_kmh = 'fast' is not valid: expected a number"):
+        ridepop.simulate({"k_s": 2e4}, speed_kmh="fast")
+    with pytest.raises(ValueError, match=r"^design\['k_s'\] = \[1, 2\] is not valid"):
+        ridepop.simulate({"k_s": [1, 2]})
+    with pytest.raises(ValueError, match=r"^seed = 2.5 is not valid"):
+        ridepop.road("iso8608", seed=2.5)
+    # The library's messages name CLI flags; a Python caller reads the keyword.
+    with pytest.raises(ValueError, match=r"^pop = 1 is not valid for NSGA-II"):
+        ridepop.optimize(pop=1)
+    with pytest.raises(ValueError, match=r"\(use dt = 1.0e-3 or smaller\)$"):
+        ridepop.evaluate({"k_s": [2e4]}, dt=0.1, duration=0.2, backend="cpu")
+    # Too few profile rows was an OSError naming the temporary file.
+    with pytest.raises(ValueError, match=r"^road_profile: 1 data rows"):
+        ridepop.evaluate({"k_s": [2e4]}, road_profile=([0.0], [0.0]), duration=0.1, backend="cpu")
+    # An integral float is a count, a scalar is a one-item list, and None is the default.
+    front = ridepop.problem("zdt1", algorithm="nsga3", partitions=4, pop=20.0, generations=2, seed=None)
+    assert front["f"].shape[1] == 2
 
 
 def test_a_config_sets_what_the_keywords_leave_out(tmp_path):
@@ -173,6 +210,18 @@ def test_the_pymoo_problem_takes_its_limits_and_defaults_from_the_config(tmp_pat
     # G is the config's limit, the same feasibility the library reports.
     assert np.isclose(out["G"][0, 0], rows["max_a_seat"][0] / 0.5 - 1.0)
     assert (out["G"][0] <= 0).all() == bool(rows["feasible"][0])
+
+
+def test_the_pymoo_problem_refuses_unknown_names_and_empty_bounds_when_built():
+    pytest.importorskip("pymoo")
+    from ridepop.pymoo import SuspensionProblem
+
+    with pytest.raises(ValueError, match=r"^objective `a_whh` is not a metric"):
+        SuspensionProblem(objectives=["a_wh", "a_whh"])
+    with pytest.raises(ValueError, match=r"^variable `k_z` is not a parameter"):
+        SuspensionProblem(variables={"k_z": (1.0, 2.0)})
+    with pytest.raises(ValueError, match=r"^variable `k_s` bounds \(2.0, 1.0\) are not valid"):
+        SuspensionProblem(variables={"k_s": (2.0, 1.0)})
 
 
 def test_a_second_thread_runs_while_evaluate_is_in_progress():
