@@ -399,11 +399,43 @@ fn ball_radius(best: f64, norm2: f64, a_norm: f64, m: usize) -> f64 {
 }
 
 /// The composition of `parts` into `c.len()` non-negative integers nearest to `c` (least
-/// Σ(k − c)²), into `k`: unit by unit to the coordinate whose square grows least, which is
-/// optimal for a separable convex cost.
+/// Σ(k − c)²), into `k`. Giving units one at a time to the coordinate whose square grows
+/// least is optimal for a separable convex cost, but costs `parts` steps (16 000 per point at
+/// pop 16 000 in two objectives); this takes the same units in O(M²).
+///
+/// The j-th unit given to coordinate i lowers the cost by 2·(c_i − j) − 1, so the unit-by-unit
+/// order takes the `parts` units of largest c_i − j (ties to the lower i). With μ the level
+/// where Σ max(0, c_i − μ) = parts (the continuous water-filling), every unit with
+/// c_i − j ≥ μ + 1 is among them: there are Σ max(0, ⌊c_i − μ⌋) ≤ parts of those, all of
+/// them taken first. They are placed at once, and the at most M that remain one by one,
+/// exactly as before, so `k` is the same composition.
 fn nearest_composition(c: &[f64], parts: usize, k: &mut [usize]) {
-    k.fill(0);
-    for _ in 0..parts {
+    let m = c.len();
+    let mut sorted = [0.0f64; SEARCH_MAX_OBJECTIVES];
+    let sorted = &mut sorted[..m];
+    sorted.copy_from_slice(c);
+    sorted.sort_unstable_by(|a, b| b.total_cmp(a));
+    // The largest r with sorted[r − 1] > μ_r = (Σ of the r largest − parts)/r.
+    let (mut sum, mut level) = (0.0, f64::NEG_INFINITY);
+    for (r, &v) in sorted.iter().enumerate() {
+        sum += v;
+        let mu = (sum - parts as f64) / (r + 1) as f64;
+        if v > mu {
+            level = mu;
+        }
+    }
+    let mut placed = 0usize;
+    for (ki, &ci) in k.iter_mut().zip(c) {
+        let units = ci - level;
+        *ki = if units >= 1.0 { units as usize } else { 0 };
+        placed += *ki;
+    }
+    if placed > parts {
+        // Only rounding in `level` can get here; the unit-by-unit order is always right.
+        k.fill(0);
+        placed = 0;
+    }
+    for _ in placed..parts {
         let mut at = 0;
         let mut gain = f64::NEG_INFINITY;
         for (i, (&ci, &ki)) in c.iter().zip(k.iter()).enumerate() {
@@ -524,6 +556,51 @@ mod tests {
                 let k: Vec<usize> = w.iter().map(|v| (v * p as f64).round() as usize).collect();
                 assert_eq!(lines.rank(&k, p), j, "m {m}, p {p}, {k:?}");
             }
+        }
+    }
+
+    /// The unit-by-unit order that [`nearest_composition`] shortcuts: each of the `parts`
+    /// units to the coordinate whose square grows least (first of equals).
+    fn composition_unit_by_unit(c: &[f64], parts: usize) -> Vec<usize> {
+        let mut k = vec![0usize; c.len()];
+        for _ in 0..parts {
+            let mut at = 0;
+            let mut gain = f64::NEG_INFINITY;
+            for (i, (&ci, &ki)) in c.iter().zip(&k).enumerate() {
+                if ci - (ki as f64) > gain {
+                    (at, gain) = (i, ci - ki as f64);
+                }
+            }
+            k[at] += 1;
+        }
+        k
+    }
+
+    proptest! {
+        /// The shortcut places the same units as the unit-by-unit order, ties included:
+        /// points off the simplex (negative coordinates), on lattice points and halfway
+        /// between them, and lattices of up to 20 000 parts.
+        #[test]
+        fn nearest_composition_is_the_unit_by_unit_composition(
+            m in 2usize..=SEARCH_MAX_OBJECTIVES,
+            parts in prop_oneof![1usize..12, 12usize..20_000],
+            raw in proptest::collection::vec((-0.3f64..1.3, 0u8..4), SEARCH_MAX_OBJECTIVES),
+        ) {
+            let c: Vec<f64> = raw[..m]
+                .iter()
+                .map(|&(v, kind)| {
+                    let x = v * parts as f64;
+                    match kind {
+                        0 => x,
+                        1 => x.round(),
+                        2 => x.floor() + 0.5,
+                        _ => -x.abs(),
+                    }
+                })
+                .collect();
+            let mut k = vec![0; m];
+            nearest_composition(&c, parts, &mut k);
+            prop_assert_eq!(k, composition_unit_by_unit(&c, parts), "c = {:?}", c);
         }
     }
 
