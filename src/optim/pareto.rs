@@ -173,28 +173,69 @@ pub fn hypervolume(points: &[Vec<f64>], reference: &[f64]) -> Option<f64> {
             pts.iter().map(|p| [p[0], p[1]]).collect(),
             [reference[0], reference[1]],
         )),
-        3 => {
-            // Slice along the third objective: between consecutive z levels the dominated area
-            // is the 2-D hypervolume of the points at or below that level.
-            let mut sorted: Vec<&Vec<f64>> = pts.clone();
-            sorted.sort_by(|a, b| a[2].total_cmp(&b[2]));
-            let mut vol = 0.0;
-            for i in 0..sorted.len() {
-                let z_next = if i + 1 < sorted.len() {
-                    sorted[i + 1][2]
-                } else {
-                    reference[2]
-                };
-                let depth = z_next - sorted[i][2];
-                if depth > 0.0 {
-                    let slice: Vec<[f64; 2]> = sorted[..=i].iter().map(|p| [p[0], p[1]]).collect();
-                    vol += depth * hv2(slice, [reference[0], reference[1]]);
-                }
-            }
-            Some(vol)
-        }
+        3 => Some(hv3(
+            pts.iter().map(|p| [p[0], p[1], p[2]]).collect(),
+            [reference[0], reference[1], reference[2]],
+        )),
         _ => None,
     }
+}
+
+/// Volume dominated by 3-D points up to `r`, in O(n log n): a sweep up the third objective
+/// (Beume et al. 2009) that keeps the 2-D staircase of the points below the sweep in an
+/// ordered map and its dominated area up to date as each point is inserted. Between
+/// consecutive levels the volume grows by that area times the gap. (Recomputing each slice's
+/// area from scratch, as the test oracle does, is O(n² log n): 16 000 front points took
+/// seconds per generation's statistics.)
+fn hv3(mut pts: Vec<[f64; 3]>, r: [f64; 3]) -> f64 {
+    use std::collections::BTreeMap;
+    // f64 → u64 that orders as the numbers do (sign bit flipped, negatives inverted).
+    let key = |x: f64| {
+        let b = x.to_bits();
+        if b >> 63 == 1 {
+            !b
+        } else {
+            b | 1 << 63
+        }
+    };
+    pts.sort_by(|a, b| a[2].total_cmp(&b[2]));
+    // x → y of the staircase: x ascending, y strictly descending.
+    let mut stairs: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
+    let (mut area, mut volume) = (0.0, 0.0);
+    for (i, p) in pts.iter().enumerate() {
+        let (px, py) = (p[0], p[1]);
+        let covered = stairs
+            .range(..=key(px))
+            .next_back()
+            .is_some_and(|(_, &(_, y))| y <= py);
+        if !covered {
+            // The staircase's height over [px, …) before p: the last step left of px.
+            let mut upper = stairs
+                .range(..key(px))
+                .next_back()
+                .map_or(r[1], |(_, &(_, y))| y);
+            let mut from = px;
+            // Steps at or right of px and not below p are dominated by p: each adds the
+            // strip between it and the previous step, and goes.
+            while let Some((&k, &(x, y))) = stairs.range(key(px)..).next() {
+                if y < py {
+                    break;
+                }
+                area += (x - from) * (upper - py);
+                (from, upper) = (x, y);
+                stairs.remove(&k);
+            }
+            let to = stairs
+                .range(key(px)..)
+                .next()
+                .map_or(r[0], |(_, &(x, _))| x);
+            area += (to - from) * (upper - py);
+            stairs.insert(key(px), (px, py));
+        }
+        let next = pts.get(i + 1).map_or(r[2], |q| q[2]);
+        volume += area * (next - p[2]);
+    }
+    volume
 }
 
 fn hv2(mut pts: Vec<[f64; 2]>, r: [f64; 2]) -> f64 {
@@ -385,6 +426,39 @@ mod tests {
             r += 1;
         }
         rank
+    }
+
+    /// The slicing the sweep replaced: between consecutive third-objective levels, the 2-D
+    /// hypervolume of the points at or below the level, recomputed from scratch.
+    fn hv3_by_slices(points: &[[f64; 3]], r: [f64; 3]) -> f64 {
+        let mut sorted = points.to_vec();
+        sorted.sort_by(|a, b| a[2].total_cmp(&b[2]));
+        let mut vol = 0.0;
+        for i in 0..sorted.len() {
+            let next = sorted.get(i + 1).map_or(r[2], |p| p[2]);
+            let slice = sorted[..=i].iter().map(|p| [p[0], p[1]]).collect();
+            vol += (next - sorted[i][2]) * hv2(slice, [r[0], r[1]]);
+        }
+        vol
+    }
+
+    proptest! {
+        /// The sweep against the slicing on grids (ties, duplicates, points dominated in
+        /// 2-D but not in 3-D) and on continuous points, negative coordinates included.
+        #[test]
+        fn hv3_sweep_matches_the_slicing(
+            grid in proptest::collection::vec((0u8..6, 0u8..6, 0u8..6), 1..60),
+            real in proptest::collection::vec((-2.0f64..3.0, -2.0f64..3.0, -2.0f64..3.0), 0..60),
+        ) {
+            let r = [3.5, 3.5, 3.5];
+            let pts: Vec<[f64; 3]> = grid
+                .iter()
+                .map(|&(a, b, c)| [a as f64 * 0.5, b as f64 * 0.5, c as f64 * 0.5])
+                .chain(real.iter().map(|&(a, b, c)| [a, b, c]))
+                .collect();
+            let (fast, slow) = (hv3(pts.clone(), r), hv3_by_slices(&pts, r));
+            prop_assert!((fast - slow).abs() <= 1e-12 * slow.abs().max(1.0), "{fast} vs {slow}");
+        }
     }
 
     proptest! {
