@@ -134,6 +134,76 @@ fn sweep_cli_writes_csv_table_and_figure() {
 }
 
 #[test]
+fn a_sweep_of_many_designs_prints_a_short_table_and_draws_its_spread() {
+    // 12 designs × 10 speeds: the CSV holds all 120 rows; the printed table stops at 100 and
+    // says where the rest are; the figure has no legend entry per design, but their spread.
+    let dir = tempfile::tempdir().unwrap();
+    let designs = dir.path().join("designs.csv");
+    let rows: String = (0..12)
+        .map(|i| format!("{}\n", 12_000.0 + 2_000.0 * i as f64))
+        .collect();
+    fs::write(&designs, format!("k_s\n{rows}")).unwrap();
+    let (out, svg) = (dir.path().join("sweep.csv"), dir.path().join("sweep.svg"));
+    let run = ridepop()
+        .args(["sweep", "--designs"])
+        .arg(&designs)
+        .args([
+            "--speed",
+            "30:120:10",
+            "--road-seed",
+            "0",
+            "--duration",
+            "0.2",
+        ])
+        .args(["--backend", "cpu", "--out"])
+        .arg(&out)
+        .arg("--plot")
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8(run.stdout).unwrap();
+    let table_rows = stdout.lines().filter(|l| l.starts_with("| k_s=")).count();
+    assert_eq!(table_rows, 100, "{stdout}");
+    assert!(
+        stdout.contains(&format!("… and 20 more rows in {}", out.display())),
+        "{stdout}"
+    );
+    assert_eq!(fs::read_to_string(&out).unwrap().lines().count(), 1 + 120);
+    assert_image(&svg);
+    let figure = fs::read_to_string(&svg).unwrap();
+    assert!(
+        figure.contains("median of the 12 designs"),
+        "no spread legend"
+    );
+    assert!(!figure.contains("k_s=12000"), "a legend entry per design");
+    // Without --out the table is the output, and it is whole.
+    let whole = ridepop()
+        .args(["sweep", "--designs"])
+        .arg(&designs)
+        .args([
+            "--speed",
+            "30:120:10",
+            "--road-seed",
+            "0",
+            "--duration",
+            "0.2",
+        ])
+        .args(["--backend", "cpu", "--quiet"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8(whole.stdout).unwrap();
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("| k_s=")).count(),
+        120
+    );
+}
+
+#[test]
 fn sweep_json_format_parses() {
     let out = ridepop()
         .args([

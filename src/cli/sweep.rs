@@ -50,6 +50,9 @@ pub struct SweepArgs {
     pub shard: Option<String>,
 }
 
+/// Rows of the markdown table printed when `--out` also writes them all.
+const PRINTED_ROWS_WITH_OUT: usize = 100;
+
 fn hours(h: f64) -> String {
     if h.is_infinite() {
         "∞".into()
@@ -210,7 +213,14 @@ pub fn run(args: SweepArgs) -> Result<()> {
         ),
         &["design", "speed_kmh", "a_wh_mean", "a_wh_std", "vdv_h_mean", "NHR_h", "PHR_h", "LHR_h", "B2_lower_h", "comfort"],
     );
-    for r in &rows {
+    // With --out the file has every row; the printed view of a large sweep stops early, as
+    // 200 000 rows of markdown would only scroll past. CSV and JSON stay whole for scripts.
+    let format = Format::from(args.format);
+    let shown = match (&args.out, format) {
+        (Some(_), Format::Markdown) => rows.len().min(PRINTED_ROWS_WITH_OUT),
+        _ => rows.len(),
+    };
+    for r in &rows[..shown] {
         let e = r.exposure;
         t.push(vec![
             label(r.design),
@@ -225,10 +235,19 @@ pub fn run(args: SweepArgs) -> Result<()> {
             r.comfort.clone(),
         ]);
     }
-    emit(&t.render(Format::from(args.format)))?;
+    let mut text = t.render(format);
+    if let (true, Some(path)) = (shown < rows.len(), &args.out) {
+        text.push_str(&format!(
+            "\n… and {} more rows in {} (the first {shown} of {} are shown)\n",
+            rows.len() - shown,
+            path.display(),
+            rows.len()
+        ));
+    }
+    emit(&text)?;
     if let Some(path) = &args.plot {
         let metrics = [m::A_WH, m::VDV_H];
-        let designs = (0..table.designs.len())
+        let designs: Vec<SweepSeries> = (0..table.designs.len())
             .map(|d| {
                 let mine: Vec<_> = rows.iter().filter(|r| r.design == d).collect();
                 let speeds = mine.iter().map(|r| r.speed_kmh).collect();
@@ -248,12 +267,22 @@ pub fn run(args: SweepArgs) -> Result<()> {
                 }
             })
             .collect();
-        let fig = SweepFigure {
-            title: format!(
+        let title = if designs.len() > SweepFigure::LABELLED_DESIGNS {
+            format!(
+                "Speed sweep on {} road: {} designs, each the mean over {} road seeds of {duration} s",
+                cfg.road.kind,
+                designs.len(),
+                seeds.len()
+            )
+        } else {
+            format!(
                 "Speed sweep on {} road: mean ± 1 std over {} road seeds, {duration} s each",
                 cfg.road.kind,
                 seeds.len()
-            ),
+            )
+        };
+        let fig = SweepFigure {
+            title,
             metrics: metrics
                 .iter()
                 .map(|&k| (METRIC_NAMES[k].to_string(), METRIC_UNITS[k].to_string()))

@@ -301,6 +301,91 @@ pub struct SweepSeries {
     pub metrics: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
+impl SweepFigure {
+    /// Up to this many designs each get a line, error bars and a legend entry; more are drawn
+    /// as their spread (a legend of 2 000 labels covers the panel and says nothing).
+    pub const LABELLED_DESIGNS: usize = 8;
+    /// Up to this many designs the spread view also draws each design's line, faintly.
+    const FAINT_LINES: usize = 2_000;
+
+    /// Panel `k` of a sweep of many designs: at each speed the median over the designs of
+    /// their seed means, the band between the 10th and 90th percentiles, and (up to
+    /// [`Self::FAINT_LINES`] designs) each design's line in light grey.
+    fn draw_spread<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut ChartContext<
+            'a,
+            DB,
+            Cartesian2d<
+                plotters::coord::types::RangedCoordf64,
+                plotters::coord::types::RangedCoordf64,
+            >,
+        >,
+        k: usize,
+    ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let n = self.designs.len();
+        if n <= Self::FAINT_LINES {
+            for d in &self.designs {
+                chart.draw_series(LineSeries::new(
+                    d.speeds.iter().zip(&d.metrics[k].0).map(|(&x, &y)| (x, y)),
+                    RGBColor(120, 120, 120).mix(0.25).stroke_width(1),
+                ))?;
+            }
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+                .label(format!("each of the {n} designs"))
+                .legend(|(x, y)| {
+                    PathElement::new(
+                        vec![(x, y), (x + 24, y)],
+                        RGBColor(120, 120, 120).stroke_width(2),
+                    )
+                });
+        }
+        // Every design of a sweep runs the same speeds; take them from the first.
+        let speeds = &self.designs[0].speeds;
+        let mut per_speed: Vec<[f64; 3]> = Vec::with_capacity(speeds.len());
+        for s in 0..speeds.len() {
+            let mut v: Vec<f64> = self
+                .designs
+                .iter()
+                .filter_map(|d| d.metrics[k].0.get(s).copied())
+                .filter(|v| v.is_finite())
+                .collect();
+            v.sort_by(f64::total_cmp);
+            let at = |q: f64| v.get(((v.len() - 1) as f64 * q).round() as usize).copied();
+            match (at(0.1), at(0.5), at(0.9)) {
+                (Some(lo), Some(mid), Some(hi)) => per_speed.push([lo, mid, hi]),
+                _ => per_speed.push([f64::NAN; 3]),
+            }
+        }
+        let band = speeds
+            .iter()
+            .zip(&per_speed)
+            .map(|(&x, q)| (x, q[0]))
+            .chain(speeds.iter().zip(&per_speed).rev().map(|(&x, q)| (x, q[2])));
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                band.collect::<Vec<_>>(),
+                PALETTE[0].mix(0.25).filled(),
+            )))?
+            .label("10–90 % of the designs")
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 24, y + 6)], PALETTE[0].mix(0.25).filled())
+            });
+        chart
+            .draw_series(
+                LineSeries::new(
+                    speeds.iter().zip(&per_speed).map(|(&x, q)| (x, q[1])),
+                    PALETTE[0].stroke_width(3),
+                )
+                .point_size(4),
+            )?
+            .label(format!("median of the {n} designs"))
+            .legend(line_key(PALETTE[0]));
+        Ok(())
+    }
+}
+
 impl Figure for SweepFigure {
     fn height(&self) -> u32 {
         380 * self.metrics.len() as u32 + 60
@@ -312,6 +397,12 @@ impl Figure for SweepFigure {
         let root = root.titled(&self.title, ("sans-serif", 28))?;
         let panels = root.split_evenly((self.metrics.len(), 1));
         let (x0, x1) = range_of(self.designs.iter().flat_map(|d| d.speeds.iter()));
+        // The spread view draws no error bars, so its range is the means'.
+        let bars = if self.designs.len() > SweepFigure::LABELLED_DESIGNS {
+            0.0
+        } else {
+            1.0
+        };
         for (k, panel) in panels.iter().enumerate() {
             let lows: Vec<f64> = self
                 .designs
@@ -321,7 +412,7 @@ impl Figure for SweepFigure {
                         .0
                         .iter()
                         .zip(&d.metrics[k].1)
-                        .map(|(m, s)| m - s)
+                        .map(|(m, s)| m - bars * s)
                 })
                 .collect();
             let highs: Vec<f64> = self
@@ -332,7 +423,7 @@ impl Figure for SweepFigure {
                         .0
                         .iter()
                         .zip(&d.metrics[k].1)
-                        .map(|(m, s)| m + s)
+                        .map(|(m, s)| m + bars * s)
                 })
                 .collect();
             let (y0, y1) = range_of(lows.iter().chain(&highs));
@@ -348,6 +439,11 @@ impl Figure for SweepFigure {
                 .label_style(("sans-serif", 17))
                 .axis_desc_style(("sans-serif", 19))
                 .draw()?;
+            if self.designs.len() > SweepFigure::LABELLED_DESIGNS {
+                self.draw_spread(&mut chart, k)?;
+                draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 17)?;
+                continue;
+            }
             for (
                 i,
                 SweepSeries {
