@@ -66,9 +66,15 @@ def _columns(designs: Any) -> "dict[str, np.ndarray]":
 _U64 = 2**64
 
 
+def _scalar(value: Any) -> Any:
+    """A 0-d numpy array as its item (np.array(5.0) is a number to a caller)."""
+    return value.item() if isinstance(value, np.ndarray) and value.ndim == 0 else value
+
+
 def _count(name: str, value: Any) -> int:
     """`value` as a count or seed (an integer from 0 to 2**64 - 1), or a ValueError naming
     `name`; integral floats (2.0) are taken, 1.5 and True are not."""
+    value = _scalar(value)
     if isinstance(value, (bool, np.bool_)):
         ok = False
     elif isinstance(value, (int, np.integer)):
@@ -85,6 +91,7 @@ def _count(name: str, value: Any) -> int:
 def _real(name: str, value: Any) -> float:
     """`value` as a real number, or a ValueError naming `name` (strings, complex numbers and
     True/False are refused rather than converted)."""
+    value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} = {value!r} is not valid: expected a number")
     return float(value)
@@ -259,11 +266,14 @@ def evaluate(
                 f"name columns after parameters ({', '.join(PARAMETERS)})"
             )
         out = _ridepop.evaluate_columns(
-            names, values, speeds, seeds, road, road_class, road_file,
+            names, values, speeds, seeds,
+            None if road is None else _text("road", road),
+            None if road_class is None else _text("road_class", road_class), road_file,
             None if duration is None else _real("duration", duration),
             None if dt is None else _real("dt", dt),
             _flag("linear", linear), _text("backend", backend),
-            None if config is None else os.fspath(config), precision,
+            None if config is None else os.fspath(config),
+            None if precision is None else _text("precision", precision),
         )
     except (ValueError, OSError) as e:
         # The profile's temporary file is the caller's arrays: its errors are value errors.
@@ -299,6 +309,8 @@ def road(
     """One road profile `(x, z)` in m, as `ridepop road` exports it (road and class from
     `config` when not given; without a config ISO 8608 class C)."""
     return _ridepop.road_profile(
-        road, road_class, _count("seed", seed), _real("length", length), _real("dx", dx),
+        None if road is None else _text("road", road),
+        None if road_class is None else _text("road_class", road_class),
+        _count("seed", seed), _real("length", length), _real("dx", dx),
         None if config is None else os.fspath(config),
     )
