@@ -1265,3 +1265,71 @@ fn survival_bench_reports_the_fronts_of_its_candidates() {
         &["--correlation 1", "[0, 1)"],
     );
 }
+
+/// Ctrl-C in a long run: it stops after the generation in progress and writes the front, the
+/// history and a checkpoint of that generation, then exits with status 130.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_a_run_after_its_generation_and_keeps_its_outputs() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let (front, history, checkpoint) = (
+        dir.path().join("front.csv"),
+        dir.path().join("history.csv"),
+        dir.path().join("ck.json"),
+    );
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_ridepop"))
+        .args([
+            "problem",
+            "zdt1",
+            "--pop",
+            "1000",
+            "--generations",
+            "100000000",
+        ])
+        .arg("--out")
+        .arg(&front)
+        .arg("--history")
+        .arg(&history)
+        .arg("--checkpoint")
+        .arg(&checkpoint)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first checkpoint (generation 10) means the handler is in place.
+    let waited = std::time::Instant::now();
+    while !checkpoint.exists() {
+        assert!(waited.elapsed().as_secs() < 60, "no checkpoint after 60 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SAFETY: signalling our own child by its pid.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{:?}: {stderr}",
+        out.status.signal()
+    );
+    let used: usize = stderr
+        .split("interrupted (Ctrl-C) after ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no interruption note: {stderr}"));
+    assert!(stderr.contains(&format!("--resume {}", checkpoint.display())));
+    assert!(fs::read_to_string(&front).unwrap().lines().count() > 1);
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&checkpoint).unwrap()).unwrap();
+    assert_eq!(
+        saved["used"], used,
+        "the checkpoint is of the last generation"
+    );
+    let last = fs::read_to_string(&history).unwrap();
+    let last = last.lines().last().unwrap();
+    assert_eq!(last.split(',').nth(1).unwrap(), used.to_string(), "{last}");
+}

@@ -5,6 +5,7 @@
 pub mod args;
 mod bench;
 mod evaluate;
+pub mod interrupt;
 mod merge;
 mod optimize;
 mod progress;

@@ -139,6 +139,7 @@ fn run_algorithm(
         checkpoint_every: opt.checkpoint_every,
         resume: opt.resume.clone(),
         track_hypervolume: opt.history.is_some(),
+        interrupt: Some(super::interrupt::install()),
     };
     let plan = Plan {
         algorithm,
@@ -293,7 +294,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         ]);
     }
     print_report(&summary, &[t], opt.format.into())?;
-    Ok(())
+    super::interrupt::check(front.evaluations_used, opt.checkpoint.as_deref())
 }
 
 /// `ridepop optimize`.
@@ -405,7 +406,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     );
     if front.x.is_empty() {
         emit(&format!("{summary}\nno feasible design was found: relax the constraint limits or widen the bounds\n"))?;
-        return Ok(());
+        return super::interrupt::check(front.evaluations_used, opt.checkpoint.as_deref());
     }
     let mut table4 = Table::new("Table 4 view: minimum of each objective over the front, and the constraint values (max over the front)", &["metric", "unit", "front", "classical"]);
     for name in problem.objective_names() {
@@ -480,7 +481,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     ]);
     table5.push(row);
     print_report(&summary, &[table4, table5], opt.format.into())?;
-    Ok(())
+    super::interrupt::check(front.evaluations_used, opt.checkpoint.as_deref())
 }
 
 #[derive(Args, Debug)]

@@ -128,8 +128,11 @@ pub struct Control {
     /// Continue the run saved in this checkpoint.
     pub resume: Option<std::path::PathBuf>,
     /// Compute each generation's hypervolume for [`GenerationStats`] (exact, up to 3
-    /// objectives; `--history` asks for it). Off, a generation does no O(N²) work for it.
+    /// objectives; `--history` asks for it). Off, a generation does no work for it.
     pub track_hypervolume: bool,
+    /// Stop after the generation in progress once this is set (the CLI sets it on Ctrl-C);
+    /// the run ends as at any other limit, its last state checkpointed.
+    pub interrupt: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl Control {
@@ -142,9 +145,13 @@ impl Control {
         }
     }
 
-    /// Whether a limit other than the generation count has been reached.
+    /// Whether a limit other than the generation count has been reached. An optimiser asks
+    /// once per generation and keeps the answer, so the generation it checkpoints as its last
+    /// is the one it stops after.
     pub fn should_stop(&self, evaluations: usize, started: std::time::Instant) -> bool {
-        self.max_evaluations.is_some_and(|m| evaluations >= m)
+        self.interrupt
+            .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+            || self.max_evaluations.is_some_and(|m| evaluations >= m)
             || self
                 .max_seconds
                 .is_some_and(|s| started.elapsed().as_secs_f64() >= s)

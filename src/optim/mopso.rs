@@ -284,7 +284,8 @@ pub fn run(
             }
         };
     let t_mut = s.generations as f64 * s.mutation_share;
-    while t < s.generations && !control.should_stop(used, started) {
+    let mut stop = control.should_stop(used, started);
+    while t < s.generations && !stop {
         t += 1;
         let order = archive.by_crowding();
         let top = leader_pool(order.len());
@@ -337,7 +338,8 @@ pub fn run(
         let mut stats = archive_stats(&archive, t, used, &mut best);
         stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
         on_generation(&stats);
-        let last = t == s.generations || control.should_stop(used, started);
+        stop = control.should_stop(used, started);
+        let last = t == s.generations || stop;
         if let (true, Some(path)) = (control.checkpoint_due(t, last), &control.checkpoint) {
             let snap = Snapshot {
                 header: checkpoint::Header::new("mopso-cd", &run),

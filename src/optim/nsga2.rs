@@ -210,7 +210,8 @@ pub fn run(
         checkpoint::save(path, &snap)
     };
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
-    while generation < s.generations && !control.should_stop(used, started) {
+    let mut stop = control.should_stop(used, started);
+    while generation < s.generations && !stop {
         generation += 1;
         // Binary tournament on (rank, crowding) as SPEC §6 and Deb's paper; ranks already
         // carry constraint-domination.
@@ -311,7 +312,8 @@ pub fn run(
             reference.as_deref(),
             &mut best,
         ));
-        let last = generation == s.generations || control.should_stop(used, started);
+        stop = control.should_stop(used, started);
+        let last = generation == s.generations || stop;
         if control.checkpoint_due(generation, last) {
             save(
                 generation,

@@ -409,7 +409,8 @@ pub fn run(
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
     // The population's feasible non-dominated members, once a survival has said which.
     let mut front: Option<Vec<usize>> = None;
-    while generation < s.generations && !control.should_stop(used, started) {
+    let mut stop = control.should_stop(used, started);
+    while generation < s.generations && !stop {
         generation += 1;
         // Competitors come from concatenated random permutations of the population, as in
         // pymoo's tournament: every member competes equally often.
@@ -485,7 +486,8 @@ pub fn run(
             &mut best,
         ));
         front = Some(first);
-        let last = generation == s.generations || control.should_stop(used, started);
+        stop = control.should_stop(used, started);
+        let last = generation == s.generations || stop;
         if let (true, Some(path)) = (
             control.checkpoint_due(generation, last),
             &control.checkpoint,
