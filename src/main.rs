@@ -17,10 +17,10 @@ fn main() {
     }
     let cli = ridepop::cli::Cli::from_env();
     if let Err(e) = ridepop::cli::run(cli) {
-        // Ctrl-C stopped a run after writing its outputs: a note, and the shell's status.
+        // A signal stopped a run after writing its outputs: a note, and the shell's status.
         if let Some(note) = e.downcast_ref::<ridepop::cli::interrupt::Interrupted>() {
             eprintln!("{note}");
-            std::process::exit(130);
+            std::process::exit(note.status());
         }
         eprintln!("error: {e:#}");
         // Status 2: the GPU that was asked for is not there (scripts can fall back to the CPU).

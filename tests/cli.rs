@@ -1266,11 +1266,18 @@ fn survival_bench_reports_the_fronts_of_its_candidates() {
     );
 }
 
-/// Ctrl-C in a long run: it stops after the generation in progress and writes the front, the
-/// history and a checkpoint of that generation, then exits with status 130.
+/// Ctrl-C or SIGTERM (Slurm's time limit) in a long run: it stops after the generation in
+/// progress and writes the front, the history and a checkpoint of that generation, then exits
+/// with the shell's status for the signal.
 #[cfg(unix)]
 #[test]
-fn ctrl_c_stops_a_run_after_its_generation_and_keeps_its_outputs() {
+fn ctrl_c_and_sigterm_stop_a_run_after_its_generation_and_keep_its_outputs() {
+    stop_by_signal(libc::SIGINT, 130, "Ctrl-C");
+    stop_by_signal(libc::SIGTERM, 143, "SIGTERM");
+}
+
+#[cfg(unix)]
+fn stop_by_signal(signal: libc::c_int, status: i32, named: &str) {
     use std::os::unix::process::ExitStatusExt;
     let dir = tempfile::tempdir().unwrap();
     let (front, history, checkpoint) = (
@@ -1305,18 +1312,18 @@ fn ctrl_c_stops_a_run_after_its_generation_and_keeps_its_outputs() {
     }
     // SAFETY: signalling our own child by its pid.
     unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+        libc::kill(child.id() as libc::pid_t, signal);
     }
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
         out.status.code(),
-        Some(130),
+        Some(status),
         "{:?}: {stderr}",
         out.status.signal()
     );
     let used: usize = stderr
-        .split("interrupted (Ctrl-C) after ")
+        .split(&format!("interrupted ({named}) after "))
         .nth(1)
         .and_then(|rest| rest.split(' ').next())
         .and_then(|n| n.parse().ok())

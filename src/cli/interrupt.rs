@@ -1,17 +1,27 @@
-//! Ctrl-C during `optimize` and `problem`: the first SIGINT asks the run to stop after the
-//! generation in progress, so that its front, history, figure and checkpoint are written as at
-//! any other end and nothing evaluated so far is lost; a second SIGINT ends the process at
-//! once. A process started with SIGINT ignored (a background job, `nohup`) keeps ignoring it.
+//! Ctrl-C (SIGINT) or SIGTERM (Slurm at a job's time limit, `kill`) during `optimize` and
+//! `problem`: the first asks the run to stop after the generation in progress, so that its
+//! front, history, figure and checkpoint are written as at any other end and nothing
+//! evaluated so far is lost; a second ends the process at once. A signal the process was
+//! started with ignored (SIGINT in a background job, `nohup`) stays ignored.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
-/// Set by the first SIGINT once [`install`] has run.
+/// Set by the first signal once [`install`] has run.
 static REQUESTED: AtomicBool = AtomicBool::new(false);
+/// That signal's number.
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
 
-/// The error a run that Ctrl-C stopped ends with, after its outputs are written: `main`
-/// prints it as a note and exits with status 130, the shell's status for SIGINT.
+/// The error a run that a signal stopped ends with, after its outputs are written: `main`
+/// prints it as a note and exits with [`Interrupted::status`].
 #[derive(Debug)]
 pub struct Interrupted(pub String);
+
+impl Interrupted {
+    /// The shell's status for the signal: 128 + its number (130 for SIGINT, 143 for SIGTERM).
+    pub fn status(&self) -> i32 {
+        128 + SIGNAL.load(Ordering::SeqCst)
+    }
+}
 
 impl std::fmt::Display for Interrupted {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -22,15 +32,18 @@ impl std::fmt::Display for Interrupted {
 impl std::error::Error for Interrupted {}
 
 #[cfg(unix)]
-extern "C" fn on_sigint(_: libc::c_int) {
-    if REQUESTED.swap(true, Ordering::SeqCst) {
+extern "C" fn on_signal(signal: libc::c_int) {
+    if REQUESTED.load(Ordering::SeqCst) {
         // SAFETY: signal and raise are async-signal-safe; the default action ends the process.
         unsafe {
-            libc::signal(libc::SIGINT, libc::SIG_DFL);
-            libc::raise(libc::SIGINT);
+            libc::signal(signal, libc::SIG_DFL);
+            libc::raise(signal);
         }
     } else {
-        let note = b"\nCtrl-C: stopping after this generation and writing what it has (Ctrl-C again to quit at once)\n";
+        // The number first, so that whoever sees the flag sees which signal set it.
+        SIGNAL.store(signal, Ordering::SeqCst);
+        REQUESTED.store(true, Ordering::SeqCst);
+        let note = b"\nstopping after this generation and writing what it has (the same signal again quits at once)\n";
         // SAFETY: write(2) is async-signal-safe; a failed write only loses the note.
         unsafe {
             libc::write(2, note.as_ptr().cast(), note.len());
@@ -38,19 +51,21 @@ extern "C" fn on_sigint(_: libc::c_int) {
     }
 }
 
-/// Routes SIGINT to the stop flag (once per process) and returns the flag for
+/// Routes SIGINT and SIGTERM to the stop flag (once per process) and returns the flag for
 /// [`crate::optim::Control::interrupt`].
 pub fn install() -> &'static AtomicBool {
     #[cfg(unix)]
     {
         static ONCE: std::sync::Once = std::sync::Once::new();
         ONCE.call_once(|| {
-            let handler = on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t;
-            // SAFETY: installing a handler that only touches an atomic and async-signal-safe
-            // calls; the previous disposition is restored when it was "ignore".
-            unsafe {
-                if libc::signal(libc::SIGINT, handler) == libc::SIG_IGN {
-                    libc::signal(libc::SIGINT, libc::SIG_IGN);
+            let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+            for signal in [libc::SIGINT, libc::SIGTERM] {
+                // SAFETY: installing a handler that only touches atomics and async-signal-safe
+                // calls; the previous disposition is restored when it was "ignore".
+                unsafe {
+                    if libc::signal(signal, handler) == libc::SIG_IGN {
+                        libc::signal(signal, libc::SIG_IGN);
+                    }
                 }
             }
         });
@@ -58,12 +73,12 @@ pub fn install() -> &'static AtomicBool {
     &REQUESTED
 }
 
-/// Whether Ctrl-C asked the run to stop.
+/// Whether a signal asked the run to stop.
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::SeqCst)
 }
 
-/// After a run's outputs are written: the [`Interrupted`] error when Ctrl-C stopped it,
+/// After a run's outputs are written: the [`Interrupted`] error when a signal stopped it,
 /// saying how far it got and how to continue.
 pub fn check(evaluations: usize, checkpoint: Option<&std::path::Path>) -> anyhow::Result<()> {
     if !requested() {
@@ -73,8 +88,13 @@ pub fn check(evaluations: usize, checkpoint: Option<&std::path::Path>) -> anyhow
         Some(p) => format!("; continue it with --resume {}", p.display()),
         None => String::new(),
     };
+    let by = match SIGNAL.load(Ordering::SeqCst) {
+        #[cfg(unix)]
+        libc::SIGTERM => "SIGTERM",
+        _ => "Ctrl-C",
+    };
     Err(Interrupted(format!(
-        "interrupted (Ctrl-C) after {evaluations} evaluations: the outputs above hold the run so far{resume}"
+        "interrupted ({by}) after {evaluations} evaluations: the outputs above hold the run so far{resume}"
     ))
     .into())
 }
