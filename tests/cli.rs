@@ -662,6 +662,8 @@ fn huge_sizes_are_refused_before_allocating() {
         &["bench", "--designs", "10000000000"],
         &["--designs", "designs per batch"],
     );
+    // It ran the whole default bench once.
+    refuses(&["bench", "--repeat", "0"], &["--repeat 0", "at least 1"]);
     let cfg = write(&dir, "c.toml", "[road]\ndx = 1e-12\n");
     refuses(
         &["simulate", "--config", cfg.to_str().unwrap()],

@@ -61,6 +61,10 @@ struct Measured {
 
 pub fn run(args: BenchArgs) -> Result<()> {
     super::args::check_outputs(&[("--out", args.out.as_ref())], &[])?;
+    if args.repeat == 0 {
+        // It used to run once: a median of no runs is not a measurement anyone asked for.
+        anyhow::bail!("--repeat 0 is not valid: expected at least 1 timed run per point (the median is reported)");
+    }
     if !args.survival.is_empty() {
         return bench_survival(&args);
     }
@@ -142,7 +146,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             // reported pair is the median run's.
             evaluator.evaluate(batch)?;
             let mut times = Vec::new();
-            for _ in 0..args.repeat.max(1) {
+            for _ in 0..args.repeat {
                 let t = Instant::now();
                 let out = evaluator.evaluate(batch)?;
                 times.push((t.elapsed().as_secs_f64(), evaluator.last_kernel_seconds()));
@@ -312,7 +316,7 @@ fn bench_survival(args: &BenchArgs) -> Result<()> {
         let fronts = crate::optim::sorting::sort_fronts(&pop, pop.len()).len();
         let mut times = Vec::new();
         let mut fronts_used = 0;
-        for _ in 0..args.repeat.max(1) {
+        for _ in 0..args.repeat {
             let t = Instant::now();
             let kept = survival(&pop, n / 2);
             times.push(t.elapsed().as_secs_f64());
