@@ -932,6 +932,21 @@ fn a_corrupt_checkpoint_names_its_field() {
         ],
         &["corrupt checkpoint", "`rank`"],
     );
+    // Fewer generations than the checkpoint has is no damage to it; it was called corrupt.
+    fs::write(&ck, &text).unwrap();
+    refuses(
+        &[
+            "problem",
+            "bnh",
+            "--pop",
+            "8",
+            "--generations",
+            "1",
+            "--resume",
+            ck.to_str().unwrap(),
+        ],
+        &["at generation 2, past --generations 1", "above 2"],
+    );
     fs::write(&ck, &text[..text.len() / 2]).unwrap();
     refuses(
         &[

@@ -139,13 +139,21 @@ pub fn expect_progress(
         best.is_empty() || best.len() == m,
         format!("0 or {m} values"),
     )?;
+    if generation > generations {
+        // Not damage: the run asked for fewer generations than the checkpoint already has.
+        return Err(Error::File {
+            path: path.into(),
+            message: format!(
+                "the checkpoint is at generation {generation}, past --generations {generations}: \
+                 give --generations above {generation} to continue it"
+            ),
+        });
+    }
     expect(
         path,
-        "generation",
-        generation <= generations && used >= pop,
-        format!(
-            "a generation of at most --generations {generations} and at least --pop evaluations"
-        ),
+        "used",
+        used >= pop,
+        format!("at least --pop ({pop}) evaluations"),
     )
 }
 
