@@ -94,7 +94,9 @@ cd "$T/work"
 { echo "k_s,c_s,label"; for i in $(seq 0 10); do echo "$((12000 + 2000 * i)),$((400 + 50 * i)),d$i"; done; } > d.csv
 FLAGS=(--designs d.csv --backend cpu --duration 0.3 --speed 60,90 --road-seed 0..1)
 "$RIDEPOP" evaluate "${FLAGS[@]}" --out single.csv --quiet
-ids="$("$RIDEPOP" slurm evaluate --shards 4 --submit --workdir "$T/work/job" "${FLAGS[@]}" --out merged.csv)"
+# The work folder's name has a space, as users' paths do: every script line and #SBATCH
+# option has to quote it.
+ids="$("$RIDEPOP" slurm evaluate --shards 4 --submit --workdir "$T/work/job 1" "${FLAGS[@]}" --out merged.csv)"
 array_id="$(echo "$ids" | awk '/array job/ {print $3}')"
 merge_id="$(echo "$ids" | awk '/merge job/ {print $3}')"
 report_id="$(echo "$ids" | awk '/report job/ {print $3}')"
@@ -110,18 +112,19 @@ wait_for() {
 wait_for "$array_id"
 wait_for "$merge_id"
 wait_for "$report_id"
-[ ! -e job/logs/report.log ] || { echo "slurm test: the report job ran although every task succeeded" >&2; exit 1; }
-cmp single.csv merged.csv || { echo "slurm test: merged CSV differs from the single-process run" >&2; cat job/logs/*.log >&2; exit 1; }
+[ ! -e "job 1/logs/report.log" ] || { echo "slurm test: the report job ran although every task succeeded" >&2; exit 1; }
+cmp single.csv merged.csv || { echo "slurm test: merged CSV differs from the single-process run" >&2; cat "job 1"/logs/*.log >&2; exit 1; }
+[ -e "job 1/logs/part-1.log" ] || { echo "slurm test: no task log in the folder with a space: $(ls -R "$T/work" 2>&1)" >&2; exit 1; }
 echo "slurm test: merged CSV equals the single-process run"
 
 # Lose shard 3: merge names it; resubmitting that task alone completes the set.
-rm job/part-3.csv job/part-3.csv.manifest.json
-if bash job/merge.sh > merge.out 2>&1; then echo "slurm test: merge accepted a missing shard" >&2; exit 1; fi
+rm "job 1/part-3.csv" "job 1/part-3.csv.manifest.json"
+if bash "job 1/merge.sh" > merge.out 2>&1; then echo "slurm test: merge accepted a missing shard" >&2; exit 1; fi
 grep -q "shard 3/4" merge.out || { echo "slurm test: merge did not name shard 3: $(cat merge.out)" >&2; exit 1; }
-again="$(sbatch --parsable --array=3 job/array.sh)"
+again="$(sbatch --parsable --array=3 "job 1/array.sh")"
 wait_for "$again"
 rm merged.csv
-bash job/merge.sh
+bash "job 1/merge.sh"
 cmp single.csv merged.csv || { echo "slurm test: the resubmitted set differs" >&2; exit 1; }
 echo "slurm test: merge named the missing shard; resubmitting task 3 completed the set"
 
