@@ -130,8 +130,8 @@ pub struct Control {
     /// Compute each generation's hypervolume for [`GenerationStats`] (exact, up to 3
     /// objectives; `--history` asks for it). Off, a generation does no work for it.
     pub track_hypervolume: bool,
-    /// Stop after the generation in progress once this is set (the CLI sets it on Ctrl-C or SIGTERM);
-    /// the run ends as at any other limit, its last state checkpointed.
+    /// Stop after the generation in progress once this is set (the CLI sets it on Ctrl-C or
+    /// SIGTERM); the run ends as at any other limit, its last state checkpointed.
     pub interrupt: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
