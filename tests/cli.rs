@@ -1357,3 +1357,16 @@ fn stop_by_signal(signal: libc::c_int, status: i32, named: &str) {
     let last = last.lines().last().unwrap();
     assert_eq!(last.split(',').nth(1).unwrap(), used.to_string(), "{last}");
 }
+
+#[test]
+fn devices_with_a_name_filter_that_matches_nothing_says_so() {
+    // It said only "no GPU adapters found (WGPU_BACKEND=unset)", which read like no GPU.
+    ridepop()
+        .arg("devices")
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-name")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains(
+            "WGPU_ADAPTER_NAME=no-such-adapter-name: only adapters whose name contains it",
+        ));
+}

@@ -147,8 +147,15 @@ pub fn run(cli: Cli) -> Result<()> {
 fn devices() -> Result<()> {
     let list = eval::gpu::list_adapters();
     if list.is_empty() {
+        // Both variables narrow the search; a filter that matches nothing reads like "no GPU".
+        let filter = match std::env::var("WGPU_ADAPTER_NAME") {
+            Ok(n) => format!(
+                ", WGPU_ADAPTER_NAME={n}: only adapters whose name contains it are listed; unset it to see every adapter"
+            ),
+            Err(_) => String::new(),
+        };
         emit(&format!(
-            "no GPU adapters found (WGPU_BACKEND={})\n",
+            "no GPU adapters found (WGPU_BACKEND={}{filter})\n",
             std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "unset".into())
         ))?;
     }
