@@ -117,8 +117,31 @@ pub fn finite_cell(
             path: path.to_path_buf(),
             row,
             column: column.into(),
-            message: format!("`{cell}` is not a finite number ({unit})"),
+            message: format!(
+                "`{cell}` is not a finite number ({unit}){}",
+                number_hint(cell)
+            ),
         })
+}
+
+/// What a spreadsheet's way of writing a number needs changed, when that is why `cell` did
+/// not parse: thousands separators or a decimal comma.
+fn number_hint(cell: &str) -> &'static str {
+    let digits_or = |extra: char| {
+        cell.chars()
+            .all(|c| c.is_ascii_digit() || c == extra || "+-.eE".contains(c))
+    };
+    if cell.contains(',') && digits_or(',') {
+        if cell.contains('.') || cell.matches(',').count() > 1 {
+            "; write it without thousands separators (23500, not 23,500)"
+        } else {
+            "; write it with a decimal point and no thousands separators (0.5, not 0,5; 23500, not 23,500)"
+        }
+    } else if cell.contains(' ') && digits_or(' ') {
+        "; write it without spaces (23500, not 23 500)"
+    } else {
+        ""
+    }
 }
 
 /// A number as a person reads it in a message: plain where that is short (`0.0005`,

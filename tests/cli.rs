@@ -109,6 +109,20 @@ fn non_numeric_cell_names_row_and_column() {
 }
 
 #[test]
+fn a_spreadsheet_number_says_what_to_change() {
+    evaluate_fails(
+        "k_s,c_s\n\"23,500\",700\n",
+        &[],
+        &["row 2", "`23,500`", "no thousands separators"],
+    );
+    evaluate_fails(
+        "k_s,c_s\n23500,\"700,5\"\n",
+        &[],
+        &["`700,5`", "decimal point"],
+    );
+}
+
+#[test]
 fn malformed_csv_names_the_row() {
     evaluate_fails("k_s,c_s\n23500,700\n23500\n", &[], &["d.csv", "row 3"]);
 }
