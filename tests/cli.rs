@@ -929,52 +929,22 @@ fn a_corrupt_checkpoint_names_its_field() {
         .assert()
         .success();
     let text = fs::read_to_string(&ck).unwrap();
+    // Resuming `ck` with `generations`, refused with `needles`.
+    let resume = |generations: &str, needles: &[&str]| {
+        let ck = ck.to_str().unwrap();
+        let args = ["problem", "bnh", "--pop", "8", "--generations", generations];
+        refuses(&[&args[..], &["--resume", ck]].concat(), needles);
+    };
     // One population member fewer in `rank`.
     let cut = text.replacen("\"rank\":[0,", "\"rank\":[", 1);
     assert_ne!(cut, text);
     fs::write(&ck, cut).unwrap();
-    refuses(
-        &[
-            "problem",
-            "bnh",
-            "--pop",
-            "8",
-            "--generations",
-            "4",
-            "--resume",
-            ck.to_str().unwrap(),
-        ],
-        &["corrupt checkpoint", "`rank`"],
-    );
+    resume("4", &["corrupt checkpoint", "`rank`"]);
     // Fewer generations than the checkpoint has is no damage to it; it was called corrupt.
     fs::write(&ck, &text).unwrap();
-    refuses(
-        &[
-            "problem",
-            "bnh",
-            "--pop",
-            "8",
-            "--generations",
-            "1",
-            "--resume",
-            ck.to_str().unwrap(),
-        ],
-        &["at generation 2, past --generations 1", "above 2"],
-    );
+    resume("1", &["at generation 2, past --generations 1", "above 2"]);
     fs::write(&ck, &text[..text.len() / 2]).unwrap();
-    refuses(
-        &[
-            "problem",
-            "bnh",
-            "--pop",
-            "8",
-            "--generations",
-            "4",
-            "--resume",
-            ck.to_str().unwrap(),
-        ],
-        &["checkpoint"],
-    );
+    resume("4", &["checkpoint"]);
 }
 
 #[test]

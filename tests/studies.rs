@@ -144,18 +144,22 @@ fn a_sweep_of_many_designs_prints_a_short_table_and_draws_its_spread() {
         .collect();
     fs::write(&designs, format!("k_s\n{rows}")).unwrap();
     let (out, svg) = (dir.path().join("sweep.csv"), dir.path().join("sweep.svg"));
-    let run = ridepop()
-        .args(["sweep", "--designs"])
-        .arg(&designs)
-        .args([
+    let sweep = || {
+        let mut c = ridepop();
+        c.args(["sweep", "--designs"]).arg(&designs).args([
             "--speed",
             "30:120:10",
             "--road-seed",
             "0",
             "--duration",
             "0.2",
-        ])
-        .args(["--backend", "cpu", "--out"])
+            "--backend",
+            "cpu",
+        ]);
+        c
+    };
+    let run = sweep()
+        .arg("--out")
         .arg(&out)
         .arg("--plot")
         .arg(&svg)
@@ -182,20 +186,7 @@ fn a_sweep_of_many_designs_prints_a_short_table_and_draws_its_spread() {
     );
     assert!(!figure.contains("k_s=12000"), "a legend entry per design");
     // Without --out the table is the output, and it is whole.
-    let whole = ridepop()
-        .args(["sweep", "--designs"])
-        .arg(&designs)
-        .args([
-            "--speed",
-            "30:120:10",
-            "--road-seed",
-            "0",
-            "--duration",
-            "0.2",
-        ])
-        .args(["--backend", "cpu", "--quiet"])
-        .output()
-        .unwrap();
+    let whole = sweep().arg("--quiet").output().unwrap();
     let text = String::from_utf8(whole.stdout).unwrap();
     assert_eq!(
         text.lines().filter(|l| l.starts_with("| k_s=")).count(),
