@@ -620,3 +620,54 @@ fn a_road_set_is_uploaded_once_while_it_is_unchanged() {
     assert_parity(&other, &rows, &cpu.evaluate(&other).unwrap(), "new roads");
     assert_eq!(own.road_uploads(), 2);
 }
+
+/// A failure partway through a chunked batch keeps the rows of the chunks before it, in
+/// order and the same as a whole run's, and the next call runs whole again.
+#[test]
+fn a_failure_partway_keeps_the_chunks_before_it() {
+    let Some(own) = private_gpu() else { return };
+    let settings = RunSettings {
+        duration: 0.2,
+        ..Default::default()
+    };
+    let batch = Batch::new(
+        random_designs(40, 5),
+        vec![
+            Scenario {
+                speed_kmh: 60.0,
+                road_seed: 0,
+            },
+            Scenario {
+                speed_kmh: 90.0,
+                road_seed: 1,
+            },
+        ],
+        &CLASS_C,
+        0.005,
+        settings,
+    )
+    .unwrap();
+    own.set_tuning(gpu::Tuning {
+        max_chunk_jobs: Some(16),
+        fail_at_chunk: Some(3),
+        ..Default::default()
+    });
+    let mut done = Vec::new();
+    let err = own
+        .evaluate_into(&batch, &mut done)
+        .expect_err("chunk 4 fails on purpose");
+    assert!(err.to_string().contains("failed on purpose"), "{err}");
+    assert_eq!(done.len(), 3 * 16, "three chunks of 16 runs finished");
+    own.set_tuning(gpu::Tuning {
+        max_chunk_jobs: Some(16),
+        ..Default::default()
+    });
+    let whole = own.evaluate(&batch).unwrap();
+    assert_eq!(whole.len(), batch.len());
+    for (a, b) in done.iter().zip(&whole) {
+        assert_eq!(
+            a.values, b.values,
+            "a kept row differs from the whole run's"
+        );
+    }
+}

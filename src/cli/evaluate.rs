@@ -77,8 +77,27 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             evaluator.describe()
         ),
     );
-    let rows = evaluator.evaluate(&batch)?;
+    let mut rows = Vec::new();
+    let evaluated = evaluator.evaluate_into(&batch, &mut rows);
     bar.finish_and_clear();
+    if let Err(e) = evaluated {
+        let Some(kept) = keep_finished(
+            args.out.as_deref().map(|p| (p, plain_out)),
+            &table,
+            &scen,
+            &rows,
+            designs.start,
+            rows_wanted.clone(),
+        )?
+        else {
+            return Err(e.into());
+        };
+        return Err(anyhow::anyhow!(e).context(format!(
+            "the evaluation failed after {} of its {} runs; {kept}, and `--shard` or `--backend cpu` can run the rest",
+            rows.len(),
+            batch.len(),
+        )));
+    }
     match &args.out {
         Some(path) => {
             let mut f = AtomicFile::create(path)?;
@@ -125,4 +144,130 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             .context("cannot write to standard output")?,
     }
     Ok(())
+}
+
+/// After a failed evaluation: writes the output rows of the runs that finished (`rows`, the
+/// first runs of designs `first_design..`) beside `out` ([`partial_path`]; into `out` itself
+/// where it is a device or pipe, `plain` false; to stdout without one) and says where, or
+/// `None` when no wanted row finished.
+fn keep_finished(
+    out: Option<(&std::path::Path, bool)>,
+    table: &DesignTable,
+    scen: &[crate::eval::Scenario],
+    rows: &[crate::metrics::Metrics],
+    first_design: usize,
+    wanted: std::ops::Range<usize>,
+) -> Result<Option<String>> {
+    let first = first_design * scen.len();
+    let done = wanted.start..wanted.end.min(first + rows.len());
+    if done.is_empty() {
+        return Ok(None);
+    }
+    let place = match out {
+        Some((path, plain)) => {
+            let target = if plain {
+                partial_path(path)
+            } else {
+                path.to_path_buf()
+            };
+            let mut f = AtomicFile::create(&target)?;
+            table::write_metrics_rows(&mut f, table, scen, rows, first_design, done.clone())
+                .with_context(|| format!("cannot write {}", target.display()))?;
+            f.commit()?;
+            target.display().to_string()
+        }
+        None => {
+            table::write_metrics_rows(
+                std::io::stdout().lock(),
+                table,
+                scen,
+                rows,
+                first_design,
+                done.clone(),
+            )
+            .context("cannot write to standard output")?;
+            "standard output".to_string()
+        }
+    };
+    Ok(Some(format!(
+        "the rows of those that finished (rows {}–{} of the output) are in {place}",
+        done.start + 1,
+        done.end
+    )))
+}
+
+/// Where `evaluate` keeps the rows that finished before a failure: beside `out`, with
+/// `.partial` before its extension (`res.csv` → `res.partial.csv`), so that no file at `out`
+/// looks complete.
+fn partial_path(out: &std::path::Path) -> PathBuf {
+    let stem = out.file_stem().map_or_else(
+        || std::ffi::OsString::from("out"),
+        std::ffi::OsStr::to_os_string,
+    );
+    let mut name = stem;
+    name.push(".partial");
+    if let Some(ext) = out.extension() {
+        name.push(".");
+        name.push(ext);
+    }
+    out.with_file_name(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{keep_finished, partial_path};
+    use crate::config::Config;
+    use crate::eval::{cpu::CpuEvaluator, Evaluator, Scenario};
+    use crate::output::table::{self, DesignTable};
+    use std::path::Path;
+
+    #[test]
+    fn the_rows_that_finished_are_written_beside_the_output_as_a_whole_run_writes_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let designs = dir.path().join("d.csv");
+        std::fs::write(&designs, "k_s,label\n15000,a\n20000,b\n25000,c\n").unwrap();
+        let cfg = Config::default();
+        let table = DesignTable::read(&designs, &cfg.base_design()).unwrap();
+        let scen: Vec<Scenario> = [60.0, 90.0]
+            .map(|speed_kmh| Scenario {
+                speed_kmh,
+                road_seed: 0,
+            })
+            .to_vec();
+        let mut short = cfg.clone();
+        short.simulation.duration = 0.1;
+        let batch = short.batch(table.designs.clone(), scen.clone()).unwrap();
+        let rows = CpuEvaluator::new().evaluate(&batch).unwrap();
+        let mut whole = Vec::new();
+        table::write_metrics(&mut whole, &table, &scen, &rows).unwrap();
+        // Three of the six runs finished: design a at both speeds, b at the first.
+        let out = dir.path().join("res.csv");
+        let said = keep_finished(Some((&out, true)), &table, &scen, &rows[..3], 0, 0..6)
+            .unwrap()
+            .expect("three rows were kept");
+        assert!(
+            said.contains("rows 1–3") && said.contains("res.partial.csv"),
+            "{said}"
+        );
+        assert!(!out.exists(), "nothing at --out looks complete");
+        let kept = std::fs::read_to_string(dir.path().join("res.partial.csv")).unwrap();
+        let whole = String::from_utf8(whole).unwrap();
+        let first: Vec<&str> = whole.lines().take(4).collect();
+        assert_eq!(kept.lines().collect::<Vec<_>>(), first);
+        // A shard whose wanted rows start after what finished keeps nothing.
+        assert!(
+            keep_finished(Some((&out, true)), &table, &scen, &rows[..3], 0, 4..6)
+                .unwrap()
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn partial_rows_go_beside_the_output() {
+        assert_eq!(
+            partial_path(Path::new("runs/res.csv")),
+            Path::new("runs/res.partial.csv")
+        );
+        assert_eq!(partial_path(Path::new("res")), Path::new("res.partial"));
+    }
 }

@@ -249,32 +249,50 @@ impl Evaluator for MultiGpu {
     }
 
     fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
+        let mut rows = Vec::new();
+        self.evaluate_into(batch, &mut rows)?;
+        Ok(rows)
+    }
+
+    /// Each device evaluates a contiguous range of designs; on a failure `done` keeps the
+    /// parts before the failed one and what the failed one finished.
+    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> Result<()> {
         let n = batch.designs().len();
         let k = self.parts.len().min(n.max(1));
         let ranges: Vec<std::ops::Range<usize>> =
             (0..k).map(|i| i * n / k..(i + 1) * n / k).collect();
-        let results: Vec<Result<Vec<Metrics>>> = std::thread::scope(|scope| {
+        let results: Vec<(Vec<Metrics>, Result<()>)> = std::thread::scope(|scope| {
             let handles: Vec<_> = ranges
                 .iter()
                 .zip(&self.parts)
                 .map(|(r, dev)| {
                     let part = batch.design_range(r.clone());
-                    scope.spawn(move || dev.evaluate(&part))
+                    scope.spawn(move || {
+                        let mut rows = Vec::new();
+                        let result = dev.evaluate_into(&part, &mut rows);
+                        (rows, result)
+                    })
                 })
                 .collect();
             handles
                 .into_iter()
                 .map(|h| {
-                    h.join()
-                        .unwrap_or_else(|_| Err(Error::Gpu("a device thread panicked".into())))
+                    h.join().unwrap_or_else(|_| {
+                        (
+                            Vec::new(),
+                            Err(Error::Gpu("a device thread panicked".into())),
+                        )
+                    })
                 })
                 .collect()
         });
-        let mut rows = Vec::with_capacity(batch.len());
-        for r in results {
-            rows.extend(r?);
+        done.clear();
+        done.reserve(batch.len());
+        for (rows, result) in results {
+            done.extend(rows);
+            result?;
         }
-        Ok(rows)
+        Ok(())
     }
 
     fn last_kernel_seconds(&self) -> Option<f64> {
@@ -336,6 +354,9 @@ pub struct Tuning {
     pub max_groups_x: Option<u32>,
     /// Wait limit per chunk (default: 60 s plus 1 µs per 100 run-steps).
     pub timeout: Option<Duration>,
+    /// Fail the call at this chunk (0-based) as a lost device would, so tests can check what
+    /// the chunks before it keep.
+    pub fail_at_chunk: Option<usize>,
 }
 
 impl GpuEvaluator {
@@ -882,12 +903,19 @@ impl Evaluator for GpuEvaluator {
     }
 
     fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
+        let mut rows = Vec::new();
+        self.evaluate_into(batch, &mut rows)?;
+        Ok(rows)
+    }
+
+    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> Result<()> {
+        done.clear();
         self.check_lost()?;
         if batch.is_empty() {
-            return Ok(Vec::new());
+            return Ok(());
         }
         let mut slot = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
-        let result = self.evaluate_with(batch, &mut slot);
+        let result = self.evaluate_with(batch, &mut slot, done);
         if result.is_err() {
             // A failed or timed-out call may leave work and mappings in flight on these
             // buffers: drop them (wgpu frees them once the device is done), so the next call
@@ -899,7 +927,12 @@ impl Evaluator for GpuEvaluator {
 }
 
 impl GpuEvaluator {
-    fn evaluate_with(&self, batch: &Batch, slot: &mut Option<Buffers>) -> Result<Vec<Metrics>> {
+    fn evaluate_with(
+        &self,
+        batch: &Batch,
+        slot: &mut Option<Buffers>,
+        out: &mut Vec<Metrics>,
+    ) -> Result<()> {
         let total = batch.len() as u64;
         if total > u32::MAX as u64 || batch.steps() > (1 << 23) {
             return Err(Error::Invalid(format!("{total} runs × {} steps exceeds the GPU backend's 32-bit indexing; split the batch", batch.steps())));
@@ -979,11 +1012,18 @@ impl GpuEvaluator {
             Duration::from_secs_f64(60.0 + chunk as f64 * batch.steps() as f64 * 1e-6)
         });
         let bufs = &*bufs;
-        let mut out = Vec::with_capacity(total as usize);
+        out.reserve(total as usize);
         let mut kernel_total = Some(0.0);
         let mut offset = 0;
         while offset < total {
             let jobs = chunk.min(total - offset);
+            if self.tuning().fail_at_chunk == Some((offset / chunk) as usize) {
+                return Err(Error::Gpu(format!(
+                    "chunk {} failed on purpose (a test's Tuning::fail_at_chunk)",
+                    offset / chunk + 1
+                )));
+            }
+            // The rows of the chunks before a failure stay in `out`.
             let (red, kernel) = self.run_chunk(bufs, batch, offset, jobs, wk, timeout)?;
             kernel_total = kernel_total.zip(kernel).map(|(a, b)| a + b);
             for r in &red {
@@ -997,7 +1037,7 @@ impl GpuEvaluator {
             offset += jobs;
         }
         *self.last_kernel.lock().unwrap_or_else(|p| p.into_inner()) = kernel_total;
-        Ok(out)
+        Ok(())
     }
 }
 

@@ -66,6 +66,13 @@ pub trait Evaluator: Send + Sync {
     fn describe(&self) -> String;
     /// Metric rows for every design × scenario, design-major.
     fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>>;
+    /// [`Self::evaluate`] into `done`, which on an error still holds the rows of the runs that
+    /// had finished: the first `done.len()` runs of the batch, in its order (a GPU that fails
+    /// in its seventh chunk keeps the first six). Backends that cannot fail partway keep none.
+    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> Result<()> {
+        *done = self.evaluate(batch)?;
+        Ok(())
+    }
     /// Device time of the last `evaluate` (s), where the backend can measure it.
     fn last_kernel_seconds(&self) -> Option<f64> {
         None
