@@ -671,3 +671,53 @@ fn a_failure_partway_keeps_the_chunks_before_it() {
         );
     }
 }
+
+/// Across several devices a failure keeps the parts before the failed one and what that one
+/// finished: a prefix of the batch, as one device would keep it.
+#[test]
+fn several_devices_keep_the_rows_before_a_failure() {
+    let Some(one) = gpu() else { return };
+    let parts = match gpu::GpuEvaluator::open_devices(true, Some(&[0, 0, 0])) {
+        Ok(p) => p,
+        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+            panic!("CI=true but no GPU devices: {e}")
+        }
+        Err(_) => return,
+    };
+    // 31 designs × 2 scenarios: the devices take designs 0..10, 10..20 and 20..31. The
+    // second fails at its second chunk of 8 runs; the third finishes but comes after it.
+    parts[1].set_tuning(gpu::Tuning {
+        max_chunk_jobs: Some(8),
+        fail_at_chunk: Some(1),
+        ..Default::default()
+    });
+    let multi = gpu::MultiGpu::new(parts);
+    let scenarios = [60.0, 90.0].map(|speed_kmh| Scenario {
+        speed_kmh,
+        road_seed: 1,
+    });
+    let settings = RunSettings {
+        duration: 0.2,
+        ..Default::default()
+    };
+    let batch = Batch::new(
+        random_designs(31, 5),
+        scenarios.to_vec(),
+        &CLASS_C,
+        0.005,
+        settings,
+    )
+    .unwrap();
+    let mut done = Vec::new();
+    let err = multi
+        .evaluate_into(&batch, &mut done)
+        .expect_err("the second device fails on purpose");
+    assert!(err.to_string().contains("failed on purpose"), "{err}");
+    assert_eq!(
+        done.len(),
+        20 + 8,
+        "the first part and one chunk of the second"
+    );
+    let whole = one.evaluate(&batch).unwrap();
+    assert_eq!(done[..], whole[..28]);
+}
