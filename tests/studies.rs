@@ -9,7 +9,7 @@ use ridepop::metrics::Metrics;
 use ridepop::model::Params;
 use ridepop::road::RoadSpec;
 use ridepop::studies::health::HealthBoundaries;
-use ridepop::studies::sweep::{sweep, SweepSpec};
+use ridepop::studies::sweep::{sweep, sweep_into, SweepSpec};
 use std::fs;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -28,6 +28,67 @@ impl Evaluator for Counting {
         self.calls.fetch_add(1, Ordering::SeqCst);
         self.runs.store(batch.len(), Ordering::SeqCst);
         self.inner.evaluate(batch)
+    }
+}
+
+/// The CPU backend, losing the batch after its first `keep` runs as a GPU lost partway would.
+struct FailingAfter {
+    inner: CpuEvaluator,
+    keep: usize,
+}
+
+impl Evaluator for FailingAfter {
+    fn describe(&self) -> String {
+        "failing cpu".into()
+    }
+    fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
+        let mut rows = Vec::new();
+        self.evaluate_into(batch, &mut rows)?;
+        Ok(rows)
+    }
+    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> Result<()> {
+        *done = self.inner.evaluate(batch)?;
+        done.truncate(self.keep);
+        Err(ridepop::error::Error::Gpu(
+            "device lost (on purpose)".into(),
+        ))
+    }
+}
+
+#[test]
+fn a_sweep_that_fails_partway_keeps_the_groups_whose_seeds_all_finished() {
+    let spec = |designs| SweepSpec {
+        designs,
+        speeds_kmh: &[50.0, 80.0],
+        road_seeds: &[0, 1, 2],
+        road: &RoadSpec::Iso8608 {
+            gd_n0: 256e-6,
+            n0: 0.1,
+            n00: 0.011,
+        },
+        dx: 0.005,
+        settings: RunSettings {
+            duration: 0.2,
+            ..Default::default()
+        },
+        health: HealthBoundaries::default(),
+    };
+    let designs = || vec![Params::default(), Params::default().linearised()];
+    let whole = sweep(spec(designs()), &CpuEvaluator::new()).unwrap();
+    // 2 designs × 2 speeds × 3 seeds; 7 runs finished: the first two groups of 3, and one
+    // seed of the third.
+    let failing = FailingAfter {
+        inner: CpuEvaluator::new(),
+        keep: 7,
+    };
+    let mut rows = Vec::new();
+    let err = sweep_into(spec(designs()), &failing, &mut rows).unwrap_err();
+    assert!(err.to_string().contains("device lost"), "{err}");
+    assert_eq!(rows.len(), 2);
+    for (a, b) in rows.iter().zip(&whole) {
+        assert_eq!((a.design, a.speed_kmh), (b.design, b.speed_kmh));
+        assert_eq!(a.mean, b.mean);
+        assert_eq!(a.std, b.std);
     }
 }
 

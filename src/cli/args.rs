@@ -488,3 +488,20 @@ pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Er
     design.validate()?;
     Ok(touched)
 }
+
+/// Where `evaluate` and `sweep` keep the rows that finished before a failure: beside `out`, with
+/// `.partial` before its extension (`res.csv` → `res.partial.csv`), so that no file at `out`
+/// looks complete.
+pub fn partial_path(out: &std::path::Path) -> PathBuf {
+    let stem = out.file_stem().map_or_else(
+        || std::ffi::OsString::from("out"),
+        std::ffi::OsStr::to_os_string,
+    );
+    let mut name = stem;
+    name.push(".partial");
+    if let Some(ext) = out.extension() {
+        name.push(".");
+        name.push(ext);
+    }
+    out.with_file_name(name)
+}

@@ -1,6 +1,6 @@
 //! `ridepop evaluate`: every design of a CSV on every speed × road seed, one metrics row each.
 
-use super::args::{resolve_config, write_part_manifest, BackendArg, ScenarioArgs};
+use super::args::{partial_path, resolve_config, write_part_manifest, BackendArg, ScenarioArgs};
 use super::progress::spinner;
 use crate::atomic::AtomicFile;
 use crate::error::Error;
@@ -196,26 +196,10 @@ fn keep_finished(
     )))
 }
 
-/// Where `evaluate` keeps the rows that finished before a failure: beside `out`, with
-/// `.partial` before its extension (`res.csv` → `res.partial.csv`), so that no file at `out`
-/// looks complete.
-fn partial_path(out: &std::path::Path) -> PathBuf {
-    let stem = out.file_stem().map_or_else(
-        || std::ffi::OsString::from("out"),
-        std::ffi::OsStr::to_os_string,
-    );
-    let mut name = stem;
-    name.push(".partial");
-    if let Some(ext) = out.extension() {
-        name.push(".");
-        name.push(ext);
-    }
-    out.with_file_name(name)
-}
-
 #[cfg(test)]
 mod tests {
-    use super::{keep_finished, partial_path};
+    use super::keep_finished;
+    use crate::cli::args::partial_path;
     use crate::config::Config;
     use crate::eval::{cpu::CpuEvaluator, Evaluator, Scenario};
     use crate::output::table::{self, DesignTable};

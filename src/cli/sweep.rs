@@ -1,7 +1,8 @@
 //! `ridepop sweep`: a speed sweep with ISO 2631-1 health and comfort, its table, CSV and figure.
 
 use super::args::{
-    apply_sets, resolve_config, write_part_manifest, BackendArg, FormatArg, ScenarioArgs,
+    apply_sets, partial_path, resolve_config, write_part_manifest, BackendArg, FormatArg,
+    ScenarioArgs,
 };
 use super::emit;
 use super::progress::spinner;
@@ -12,7 +13,7 @@ use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
 use crate::output::shard::{items_for, Shard};
 use crate::output::table::DesignTable;
-use crate::studies::sweep::{sweep, sweep_cells, sweep_header, SweepSpec};
+use crate::studies::sweep::{sweep_cells, sweep_header, sweep_into, SweepSpec};
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
@@ -111,7 +112,8 @@ pub fn run(args: SweepArgs) -> Result<()> {
         ),
     );
     let start = Instant::now();
-    let rows = sweep(
+    let mut rows = Vec::new();
+    let swept = sweep_into(
         SweepSpec {
             designs: table.designs[designs.clone()].to_vec(),
             speeds_kmh: speeds,
@@ -122,6 +124,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
             health: cfg.health,
         },
         evaluator.as_ref(),
+        &mut rows,
     )
     .map_err(|e| match (e, &args.designs) {
         // Design d (1-based) is on CSV row d + 1, below the header.
@@ -133,7 +136,14 @@ pub fn run(args: SweepArgs) -> Result<()> {
             )
         }
         (e, _) => anyhow::anyhow!(e.without_design()),
-    })?;
+    });
+    // A failure partway (a GPU lost in a later chunk) keeps the design × speed rows whose
+    // every seed finished: they go beside --out, and the figure is not drawn.
+    let failure = match swept {
+        Ok(()) => None,
+        Err(e) if rows.is_empty() => return Err(e),
+        Err(e) => Some(e),
+    };
     // Rows of the designs swept, in design × speed order: keep this shard's, with design
     // indices into the whole table.
     let first = designs.start * speeds.len();
@@ -147,14 +157,22 @@ pub fn run(args: SweepArgs) -> Result<()> {
         })
         .collect();
     bar.finish_and_clear();
+    let failure = match failure {
+        Some(e) if rows.is_empty() => return Err(e),
+        other => other,
+    };
     eprintln!(
         "{runs} runs in {:.2} s on {}",
         start.elapsed().as_secs_f64(),
         evaluator.describe()
     );
-    if let Some(path) = &args.out {
+    let out = match (&failure, &args.out) {
+        (Some(_), Some(p)) if plain_out => Some(partial_path(p)),
+        (_, out) => out.clone(),
+    };
+    if let Some(path) = &out {
         let mut file = AtomicFile::create(path)?;
-        if shard.is_some() {
+        if shard.is_some() && failure.is_none() {
             file = file.fingerprinted();
         }
         let mut w = CsvOut::over(file);
@@ -216,7 +234,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     // With --out the file has every row; the printed view of a large sweep stops early, as
     // 200 000 rows of markdown would only scroll past. CSV and JSON stay whole for scripts.
     let format = Format::from(args.format);
-    let shown = match (&args.out, format) {
+    let shown = match (&out, format) {
         (Some(_), Format::Markdown) => rows.len().min(PRINTED_ROWS_WITH_OUT),
         _ => rows.len(),
     };
@@ -236,7 +254,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         ]);
     }
     let mut text = t.render(format);
-    if let (true, Some(path)) = (shown < rows.len(), &args.out) {
+    if let (true, Some(path)) = (shown < rows.len(), &out) {
         text.push_str(&format!(
             "\n… and {} more rows in {} (the first {shown} of {} are shown)\n",
             rows.len() - shown,
@@ -245,6 +263,13 @@ pub fn run(args: SweepArgs) -> Result<()> {
         ));
     }
     emit(&text)?;
+    if let Some(e) = failure {
+        let kept = out.map_or("the table above".to_string(), |p| p.display().to_string());
+        return Err(e.context(format!(
+            "the sweep failed partway; the {} design × speed rows whose every seed finished are in {kept} (no figure was drawn), and `--shard` or `--backend cpu` can run the rest",
+            rows.len()
+        )));
+    }
     if let Some(path) = &args.plot {
         let metrics = [m::A_WH, m::VDV_H];
         let designs: Vec<SweepSeries> = (0..table.designs.len())

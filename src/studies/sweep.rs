@@ -38,6 +38,19 @@ pub struct SweepSpec<'a> {
 
 /// Runs the whole grid in one evaluator call and reduces it.
 pub fn sweep(spec: SweepSpec<'_>, evaluator: &dyn Evaluator) -> Result<Vec<SweepRow>> {
+    let mut rows = Vec::new();
+    sweep_into(spec, evaluator, &mut rows)?;
+    Ok(rows)
+}
+
+/// [`sweep`] into `out`, which on an evaluator error partway ([`Evaluator::evaluate_into`])
+/// still holds the rows of the design × speed groups whose every seed had finished.
+pub fn sweep_into(
+    spec: SweepSpec<'_>,
+    evaluator: &dyn Evaluator,
+    out: &mut Vec<SweepRow>,
+) -> Result<()> {
+    out.clear();
     let scenarios: Vec<Scenario> = spec
         .speeds_kmh
         .iter()
@@ -50,13 +63,20 @@ pub fn sweep(spec: SweepSpec<'_>, evaluator: &dyn Evaluator) -> Result<Vec<Sweep
         .collect();
     let n_designs = spec.designs.len();
     let batch = Batch::new(spec.designs, scenarios, spec.road, spec.dx, spec.settings)?;
-    let rows = evaluator.evaluate(&batch)?;
+    let mut rows = Vec::new();
+    let evaluated = evaluator.evaluate_into(&batch, &mut rows);
     let per_design = batch.scenarios().len();
     let n_seeds = spec.road_seeds.len();
-    let mut out = Vec::with_capacity(n_designs * spec.speeds_kmh.len());
+    out.reserve(n_designs * spec.speeds_kmh.len());
     for d in 0..n_designs {
         for (si, &speed_kmh) in spec.speeds_kmh.iter().enumerate() {
             let start = d * per_design + si * n_seeds;
+            if start + n_seeds > rows.len() {
+                // A failure partway: the groups before this one are whole.
+                return evaluated.and(Err(crate::error::Error::Invalid(
+                    "the evaluator returned fewer rows than the batch has runs".into(),
+                )));
+            }
             let group: &[Metrics] = &rows[start..start + n_seeds];
             let mut mean = [0.0; METRIC_COUNT];
             let mut std = [0.0; METRIC_COUNT];
@@ -82,7 +102,7 @@ pub fn sweep(spec: SweepSpec<'_>, evaluator: &dyn Evaluator) -> Result<Vec<Sweep
             });
         }
     }
-    Ok(out)
+    evaluated
 }
 
 /// Column names after the design's columns (issue #5's order).
