@@ -391,7 +391,7 @@ impl Config {
                     return Err(bad(
                         "road.file",
                         "(missing)",
-                        "a CSV path with header x,z when road.kind = \"file\"",
+                        "a CSV path with header x,z when road.kind = \"file\" (`--road-file FILE.csv` on the command line)",
                     ))
                 }
             },

@@ -302,6 +302,12 @@ fn road_file_that_is_too_short_or_uneven_is_refused() {
         &["--road-file", uneven.to_str().unwrap()],
         &["uneven.csv", "uniform"],
     );
+    // `--road file` without the file names the flag that gives it.
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--road", "file"],
+        &["road.file", "--road-file FILE.csv"],
+    );
 }
 
 #[test]
