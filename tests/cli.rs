@@ -1122,6 +1122,10 @@ fn shards_merge_into_the_single_process_output() {
                 .and(predicate::str::contains("without a manifest"))
                 .and(predicate::str::contains("--array=2")),
         );
+    // Several missing shards read as runs, and the array line takes Slurm's range form.
+    merge(&[&parts[0]]).failure().stderr(
+        predicate::str::contains("shards 2–4 of 4").and(predicate::str::contains("--array=2-4 ")),
+    );
     // Rerunning only that shard completes the set.
     run(&parts[1], Some("2/4"));
     merge(&[&parts[0], &parts[1], &parts[2], &parts[3]]).success();

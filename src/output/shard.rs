@@ -185,9 +185,8 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
         }
         by_shard[m.shard - 1] = Some(i);
     }
-    let missing: Vec<String> = (1..=first.shards)
+    let missing: Vec<usize> = (1..=first.shards)
         .filter(|k| by_shard[k - 1].is_none())
-        .map(|k| format!("{k}/{}", first.shards))
         .collect();
     if !missing.is_empty() {
         let absent_note = if absent.is_empty() {
@@ -203,13 +202,24 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
                     .join(", ")
             )
         };
+        let n = first.shards;
+        let (which, rerun) = if missing.len() == 1 {
+            (
+                format!("shard {}/{n} of this run is", missing[0]),
+                format!("--shard {}/{n}", missing[0]),
+            )
+        } else {
+            (
+                format!(
+                    "shards {} of {n} of this run are",
+                    ranges(&missing, "–", ", ")
+                ),
+                format!("--shard K/{n} for each"),
+            )
+        };
         return Err(Error::Invalid(format!(
-            "shard{} {} of this run {} missing{absent_note}: rerun the command with --shard {} (a Slurm array: sbatch --array={} array.sh) and merge again",
-            if missing.len() > 1 { "s" } else { "" },
-            missing.join(", "),
-            if missing.len() > 1 { "are" } else { "is" },
-            missing[0],
-            missing.iter().map(|m| m.split('/').next().unwrap_or("")).collect::<Vec<_>>().join(",")
+            "{which} missing{absent_note}: rerun the command with {rerun} (a Slurm array: sbatch --array={} array.sh) and merge again",
+            ranges(&missing, "-", ",")
         )));
     }
     if let Some(p) = absent.first() {
@@ -297,9 +307,36 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> Result<usize> {
     Ok(written)
 }
 
+/// Ascending `k` as runs: `2-5,7` with `dash` "-" and `sep` "," (Slurm's `--array` form), or
+/// `2–5, 7` for a message. Two hundred missing shards read as one range, not a list.
+fn ranges(k: &[usize], dash: &str, sep: &str) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < k.len() {
+        let mut j = i;
+        while j + 1 < k.len() && k[j + 1] == k[j] + 1 {
+            j += 1;
+        }
+        out.push(if j > i {
+            format!("{}{dash}{}", k[i], k[j])
+        } else {
+            k[i].to_string()
+        });
+        i = j + 1;
+    }
+    out.join(sep)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn missing_shards_read_as_runs() {
+        assert_eq!(ranges(&[2, 3, 4, 5, 7, 9, 10], "-", ","), "2-5,7,9-10");
+        assert_eq!(ranges(&[3], "–", ", "), "3");
+        assert_eq!(ranges(&(2..=200).collect::<Vec<_>>(), "-", ","), "2-200");
+    }
 
     #[test]
     fn shards_cover_every_row_once_in_order() {
