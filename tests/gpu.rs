@@ -527,17 +527,24 @@ fn parity_on_a_run_longer_than_a_minute() {
     );
 }
 
+/// Three devices on the first adapter (lavapipe in CI, where their absence fails the test).
+fn three_devices() -> Option<Vec<gpu::GpuEvaluator>> {
+    match gpu::GpuEvaluator::open_devices(true, Some(&[0, 0, 0])) {
+        Ok(p) => Some(p),
+        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+            panic!("CI=true but no GPU devices: {e}")
+        }
+        Err(_) => None,
+    }
+}
+
 /// Several devices (here three on the one lavapipe adapter) split a batch into contiguous
 /// parts and return the rows in order: exactly the one-device result.
 #[test]
 fn several_devices_split_a_batch_and_keep_its_order() {
     let Some(one) = gpu() else { return };
-    let parts = match gpu::GpuEvaluator::open_devices(true, Some(&[0, 0, 0])) {
-        Ok(p) => p,
-        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
-            panic!("CI=true but no GPU devices: {e}")
-        }
-        Err(_) => return,
+    let Some(parts) = three_devices() else {
+        return;
     };
     assert_eq!(parts.len(), 3);
     let multi = gpu::MultiGpu::new(parts);
@@ -677,12 +684,8 @@ fn a_failure_partway_keeps_the_chunks_before_it() {
 #[test]
 fn several_devices_keep_the_rows_before_a_failure() {
     let Some(one) = gpu() else { return };
-    let parts = match gpu::GpuEvaluator::open_devices(true, Some(&[0, 0, 0])) {
-        Ok(p) => p,
-        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
-            panic!("CI=true but no GPU devices: {e}")
-        }
-        Err(_) => return,
+    let Some(parts) = three_devices() else {
+        return;
     };
     // 31 designs × 2 scenarios: the devices take designs 0..10, 10..20 and 20..31. The
     // second fails at its second chunk of 8 runs; the third finishes but comes after it.
