@@ -491,8 +491,11 @@ pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Er
 
 /// Where `evaluate` and `sweep` keep the rows that finished before a failure: beside `out`, with
 /// `.partial` before its extension (`res.csv` → `res.partial.csv`), so that no file at `out`
-/// looks complete.
+/// looks complete; a device or pipe (`--out /dev/stdout`) takes them itself.
 pub fn partial_path(out: &std::path::Path) -> PathBuf {
+    if !crate::atomic::is_plain_file_output(out) {
+        return out.to_path_buf();
+    }
     let stem = out.file_stem().map_or_else(
         || std::ffi::OsString::from("out"),
         std::ffi::OsStr::to_os_string,

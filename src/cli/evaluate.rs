@@ -82,7 +82,7 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     bar.finish_and_clear();
     if let Err(e) = evaluated {
         let Some(kept) = keep_finished(
-            args.out.as_deref().map(|p| (p, plain_out)),
+            args.out.as_deref(),
             &table,
             &scen,
             &rows,
@@ -98,60 +98,84 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             batch.len(),
         )));
     }
-    match &args.out {
-        Some(path) => {
-            let mut f = AtomicFile::create(path)?;
-            if shard.is_some() {
-                f = f.fingerprinted();
-            }
-            table::write_metrics_rows(
-                &mut f,
-                &table,
-                &scen,
-                &rows,
-                designs.start,
-                rows_wanted.clone(),
-            )
-            .with_context(|| format!("cannot write {}", path.display()))?;
-            let part = f.fingerprint();
-            f.commit()?;
-            if let (Some(s), Some(part)) = (shard, part) {
-                let designs_bytes = std::fs::read(&args.designs)
-                    .with_context(|| format!("cannot read {}", args.designs.display()))?;
-                write_part_manifest(
-                    path,
-                    part,
-                    "evaluate",
-                    s,
-                    &rows_wanted,
-                    total,
-                    &designs_bytes,
-                    &cfg,
-                    args.backend.into(),
-                )?;
-            }
-            let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());
-            let mine = &rows[first..first + rows_wanted.len()];
-            let feasible = mine.iter().filter(|m| m.feasible).count();
-            eprintln!(
-                "wrote {} rows ({} feasible) to {}",
-                mine.len(),
-                feasible,
-                path.display()
-            );
+    let part = write_rows(
+        args.out.as_deref(),
+        &table,
+        &scen,
+        &rows,
+        designs.start,
+        rows_wanted.clone(),
+        shard.is_some(),
+    )?;
+    if let Some(path) = &args.out {
+        if let (Some(s), Some(part)) = (shard, part) {
+            let designs_bytes = std::fs::read(&args.designs)
+                .with_context(|| format!("cannot read {}", args.designs.display()))?;
+            write_part_manifest(
+                path,
+                part,
+                "evaluate",
+                s,
+                &rows_wanted,
+                total,
+                &designs_bytes,
+                &cfg,
+                args.backend.into(),
+            )?;
         }
-        None => table::write_metrics(std::io::stdout().lock(), &table, &scen, &rows)
-            .context("cannot write to standard output")?,
+        let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());
+        let mine = &rows[first..first + rows_wanted.len()];
+        let feasible = mine.iter().filter(|m| m.feasible).count();
+        eprintln!(
+            "wrote {} rows ({} feasible) to {}",
+            mine.len(),
+            feasible,
+            path.display()
+        );
     }
     Ok(())
 }
 
+/// Writes the header and output rows `range` (`rows` holds designs `first_design..`) to
+/// `path`, atomically, or to stdout without one; with `fingerprint`, returns the fingerprint
+/// of the file's bytes as written (for a shard's manifest).
+fn write_rows(
+    path: Option<&std::path::Path>,
+    table: &DesignTable,
+    scen: &[crate::eval::Scenario],
+    rows: &[crate::metrics::Metrics],
+    first_design: usize,
+    range: std::ops::Range<usize>,
+    fingerprint: bool,
+) -> Result<Option<String>> {
+    let Some(path) = path else {
+        table::write_metrics_rows(
+            std::io::stdout().lock(),
+            table,
+            scen,
+            rows,
+            first_design,
+            range,
+        )
+        .context("cannot write to standard output")?;
+        return Ok(None);
+    };
+    let mut f = AtomicFile::create(path)?;
+    if fingerprint {
+        f = f.fingerprinted();
+    }
+    table::write_metrics_rows(&mut f, table, scen, rows, first_design, range)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let part = f.fingerprint();
+    f.commit()?;
+    Ok(part)
+}
+
 /// After a failed evaluation: writes the output rows of the runs that finished (`rows`, the
-/// first runs of designs `first_design..`) beside `out` ([`partial_path`]; into `out` itself
-/// where it is a device or pipe, `plain` false; to stdout without one) and says where, or
-/// `None` when no wanted row finished.
+/// first runs of designs `first_design..`) to [`partial_path`] of `out`, or to stdout without
+/// one, and says where; `None` when no wanted row finished.
 fn keep_finished(
-    out: Option<(&std::path::Path, bool)>,
+    out: Option<&std::path::Path>,
     table: &DesignTable,
     scen: &[crate::eval::Scenario],
     rows: &[crate::metrics::Metrics],
@@ -163,32 +187,17 @@ fn keep_finished(
     if done.is_empty() {
         return Ok(None);
     }
-    let place = match out {
-        Some((path, plain)) => {
-            let target = if plain {
-                partial_path(path)
-            } else {
-                path.to_path_buf()
-            };
-            let mut f = AtomicFile::create(&target)?;
-            table::write_metrics_rows(&mut f, table, scen, rows, first_design, done.clone())
-                .with_context(|| format!("cannot write {}", target.display()))?;
-            f.commit()?;
-            target.display().to_string()
-        }
-        None => {
-            table::write_metrics_rows(
-                std::io::stdout().lock(),
-                table,
-                scen,
-                rows,
-                first_design,
-                done.clone(),
-            )
-            .context("cannot write to standard output")?;
-            "standard output".to_string()
-        }
-    };
+    let target = out.map(partial_path);
+    write_rows(
+        target.as_deref(),
+        table,
+        scen,
+        rows,
+        first_design,
+        done.clone(),
+        false,
+    )?;
+    let place = target.map_or("standard output".to_string(), |p| p.display().to_string());
     Ok(Some(format!(
         "the rows of those that finished (rows {}–{} of the output) are in {place}",
         done.start + 1,
@@ -226,7 +235,7 @@ mod tests {
         table::write_metrics(&mut whole, &table, &scen, &rows).unwrap();
         // Three of the six runs finished: design a at both speeds, b at the first.
         let out = dir.path().join("res.csv");
-        let said = keep_finished(Some((&out, true)), &table, &scen, &rows[..3], 0, 0..6)
+        let said = keep_finished(Some(&out), &table, &scen, &rows[..3], 0, 0..6)
             .unwrap()
             .expect("three rows were kept");
         assert!(
@@ -240,7 +249,7 @@ mod tests {
         assert_eq!(kept.lines().collect::<Vec<_>>(), first);
         // A shard whose wanted rows start after what finished keeps nothing.
         assert!(
-            keep_finished(Some((&out, true)), &table, &scen, &rows[..3], 0, 4..6)
+            keep_finished(Some(&out), &table, &scen, &rows[..3], 0, 4..6)
                 .unwrap()
                 .is_none()
         );

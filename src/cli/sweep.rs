@@ -137,13 +137,6 @@ pub fn run(args: SweepArgs) -> Result<()> {
         }
         (e, _) => anyhow::anyhow!(e.without_design()),
     });
-    // A failure partway (a GPU lost in a later chunk) keeps the design × speed rows whose
-    // every seed finished: they go beside --out, and the figure is not drawn.
-    let failure = match swept {
-        Ok(()) => None,
-        Err(e) if rows.is_empty() => return Err(e),
-        Err(e) => Some(e),
-    };
     // Rows of the designs swept, in design × speed order: keep this shard's, with design
     // indices into the whole table.
     let first = designs.start * speeds.len();
@@ -157,18 +150,21 @@ pub fn run(args: SweepArgs) -> Result<()> {
         })
         .collect();
     bar.finish_and_clear();
-    let failure = match failure {
-        Some(e) if rows.is_empty() => return Err(e),
-        other => other,
+    // A failure partway (a GPU lost in a later chunk) keeps the design × speed rows whose
+    // every seed finished: they go beside --out, and the figure is not drawn.
+    let failure = match swept {
+        Ok(()) => None,
+        Err(e) if rows.is_empty() => return Err(e),
+        Err(e) => Some(e),
     };
     eprintln!(
         "{runs} runs in {:.2} s on {}",
         start.elapsed().as_secs_f64(),
         evaluator.describe()
     );
-    let out = match (&failure, &args.out) {
-        (Some(_), Some(p)) if plain_out => Some(partial_path(p)),
-        (_, out) => out.clone(),
+    let out = match failure {
+        Some(_) => args.out.as_deref().map(partial_path),
+        None => args.out.clone(),
     };
     if let Some(path) = &out {
         let mut file = AtomicFile::create(path)?;
