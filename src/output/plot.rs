@@ -352,7 +352,10 @@ impl SweepFigure {
                 .filter(|v| v.is_finite())
                 .collect();
             v.sort_by(f64::total_cmp);
-            let at = |q: f64| v.get(((v.len() - 1) as f64 * q).round() as usize).copied();
+            let at = |q: f64| {
+                v.get((v.len().saturating_sub(1) as f64 * q).round() as usize)
+                    .copied()
+            };
             match (at(0.1), at(0.5), at(0.9)) {
                 (Some(lo), Some(mid), Some(hi)) => per_speed.push([lo, mid, hi]),
                 _ => per_speed.push([f64::NAN; 3]),
