@@ -163,7 +163,7 @@ pub fn log_frequencies(fmin: f64, fmax: f64, n: usize) -> Vec<f64> {
 }
 
 /// Least prominence of a peak, as a share of its gain: a local maximum that rises less above
-/// the deeper of the troughs on its two sides is ripple, not a resonance. On the paper's
+/// the higher of the troughs on its two sides is ripple, not a resonance. On the paper's
 /// design at 10 000 frequencies the stepped-sine estimate's ripple rises at most 0.02 % of
 /// its gain, and the resonances rise 8–99 %.
 const MIN_PROMINENCE: f64 = 0.01;
