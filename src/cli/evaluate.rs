@@ -80,16 +80,14 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     let mut rows = Vec::new();
     let evaluated = evaluator.evaluate_into(&batch, &mut rows);
     bar.finish_and_clear();
+    let output = Output {
+        table: &table,
+        scen: &scen,
+        rows: &rows,
+        first_design: designs.start,
+    };
     if let Err(e) = evaluated {
-        let Some(kept) = keep_finished(
-            args.out.as_deref(),
-            &table,
-            &scen,
-            &rows,
-            designs.start,
-            rows_wanted.clone(),
-        )?
-        else {
+        let Some(kept) = output.keep_finished(args.out.as_deref(), rows_wanted.clone())? else {
             return Err(e.into());
         };
         return Err(anyhow::anyhow!(e).context(format!(
@@ -98,15 +96,7 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             batch.len(),
         )));
     }
-    let part = write_rows(
-        args.out.as_deref(),
-        &table,
-        &scen,
-        &rows,
-        designs.start,
-        rows_wanted.clone(),
-        shard.is_some(),
-    )?;
+    let part = output.write(args.out.as_deref(), rows_wanted.clone(), shard.is_some())?;
     if let Some(path) = &args.out {
         if let (Some(s), Some(part)) = (shard, part) {
             let designs_bytes = std::fs::read(&args.designs)
@@ -136,78 +126,69 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Writes the header and output rows `range` (`rows` holds designs `first_design..`) to
-/// `path`, atomically, or to stdout without one; with `fingerprint`, returns the fingerprint
-/// of the file's bytes as written (for a shard's manifest).
-fn write_rows(
-    path: Option<&std::path::Path>,
-    table: &DesignTable,
-    scen: &[crate::eval::Scenario],
-    rows: &[crate::metrics::Metrics],
+/// The metric rows of an evaluation and what writing them needs: `rows` holds the runs of
+/// designs `first_design..` of `table` × `scen`, design-major.
+struct Output<'a> {
+    table: &'a DesignTable,
+    scen: &'a [crate::eval::Scenario],
+    rows: &'a [crate::metrics::Metrics],
     first_design: usize,
-    range: std::ops::Range<usize>,
-    fingerprint: bool,
-) -> Result<Option<String>> {
-    let Some(path) = path else {
-        table::write_metrics_rows(
-            std::io::stdout().lock(),
-            table,
-            scen,
-            rows,
-            first_design,
-            range,
-        )
-        .context("cannot write to standard output")?;
-        return Ok(None);
-    };
-    let mut f = AtomicFile::create(path)?;
-    if fingerprint {
-        f = f.fingerprinted();
-    }
-    table::write_metrics_rows(&mut f, table, scen, rows, first_design, range)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    let part = f.fingerprint();
-    f.commit()?;
-    Ok(part)
 }
 
-/// After a failed evaluation: writes the output rows of the runs that finished (`rows`, the
-/// first runs of designs `first_design..`) to [`partial_path`] of `out`, or to stdout without
-/// one, and says where; `None` when no wanted row finished.
-fn keep_finished(
-    out: Option<&std::path::Path>,
-    table: &DesignTable,
-    scen: &[crate::eval::Scenario],
-    rows: &[crate::metrics::Metrics],
-    first_design: usize,
-    wanted: std::ops::Range<usize>,
-) -> Result<Option<String>> {
-    let first = first_design * scen.len();
-    let done = wanted.start..wanted.end.min(first + rows.len());
-    if done.is_empty() {
-        return Ok(None);
+impl Output<'_> {
+    /// Writes the header and output rows `range` to `path`, atomically, or to stdout without
+    /// one; with `fingerprint`, returns the fingerprint of the file's bytes as written (for a
+    /// shard's manifest).
+    fn write(
+        &self,
+        path: Option<&std::path::Path>,
+        range: std::ops::Range<usize>,
+        fingerprint: bool,
+    ) -> Result<Option<String>> {
+        let (table, scen, rows, first) = (self.table, self.scen, self.rows, self.first_design);
+        let Some(path) = path else {
+            table::write_metrics_rows(std::io::stdout().lock(), table, scen, rows, first, range)
+                .context("cannot write to standard output")?;
+            return Ok(None);
+        };
+        let mut f = AtomicFile::create(path)?;
+        if fingerprint {
+            f = f.fingerprinted();
+        }
+        table::write_metrics_rows(&mut f, table, scen, rows, first, range)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let part = f.fingerprint();
+        f.commit()?;
+        Ok(part)
     }
-    let target = out.map(partial_path);
-    write_rows(
-        target.as_deref(),
-        table,
-        scen,
-        rows,
-        first_design,
-        done.clone(),
-        false,
-    )?;
-    let place = target.map_or("standard output".to_string(), |p| p.display().to_string());
-    Ok(Some(format!(
-        "the rows of those that finished (rows {}–{} of the output) are in {place}",
-        done.start + 1,
-        done.end
-    )))
+
+    /// After a failed evaluation, where `rows` are the runs that finished: writes the wanted
+    /// rows among them to [`partial_path`] of `out`, or to stdout without one, and says where;
+    /// `None` when no wanted row finished.
+    fn keep_finished(
+        &self,
+        out: Option<&std::path::Path>,
+        wanted: std::ops::Range<usize>,
+    ) -> Result<Option<String>> {
+        let first = self.first_design * self.scen.len();
+        let done = wanted.start..wanted.end.min(first + self.rows.len());
+        if done.is_empty() {
+            return Ok(None);
+        }
+        let target = out.map(partial_path);
+        self.write(target.as_deref(), done.clone(), false)?;
+        let place = target.map_or("standard output".to_string(), |p| p.display().to_string());
+        Ok(Some(format!(
+            "the rows of those that finished (rows {}–{} of the output) are in {place}",
+            done.start + 1,
+            done.end
+        )))
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::keep_finished;
+    use super::Output;
     use crate::cli::args::partial_path;
     use crate::config::Config;
     use crate::eval::{cpu::CpuEvaluator, Evaluator, Scenario};
@@ -235,7 +216,14 @@ mod tests {
         table::write_metrics(&mut whole, &table, &scen, &rows).unwrap();
         // Three of the six runs finished: design a at both speeds, b at the first.
         let out = dir.path().join("res.csv");
-        let said = keep_finished(Some(&out), &table, &scen, &rows[..3], 0, 0..6)
+        let finished = Output {
+            table: &table,
+            scen: &scen,
+            rows: &rows[..3],
+            first_design: 0,
+        };
+        let said = finished
+            .keep_finished(Some(&out), 0..6)
             .unwrap()
             .expect("three rows were kept");
         assert!(
@@ -248,11 +236,7 @@ mod tests {
         let first: Vec<&str> = whole.lines().take(4).collect();
         assert_eq!(kept.lines().collect::<Vec<_>>(), first);
         // A shard whose wanted rows start after what finished keeps nothing.
-        assert!(
-            keep_finished(Some(&out), &table, &scen, &rows[..3], 0, 4..6)
-                .unwrap()
-                .is_none()
-        );
+        assert!(finished.keep_finished(Some(&out), 4..6).unwrap().is_none());
     }
 
     #[test]
