@@ -8,7 +8,9 @@ call on ridepop's CPU or GPU backend, numpy in and numpy out.
 
 `simulate`, `optimize` and `problem` mirror the CLI commands and return arrays. Errors raise
 ValueError (OSError for files) with the CLI's messages; Ctrl-C stops a long call
-(KeyboardInterrupt). `ridepop.pymoo` has a
+(KeyboardInterrupt). A backend that fails partway (a lost GPU) raises
+`ridepop.EvaluationError`; it and an `evaluate` stopped by Ctrl-C carry the rows that
+finished as `partial`, in the form the call would have returned. `ridepop.pymoo` has a
 pymoo Problem driving the evaluator, one batch call per population.
 """
 
@@ -35,7 +37,7 @@ if sys.platform.startswith("linux") and not os.environ.get("XDG_RUNTIME_DIR"):
         pass
 
 from . import _ridepop
-from ._ridepop import METRICS, PARAMETERS, __version__, paper_problem
+from ._ridepop import METRICS, PARAMETERS, EvaluationError, __version__, paper_problem
 from ._ridepop import optimize as _optimize, problem as _problem, simulate as _simulate
 
 __all__ = [
@@ -240,7 +242,6 @@ def evaluate(
     "f64" (the CPU default) keeps `backend="auto"` on the CPU. The GIL is released while the
     batch runs."""
     cols = _columns(designs)
-    n = len(next(iter(cols.values()))) if cols else 0
     params = {k: v for k, v in cols.items() if k in PARAMETERS}
     others = {k: v for k, v in cols.items() if k not in PARAMETERS}
     # A typo of a parameter name is refused by the library, as the CLI refuses it.
@@ -282,13 +283,24 @@ def evaluate(
                 raise ValueError(_python_terms(str(e), _EVALUATE_KEYWORDS)) from None
             raise
         raise ValueError(_python_terms(_profile_error(str(e), tmp.name), _EVALUATE_KEYWORDS)) from None
+    except (EvaluationError, KeyboardInterrupt) as e:
+        # The runs that finished before a backend failure or Ctrl-C, in the result's form.
+        if isinstance(getattr(e, "partial", None), dict):
+            e.partial = _rows_result(cols, e.partial, as_frame)
+        raise
     finally:
         if tmp is not None:
             os.unlink(tmp.name)
-    per = len(out["speed_kmh"]) // max(n, 1)
+    return _rows_result(cols, out, as_frame)
+
+
+def _rows_result(cols: "dict[str, Any]", out: "dict[str, np.ndarray]", as_frame: bool) -> Any:
+    """The extension's rows with each row's design columns in front (the columns in the order
+    given), as a dict of arrays or a pandas DataFrame."""
+    design = out.pop("_design")
     result: "dict[str, np.ndarray]" = {}
-    for k, v in cols.items():  # the design's columns, in the order given
-        result[k] = np.repeat(np.asarray(v), per)
+    for k, v in cols.items():
+        result[k] = np.asarray(v)[design]
     result.update(out)
     if as_frame:
         import pandas as pd

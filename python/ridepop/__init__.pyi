@@ -7,6 +7,11 @@ __version__: str
 PARAMETERS: list[str]
 METRICS: list[str]
 
+class EvaluationError(RuntimeError):
+    """A backend failed partway through `evaluate`; `partial` holds the finished rows."""
+
+    partial: Any
+
 def evaluate(
     designs: Any,
     *,

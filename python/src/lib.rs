@@ -28,6 +28,14 @@ use ridepop::road::{RoadKind, RoadProfile};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
+pyo3::create_exception!(
+    _ridepop,
+    EvaluationError,
+    pyo3::exceptions::PyRuntimeError,
+    "A backend failed partway through an evaluation (a lost GPU, a chunk's timeout); \
+     `partial` holds the rows of the runs that finished."
+);
+
 /// A library error as the Python exception a user expects: OSError for files, else
 /// ValueError, with the CLI's message.
 fn py_err(e: Error) -> PyErr {
@@ -194,8 +202,9 @@ fn evaluator_for(kind: Backend, precision: Option<&str>) -> PyResult<Arc<dyn Eva
 }
 
 /// Metric rows of every design (columns `names` × rows of `values`) × speed × seed, in the
-/// CLI's row order, as a dict of column name → array (speed_kmh, road_seed, the metrics,
-/// violation, feasible). Parameter columns only; the wrapper carries other columns.
+/// CLI's row order, as [`rows_dict`] gives them. Parameter columns only; the wrapper carries
+/// other columns. A backend failure raises [`EvaluationError`], Ctrl-C KeyboardInterrupt,
+/// each with the finished rows' dict as `partial`.
 #[pyfunction]
 #[pyo3(signature = (names, values, speeds, seeds, road, road_class, road_file, duration, dt, linear, backend_name, config_path, precision=None))]
 #[allow(clippy::too_many_arguments)]
@@ -272,23 +281,57 @@ fn evaluate_columns<'py>(
         other => py_err(other),
     })?;
     let kind = backend(backend_name)?;
+    let evaluator = py.detach(|| evaluator_for(kind, precision))?;
     // The simulation runs without the GIL, so other Python threads go on meanwhile, in
-    // chunks of designs with a check for Ctrl-C between them.
+    // chunks of designs with a check for Ctrl-C between them. A failure or Ctrl-C keeps the
+    // rows that finished: the exception carries them as `partial`.
     const CHUNK: usize = 4096;
-    let metrics = py.detach(|| -> PyResult<Vec<Metrics>> {
-        let evaluator = evaluator_for(kind, precision)?;
+    let (metrics, failure) = py.detach(|| -> (Vec<Metrics>, Option<PyErr>) {
         let n = batch.designs().len();
         let mut rows = Vec::with_capacity(batch.len());
         for start in (0..n).step_by(CHUNK) {
             let part = batch.design_range(start..(start + CHUNK).min(n));
-            rows.extend(evaluator.evaluate(&part).map_err(py_err)?);
-            Python::attach(|py| py.check_signals())?;
+            let mut done = Vec::new();
+            let evaluated = evaluator.evaluate_into(&part, &mut done);
+            rows.extend(done);
+            if let Err(e) = evaluated {
+                let why = format!(
+                    "the evaluation failed after {} of its {} runs: {e}; the finished rows are in \
+                     this exception's `partial`",
+                    rows.len(),
+                    batch.len()
+                );
+                return (rows, Some(EvaluationError::new_err(why)));
+            }
+            if let Err(interrupt) = Python::attach(|py| py.check_signals()) {
+                return (rows, Some(interrupt));
+            }
         }
-        Ok(rows)
-    })?;
+        (rows, None)
+    });
+    let out = rows_dict(py, &metrics, &scenarios)?;
+    match failure {
+        None => Ok(out),
+        Some(e) => {
+            e.value(py).setattr("partial", out)?;
+            Err(e)
+        }
+    }
+}
+
+/// Metric rows (runs design-major over `scenarios`) as a dict of column name → array: `_design`
+/// (each row's design index, for the wrapper to carry the design's columns), speed_kmh,
+/// road_seed, the metrics, violation, feasible.
+fn rows_dict<'py>(
+    py: Python<'py>,
+    metrics: &[Metrics],
+    scenarios: &[Scenario],
+) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let n = metrics.len();
     let s = scenarios.len();
+    let design: Vec<u64> = (0..n).map(|i| (i / s) as u64).collect();
+    out.set_item("_design", PyArray1::from_vec(py, design))?;
     let speed: Vec<f64> = (0..n).map(|i| scenarios[i % s].speed_kmh).collect();
     let seed: Vec<u64> = (0..n).map(|i| scenarios[i % s].road_seed).collect();
     out.set_item("speed_kmh", PyArray1::from_vec(py, speed))?;
@@ -372,6 +415,7 @@ fn _ridepop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(problem, m)?)?;
     m.add_function(wrap_pyfunction!(optimize, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add("EvaluationError", m.py().get_type::<EvaluationError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("PARAMETERS", PARAM_NAMES.to_vec())?;
     m.add("METRICS", METRIC_NAMES.to_vec())?;

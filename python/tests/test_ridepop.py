@@ -264,17 +264,30 @@ def test_problem_optimize_and_simulate_mirror_the_cli():
         ridepop.problem("bnh", algorithm="nsga4")
 
 
-def test_ctrl_c_stops_a_long_evaluate():
+def test_ctrl_c_stops_a_long_evaluate_and_keeps_the_finished_rows():
     import signal
 
     # About 2 s of work on two cores; Ctrl-C comes after 0.2 s.
-    designs = {"k_s": np.linspace(12000.0, 35000.0, 24000)}
+    k_s = np.linspace(12000.0, 35000.0, 24000)
+    designs = {"k_s": k_s, "tag": np.array([f"d{i}" for i in range(k_s.size)])}
     timer = threading.Timer(0.2, lambda: signal.raise_signal(signal.SIGINT))
     started = time.perf_counter()
     timer.start()
     try:
-        with pytest.raises(KeyboardInterrupt):
-            ridepop.evaluate(designs, duration=5.0, backend="cpu")
+        with pytest.raises(KeyboardInterrupt) as stopped:
+            ridepop.evaluate(designs, speeds_kmh=[60, 80], duration=5.0, backend="cpu")
     finally:
         timer.cancel()
     assert time.perf_counter() - started < 5.0
+    # The rows that finished (whole chunks of designs), with their design columns, as the
+    # same designs evaluated again give them.
+    partial = stopped.value.partial
+    done = len(partial["a_wh"])
+    assert 0 < done < 2 * k_s.size and done % 2 == 0
+    assert list(partial)[:4] == ["k_s", "tag", "speed_kmh", "road_seed"]
+    kept = np.arange(done // 2)
+    np.testing.assert_array_equal(partial["tag"], np.repeat([f"d{i}" for i in kept], 2))
+    again = ridepop.evaluate({"k_s": k_s[kept[-3:]]}, speeds_kmh=[60, 80], duration=5.0,
+                             backend="cpu")
+    for name in ("speed_kmh", "a_wh", "vdv_h", "feasible"):
+        np.testing.assert_array_equal(partial[name][-6:], again[name])
