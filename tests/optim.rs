@@ -221,8 +221,9 @@ fn refused_designs_are_scored_infeasible_in_place() {
     }
 }
 
-/// A test problem that counts its batch evaluations.
-struct Counting(TestProblem, usize);
+/// A test problem that counts its batch evaluations, and fails the call numbered `.2` (1-based:
+/// call 1 is the initial population) as a lost GPU would.
+struct Counting(TestProblem, usize, Option<usize>);
 
 impl Problem for Counting {
     fn name(&self) -> String {
@@ -236,8 +237,125 @@ impl Problem for Counting {
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
         self.1 += 1;
+        if self.2 == Some(self.1) {
+            return Err(ridepop::error::Error::Gpu(
+                "device lost (on purpose)".into(),
+            ));
+        }
         self.0.evaluate(xs)
     }
+}
+
+/// `algorithm` on `p` (pop 20, 20 generations, seed 5) under `control`, its evaluation failing
+/// at call `fail_at`: the front and the calls made.
+fn run_counted(
+    algorithm: &str,
+    p: TestProblem,
+    control: &Control,
+    fail_at: Option<usize>,
+) -> (Front, usize) {
+    let (pop, generations, seed) = (20, 20, 5);
+    let mut prob = Counting(p, 0, fail_at);
+    let front = match algorithm {
+        "nsga2" => nsga2::run(
+            &mut prob,
+            &nsga2::Nsga2Settings {
+                pop,
+                generations,
+                seed,
+                ..Default::default()
+            },
+            control,
+            |_| {},
+        )
+        .unwrap(),
+        "nsga3" => nsga3::run(
+            &mut prob,
+            &nsga3::Nsga3Settings {
+                pop,
+                generations,
+                seed,
+                ..Default::default()
+            },
+            control,
+            |_| {},
+        )
+        .unwrap(),
+        _ => mopso::run(
+            &mut prob,
+            &mopso::MopsoSettings {
+                pop,
+                generations,
+                seed,
+                ..Default::default()
+            },
+            control,
+            |_| {},
+        )
+        .unwrap(),
+    };
+    (front, prob.1)
+}
+
+fn bits(f: &Front) -> Vec<Vec<u64>> {
+    f.x.iter()
+        .map(|x| x.iter().map(|v| v.to_bits()).collect())
+        .collect()
+}
+
+/// Generation 7's evaluation fails: the run returns generation 6's front with the failure,
+/// and the checkpoint it writes of generation 6 (none was due) resumes to the uninterrupted
+/// run's front, bit for bit.
+fn failure_keeps_the_last_generation(algorithm: &str, p: TestProblem) {
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("run.json");
+    let (whole, _) = run_counted(algorithm, p, &Control::default(), None);
+    let (six, _) = run_counted(
+        algorithm,
+        p,
+        &Control {
+            max_evaluations: Some(20 * 7),
+            ..Default::default()
+        },
+        None,
+    );
+    let (cut, calls) = run_counted(
+        algorithm,
+        p,
+        &Control {
+            checkpoint: Some(ck.clone()),
+            checkpoint_every: 100,
+            ..Default::default()
+        },
+        Some(8),
+    );
+    let failure = cut.failure.as_ref().expect("the failure is reported");
+    assert_eq!((failure.generation, calls), (7, 8), "{algorithm}");
+    assert!(failure.error.to_string().contains("device lost"));
+    assert_eq!(cut.evaluations_used, 20 * 7);
+    assert_eq!(bits(&cut), bits(&six), "{algorithm}: generation 6's front");
+    let (resumed, calls) = run_counted(
+        algorithm,
+        p,
+        &Control {
+            resume: Some(ck),
+            ..Default::default()
+        },
+        None,
+    );
+    assert_eq!(
+        calls, 14,
+        "{algorithm}: the resumed run evaluates generations 7-20"
+    );
+    assert!(resumed.failure.is_none());
+    assert_eq!(bits(&resumed), bits(&whole), "{algorithm} on {p:?}");
+}
+
+#[test]
+fn a_failed_evaluation_keeps_the_last_generation_and_its_checkpoint() {
+    failure_keeps_the_last_generation("nsga2", TestProblem::Srn);
+    failure_keeps_the_last_generation("mopso-cd", TestProblem::Tnk);
+    failure_keeps_the_last_generation("nsga3", TestProblem::Constr);
 }
 
 /// Runs to generation 10 of a 20-generation run (stopped by an evaluation budget, as a
@@ -246,48 +364,7 @@ fn resume_matches(algorithm: &str, p: TestProblem) {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("run.json");
     let (pop, generations, seed) = (20, 20, 5);
-    let run = |control: &Control| -> (Front, usize) {
-        let mut prob = Counting(p, 0);
-        let front = match algorithm {
-            "nsga2" => nsga2::run(
-                &mut prob,
-                &nsga2::Nsga2Settings {
-                    pop,
-                    generations,
-                    seed,
-                    ..Default::default()
-                },
-                control,
-                |_| {},
-            )
-            .unwrap(),
-            "nsga3" => nsga3::run(
-                &mut prob,
-                &nsga3::Nsga3Settings {
-                    pop,
-                    generations,
-                    seed,
-                    ..Default::default()
-                },
-                control,
-                |_| {},
-            )
-            .unwrap(),
-            _ => mopso::run(
-                &mut prob,
-                &mopso::MopsoSettings {
-                    pop,
-                    generations,
-                    seed,
-                    ..Default::default()
-                },
-                control,
-                |_| {},
-            )
-            .unwrap(),
-        };
-        (front, prob.1)
-    };
+    let run = |control: &Control| run_counted(algorithm, p, control, None);
     let (whole, _) = run(&Control::default());
     let (first, _) = run(&Control {
         max_evaluations: Some(pop * 11),
@@ -309,11 +386,6 @@ fn resume_matches(algorithm: &str, p: TestProblem) {
         "the resumed run evaluates only generations 11-20"
     );
     assert_eq!(resumed.evaluations_used, whole.evaluations_used);
-    let bits = |f: &Front| {
-        f.x.iter()
-            .map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
-            .collect::<Vec<_>>()
-    };
     assert_eq!(bits(&resumed), bits(&whole), "{algorithm} on {p:?}");
     // A checkpoint of another run is refused with a reason.
     let mut other = TestProblem::Bnh;

@@ -10,7 +10,8 @@ call on ridepop's CPU or GPU backend, numpy in and numpy out.
 ValueError (OSError for files) with the CLI's messages; Ctrl-C stops a long call
 (KeyboardInterrupt). A backend that fails partway (a lost GPU) raises
 `ridepop.EvaluationError`; it and an `evaluate` stopped by Ctrl-C carry the rows that
-finished as `partial`, in the form the call would have returned. `ridepop.pymoo` has a
+finished as `partial`, in the form the call would have returned; `optimize` and `problem`
+do the same with the last finished generation's result. `ridepop.pymoo` has a
 pymoo Problem driving the evaluator, one batch call per population.
 """
 

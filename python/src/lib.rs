@@ -450,23 +450,28 @@ fn plan(
 }
 
 /// Runs `plan` on `problem`, stoppable by Ctrl-C; returns the front and every generation's
-/// statistics.
+/// statistics (a run that an evaluation failure or Ctrl-C cut short has its `failure` set, for
+/// [`finished`]).
 fn run_optimiser(
-    problem: &mut dyn Problem,
+    py: Python<'_>,
+    problem: &mut (dyn Problem + Send),
     plan: &optim::Plan,
 ) -> PyResult<(Front, Vec<GenerationStats>)> {
-    let mut history = Vec::new();
-    plan.run(
-        &mut Interruptible(problem),
-        &Control::default(),
-        |s: &GenerationStats| history.push(s.clone()),
-    )
-    .map(|f| (f, history))
-    .map_err(optimiser_error)
+    // Without the GIL, as `evaluate`: other Python threads go on while the run does.
+    py.detach(|| {
+        let mut history = Vec::new();
+        plan.run(
+            &mut Interruptible(problem),
+            &Control::default(),
+            |s: &GenerationStats| history.push(s.clone()),
+        )
+        .map(|f| (f, history))
+        .map_err(optimiser_error)
+    })
 }
 
 /// A problem that stops at Ctrl-C: each population first lets Python handle its signals.
-struct Interruptible<'a>(&'a mut dyn Problem);
+struct Interruptible<'a>(&'a mut (dyn Problem + Send));
 
 const INTERRUPTED: &str = "interrupted (Ctrl-C)";
 
@@ -500,6 +505,31 @@ fn optimiser_error(e: Error) -> PyErr {
     } else {
         py_err(e)
     }
+}
+
+/// The result `d` of a run, or, when an evaluation failed partway (Ctrl-C included), the
+/// error with `d` (the last finished generation's front) as its `partial`.
+fn finished<'py>(
+    py: Python<'py>,
+    d: Bound<'py, PyDict>,
+    front: &Front,
+) -> PyResult<Bound<'py, PyDict>> {
+    let Some(failure) = &front.failure else {
+        return Ok(d);
+    };
+    let err = if failure.error.to_string() == INTERRUPTED {
+        PyKeyboardInterrupt::new_err(INTERRUPTED)
+    } else {
+        EvaluationError::new_err(format!(
+            "the evaluation failed in generation {}: {}; the front of generation {} is in \
+             this exception's `partial`",
+            failure.generation,
+            failure.error,
+            failure.generation - 1
+        ))
+    };
+    err.value(py).setattr("partial", d)?;
+    Err(err)
 }
 
 fn matrix<'py>(
@@ -570,6 +600,7 @@ fn problem<'py>(
     let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
     let partitions = parse_partitions(partitions)?;
     let (front, history) = run_optimiser(
+        py,
         &mut p,
         &plan(algorithm, pop, generations, seed, archive, partitions)?,
     )?;
@@ -582,7 +613,7 @@ fn problem<'py>(
     d.set_item("igd", igd(&objs, &p.reference_front()))?;
     d.set_item("evaluations", front.evaluations_used)?;
     d.set_item("history", history_dict(py, &history)?)?;
-    Ok(d)
+    finished(py, d, &front)
 }
 
 /// `ridepop optimize`: the suspension problem of the config (default: the paper's) over the
@@ -626,11 +657,17 @@ fn optimize<'py>(
     .map_err(py_err)?;
     problem.check_bounds().map_err(py_err)?;
     let (front, history) = run_optimiser(
+        py,
         &mut problem,
         &plan(algorithm, pop, generations, seed, archive, partitions)?,
     )?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
-    let rows = problem.metrics(designs).map_err(py_err)?;
+    // A backend that failed during the run is not asked again: the CPU computes the same.
+    let rows = match &front.failure {
+        None => problem.metrics(designs),
+        Some(_) => problem.metrics_on(&ridepop::eval::cpu::CpuEvaluator::new(), designs),
+    }
+    .map_err(py_err)?;
     let s = cfg.scenario_list().len();
     let per: Vec<Metrics> = rows.chunks(s).map(|r| problem.aggregate(r)).collect();
     let names = problem.variable_names();
@@ -653,7 +690,7 @@ fn optimize<'py>(
     )?;
     d.set_item("evaluations", front.evaluations_used)?;
     d.set_item("history", history_dict(py, &history)?)?;
-    Ok(d)
+    finished(py, d, &front)
 }
 
 /// `ridepop simulate --series`: one design's time series on one scenario (arrays t, road,

@@ -291,3 +291,24 @@ def test_ctrl_c_stops_a_long_evaluate_and_keeps_the_finished_rows():
                              backend="cpu")
     for name in ("speed_kmh", "a_wh", "vdv_h", "feasible"):
         np.testing.assert_array_equal(partial[name][-6:], again[name])
+
+
+def test_ctrl_c_stops_an_optimisation_and_keeps_the_last_generation():
+    import signal
+
+    # Far more generations than run in 0.3 s; Ctrl-C stops the run between generations.
+    timer = threading.Timer(0.3, lambda: signal.raise_signal(signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as stopped:
+            ridepop.problem("zdt1", pop=200, generations=1_000_000)
+    finally:
+        timer.cancel()
+    partial = stopped.value.partial
+    generations = partial["history"]["generation"]
+    assert 0 < generations[-1] < 1_000_000
+    assert partial["evaluations"] == 200 * (generations[-1] + 1)
+    assert partial["x"].shape[0] == partial["f"].shape[0] > 0
+    # The front is that generation's: the same run stopped there by its length.
+    again = ridepop.problem("zdt1", pop=200, generations=int(generations[-1]))
+    np.testing.assert_array_equal(partial["f"], again["f"])

@@ -33,7 +33,7 @@ pub struct EvaluateArgs {
     pub shard: Option<String>,
 }
 
-pub fn run(args: EvaluateArgs) -> Result<()> {
+pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let [config, road_file] = args.scenario.inputs();
     super::args::check_outputs(
         &[("--out", args.out.as_ref())],
@@ -68,7 +68,7 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
             }
             other => anyhow::anyhow!(other),
         })?;
-    let evaluator = super::make_evaluator(args.backend.into())?;
+    let evaluator = open(args.backend.into())?;
     let bar = spinner(
         args.quiet,
         format!(

@@ -124,19 +124,29 @@ fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
     Ok(selected.evaluator)
 }
 
+/// Opens the evaluator for a backend: [`make_evaluator`] in a real run.
+pub type OpenEvaluator<'a> = dyn Fn(Backend) -> Result<Box<dyn Evaluator>> + 'a;
+
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    run_with(cli, &make_evaluator)
+}
+
+/// As [`run`], with `evaluate`, `sweep` and `optimize` evaluating on what `open` returns
+/// (tests drive whole commands on a backend that fails partway); the other commands open the
+/// real backends.
+pub fn run_with(cli: Cli, open: &OpenEvaluator<'_>) -> Result<()> {
     let _ = DEVICES.set(cli.devices.clone());
     let _ = PRECISION.set(cli.precision.map(Into::into));
     match cli.command {
-        Command::Evaluate(a) => evaluate::run(a),
+        Command::Evaluate(a) => evaluate::run(a, open),
         Command::Simulate(a) => simulate::run(a),
         Command::Road(a) => road::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Devices => devices(),
         Command::Problem(a) => optimize::problem(a),
-        Command::Optimize(a) => optimize::optimize(a),
-        Command::Sweep(a) => sweep::run(a),
+        Command::Optimize(a) => optimize::optimize(a, open),
+        Command::Sweep(a) => sweep::run(a, open),
         Command::Response(a) => response::run(a),
         Command::Merge(a) => merge::run(a),
         Command::Slurm(a) => slurm::run(a),

@@ -294,11 +294,34 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         ]);
     }
     print_report(&summary, &[t], opt.format.into())?;
-    super::interrupt::check(front.evaluations_used, opt.checkpoint.as_deref())
+    ended(&front, opt.checkpoint.as_deref())
+}
+
+/// After a run's outputs are written: a run that an evaluation failure or a signal cut short
+/// is an error that says what the outputs hold and how to go on.
+fn ended(front: &Front, checkpoint: Option<&std::path::Path>) -> Result<()> {
+    let Some(failure) = &front.failure else {
+        return super::interrupt::check(front.evaluations_used, checkpoint);
+    };
+    let g = failure.generation;
+    let resume = match checkpoint {
+        Some(p) => format!(
+            "; its checkpoint is {}: --resume {} continues the run on a working backend",
+            p.display(),
+            p.display()
+        ),
+        None => "; with --checkpoint FILE it would also have been kept to resume".into(),
+    };
+    Err(anyhow::anyhow!("{}", failure.error).context(format!(
+        "the evaluation failed in generation {g}: the outputs above hold the run up to \
+         generation {} ({} evaluations){resume}",
+        g - 1,
+        front.evaluations_used
+    )))
 }
 
 /// `ridepop optimize`.
-pub fn optimize(args: OptimizeArgs) -> Result<()> {
+pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     check_optimiser_outputs(&args.opt, args.plot.as_ref(), &args.scenario.inputs())?;
     let cfg = resolve_config(&args.scenario)?;
     let opt = &args.opt;
@@ -311,7 +334,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         opt.generations.unwrap_or(o.generations),
         opt.seed.unwrap_or(o.seed),
     );
-    let evaluator = super::make_evaluator(args.backend.into())?;
+    let evaluator = open(args.backend.into())?;
     let scen = cfg.scenario_list();
     let mut problem = SuspensionProblem::new(
         cfg.suspension_spec()?,
@@ -367,7 +390,18 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     } else {
         classical
     });
-    let rows = problem.metrics(designs)?;
+    // A backend that failed during the run is not asked again: the CPU backend computes the
+    // same metrics.
+    let rows = match &front.failure {
+        None => problem.metrics(designs)?,
+        Some(_) => {
+            eprintln!(
+                "the front's metrics are computed on the CPU backend, since {} failed",
+                evaluator.describe()
+            );
+            problem.metrics_on(&crate::eval::cpu::CpuEvaluator::new(), designs)?
+        }
+    };
     let s = scen.len();
     let metrics: Vec<_> = rows.chunks(s).map(|r| problem.aggregate(r)).collect();
     let (front_metrics, classical_metrics) = metrics.split_at(metrics.len() - 1);
@@ -406,7 +440,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     );
     if front.x.is_empty() {
         emit(&format!("{summary}\nno feasible design was found: relax the constraint limits or widen the bounds\n"))?;
-        return super::interrupt::check(front.evaluations_used, opt.checkpoint.as_deref());
+        return ended(&front, opt.checkpoint.as_deref());
     }
     let mut table4 = Table::new("Table 4 view: minimum of each objective over the front, and the constraint values (max over the front)", &["metric", "unit", "front", "classical"]);
     for name in problem.objective_names() {
@@ -481,7 +515,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
     ]);
     table5.push(row);
     print_report(&summary, &[table4, table5], opt.format.into())?;
-    super::interrupt::check(front.evaluations_used, opt.checkpoint.as_deref())
+    ended(&front, opt.checkpoint.as_deref())
 }
 
 #[derive(Args, Debug)]

@@ -63,7 +63,7 @@ fn hours(h: f64) -> String {
 }
 
 /// `ridepop sweep`.
-pub fn run(args: SweepArgs) -> Result<()> {
+pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let mut scenario = args.scenario.clone();
     // A sweep is about speed and road spread: its defaults are the paper's Table 6 speeds
     // and ten road seeds, not the config's single scenario.
@@ -99,7 +99,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     let total = table.designs.len() * speeds.len();
     let wanted = shard.map_or(0..total, |s| s.rows(total));
     let designs = items_for(&wanted, speeds.len());
-    let evaluator = super::make_evaluator(args.backend.into())?;
+    let evaluator = open(args.backend.into())?;
     let runs = table.designs.len() * speeds.len() * seeds.len();
     let bar = spinner(
         args.quiet,

@@ -250,9 +250,45 @@ pub struct Front {
     pub evaluations: Vec<Evaluation>,
     /// Problem evaluations spent.
     pub evaluations_used: usize,
+    /// Why the run ended early, if an evaluation failed (a GPU lost partway): the front is
+    /// then the last finished generation's, and its checkpoint was written.
+    pub failure: Option<Failure>,
+}
+
+/// An evaluation that failed in `generation` (1-based) after the earlier ones had finished.
+#[derive(Clone, Debug)]
+pub struct Failure {
+    pub generation: usize,
+    pub error: std::sync::Arc<crate::error::Error>,
 }
 
 impl Front {
+    /// The members `members` of a population (`xs`, `evals`) after `used` evaluations.
+    pub(crate) fn of(
+        xs: &[Vec<f64>],
+        evals: &[Evaluation],
+        members: &[usize],
+        used: usize,
+    ) -> Self {
+        Self {
+            x: members.iter().map(|&i| xs[i].clone()).collect(),
+            evaluations: members.iter().map(|&i| evals[i].clone()).collect(),
+            evaluations_used: used,
+            failure: None,
+        }
+    }
+
+    /// This front as what remains of a run whose evaluation failed in `generation`.
+    pub(crate) fn failed_in(self, generation: usize, error: crate::error::Error) -> Self {
+        Self {
+            failure: Some(Failure {
+                generation,
+                error: std::sync::Arc::new(error),
+            }),
+            ..self
+        }
+    }
+
     pub fn objectives(&self) -> Vec<Vec<f64>> {
         self.evaluations
             .iter()

@@ -284,9 +284,41 @@ pub fn run(
             }
         };
     let t_mut = s.generations as f64 * s.mutation_share;
+    let save = |t: usize,
+                used: usize,
+                swarm: Swarm<'_>,
+                archive: &Archive,
+                best: &[f64],
+                rng: &ChaCha8Rng|
+     -> Result<()> {
+        let Some(path) = &control.checkpoint else {
+            return Ok(());
+        };
+        let snap = Snapshot {
+            header: checkpoint::Header::new("mopso-cd", &run),
+            generation: t,
+            used,
+            x: checkpoint::matrix_bits(swarm.x),
+            v: checkpoint::matrix_bits(swarm.v),
+            pbest_x: checkpoint::matrix_bits(swarm.pbest_x),
+            pbest: checkpoint::evals_bits(swarm.pbest),
+            archive_x: checkpoint::matrix_bits(&archive.x),
+            archive_cmp: checkpoint::evals_bits(&archive.cmp),
+            archive_raw: checkpoint::evals_bits(&archive.raw),
+            best: checkpoint::bits(best),
+            rng: RngState::save(rng),
+        };
+        checkpoint::save(path, &snap)
+    };
     let mut stop = control.should_stop(used, started);
     while t < s.generations && !stop {
         t += 1;
+        // The swarm and stream as the last finished iteration left them, for its checkpoint
+        // should this iteration's evaluation fail (the moves below change them in place).
+        let before = control
+            .checkpoint
+            .is_some()
+            .then(|| (x.clone(), v.clone(), rng.clone()));
         let order = archive.by_crowding();
         let top = leader_pool(order.len());
         // Without a feasible solution yet, every particle follows the least-violating pbest.
@@ -318,7 +350,22 @@ pub fn run(
                 mutate(&mut x[i], &lo, &hi, (1.0 - tt / t_mut).powf(1.5), &mut rng);
             }
         }
-        let raw = problem.evaluate(&x)?;
+        let raw = match problem.evaluate(&x) {
+            Ok(raw) => raw,
+            Err(error) => {
+                // Keep the last finished iteration: its checkpoint and archive.
+                if let Some((x, v, rng)) = &before {
+                    let swarm = Swarm {
+                        x,
+                        v,
+                        pbest_x: &pbest_x,
+                        pbest: &pbest,
+                    };
+                    save(t - 1, used, swarm, &archive, &best, rng)?;
+                }
+                return Ok(archive_front(&archive, used).failed_in(t, error));
+            }
+        };
         used += s.pop;
         let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
         archive.update(&x, &cur, &raw, s.archive, &mut rng);
@@ -340,33 +387,34 @@ pub fn run(
         on_generation(&stats);
         stop = control.should_stop(used, started);
         let last = t == s.generations || stop;
-        if let (true, Some(path)) = (control.checkpoint_due(t, last), &control.checkpoint) {
-            let snap = Snapshot {
-                header: checkpoint::Header::new("mopso-cd", &run),
-                generation: t,
-                used,
-                x: checkpoint::matrix_bits(&x),
-                v: checkpoint::matrix_bits(&v),
-                pbest_x: checkpoint::matrix_bits(&pbest_x),
-                pbest: checkpoint::evals_bits(&pbest),
-                archive_x: checkpoint::matrix_bits(&archive.x),
-                archive_cmp: checkpoint::evals_bits(&archive.cmp),
-                archive_raw: checkpoint::evals_bits(&archive.raw),
-                best: checkpoint::bits(&best),
-                rng: RngState::save(&rng),
+        if control.checkpoint_due(t, last) {
+            let swarm = Swarm {
+                x: &x,
+                v: &v,
+                pbest_x: &pbest_x,
+                pbest: &pbest,
             };
-            checkpoint::save(path, &snap)?;
+            save(t, used, swarm, &archive, &best, &rng)?;
         }
     }
-    // Only truly feasible members are returned (penalty mode can archive infeasible ones).
+    Ok(archive_front(&archive, used))
+}
+
+/// What a checkpoint holds of the swarm.
+#[derive(Clone, Copy)]
+struct Swarm<'a> {
+    x: &'a [Vec<f64>],
+    v: &'a [Vec<f64>],
+    pbest_x: &'a [Vec<f64>],
+    pbest: &'a [Evaluation],
+}
+
+/// The archive's truly feasible members (penalty mode can archive infeasible ones).
+fn archive_front(archive: &Archive, used: usize) -> Front {
     let keep: Vec<usize> = (0..archive.x.len())
         .filter(|&i| archive.raw[i].is_feasible())
         .collect();
-    Ok(Front {
-        x: keep.iter().map(|&i| archive.x[i].clone()).collect(),
-        evaluations: keep.iter().map(|&i| archive.raw[i].clone()).collect(),
-        evaluations_used: used,
-    })
+    Front::of(&archive.x, &archive.raw, &keep, used)
 }
 
 #[cfg(test)]

@@ -213,6 +213,9 @@ pub fn run(
     let mut stop = control.should_stop(used, started);
     while generation < s.generations && !stop {
         generation += 1;
+        // The stream as the last finished generation left it, for its checkpoint should this
+        // generation's evaluation fail.
+        let rng_before = rng.clone();
         // Binary tournament on (rank, crowding) as SPEC §6 and Deb's paper; ranks already
         // carry constraint-domination.
         let tournament = |rng: &mut ChaCha8Rng| {
@@ -275,7 +278,24 @@ pub fn run(
                 }
             }
         }
-        let child_e = problem.evaluate(&child_x)?;
+        let child_e = match problem.evaluate(&child_x) {
+            Ok(e) => e,
+            Err(error) => {
+                // Keep the last finished generation: its checkpoint and front.
+                save(
+                    generation - 1,
+                    used,
+                    &xs,
+                    &chroms,
+                    &evals,
+                    &best,
+                    (&rank, &crowd),
+                    &rng_before,
+                )?;
+                let front = first_feasible(&rank, &evals);
+                return Ok(Front::of(&xs, &evals, &front, used).failed_in(generation, error));
+            }
+        };
         used += child_x.len();
         // (μ+λ) survival: parents and children together, best fronts first, the last front
         // that does not fit cut by crowding distance.
@@ -328,11 +348,7 @@ pub fn run(
         }
     }
     let front = first_feasible(&rank, &evals);
-    Ok(Front {
-        x: front.iter().map(|&i| xs[i].clone()).collect(),
-        evaluations: front.iter().map(|&i| evals[i].clone()).collect(),
-        evaluations_used: used,
-    })
+    Ok(Front::of(&xs, &evals, &front, used))
 }
 
 /// The members that survive an NSGA-II generation, with their tournament keys.

@@ -409,9 +409,38 @@ pub fn run(
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
     // The population's feasible non-dominated members, once a survival has said which.
     let mut front: Option<Vec<usize>> = None;
+    let save = |generation: usize,
+                used: usize,
+                xs: &[Vec<f64>],
+                evals: &[Evaluation],
+                best: &[f64],
+                norm: &Normalisation,
+                rng: &ChaCha8Rng|
+     -> Result<()> {
+        let Some(path) = &control.checkpoint else {
+            return Ok(());
+        };
+        let snap = Snapshot {
+            header: checkpoint::Header::new("nsga3", &run),
+            partitions,
+            generation,
+            used,
+            xs: checkpoint::matrix_bits(xs),
+            evals: checkpoint::evals_bits(evals),
+            best: checkpoint::bits(best),
+            ideal: checkpoint::bits(&norm.ideal),
+            worst: checkpoint::bits(&norm.worst),
+            extremes: norm.extremes.as_deref().map(checkpoint::matrix_bits),
+            rng: RngState::save(rng),
+        };
+        checkpoint::save(path, &snap)
+    };
     let mut stop = control.should_stop(used, started);
     while generation < s.generations && !stop {
         generation += 1;
+        // The stream as the last finished generation left it, for its checkpoint should this
+        // generation's evaluation fail.
+        let rng_before = rng.clone();
         // Competitors come from concatenated random permutations of the population, as in
         // pymoo's tournament: every member competes equally often.
         let mut competitors: Vec<usize> = Vec::new();
@@ -464,7 +493,15 @@ pub fn run(
                 }
             }
         }
-        let child_evals = problem.evaluate(&children)?;
+        let child_evals = match problem.evaluate(&children) {
+            Ok(e) => e,
+            Err(error) => {
+                // Keep the last finished generation: its checkpoint and front.
+                save(generation - 1, used, &xs, &evals, &best, &norm, &rng_before)?;
+                let front = front.unwrap_or_else(|| feasible_front(&evals));
+                return Ok(Front::of(&xs, &evals, &front, used).failed_in(generation, error));
+            }
+        };
         used += children.len();
         let mut all_x = std::mem::take(&mut xs);
         all_x.extend(children);
@@ -488,32 +525,12 @@ pub fn run(
         front = Some(first);
         stop = control.should_stop(used, started);
         let last = generation == s.generations || stop;
-        if let (true, Some(path)) = (
-            control.checkpoint_due(generation, last),
-            &control.checkpoint,
-        ) {
-            let snap = Snapshot {
-                header: checkpoint::Header::new("nsga3", &run),
-                partitions,
-                generation,
-                used,
-                xs: checkpoint::matrix_bits(&xs),
-                evals: checkpoint::evals_bits(&evals),
-                best: checkpoint::bits(&best),
-                ideal: checkpoint::bits(&norm.ideal),
-                worst: checkpoint::bits(&norm.worst),
-                extremes: norm.extremes.as_deref().map(checkpoint::matrix_bits),
-                rng: RngState::save(&rng),
-            };
-            checkpoint::save(path, &snap)?;
+        if control.checkpoint_due(generation, last) {
+            save(generation, used, &xs, &evals, &best, &norm, &rng)?;
         }
     }
     let front = front.unwrap_or_else(|| feasible_front(&evals));
-    Ok(Front {
-        x: front.iter().map(|&i| xs[i].clone()).collect(),
-        evaluations: front.iter().map(|&i| evals[i].clone()).collect(),
-        evaluations_used: used,
-    })
+    Ok(Front::of(&xs, &evals, &front, used))
 }
 
 #[cfg(test)]

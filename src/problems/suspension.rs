@@ -258,6 +258,15 @@ impl<'a> SuspensionProblem<'a> {
         })
     }
 
+    /// As [`Self::metrics`], on `evaluator` instead of the problem's backend (not counted).
+    pub fn metrics_on(
+        &self,
+        evaluator: &dyn Evaluator,
+        designs: Vec<Params>,
+    ) -> Result<Vec<Metrics>> {
+        evaluator.evaluate(&self.template.with_designs(designs)?)
+    }
+
     /// One backend call, counted in `calls` and timed in `eval_seconds` together with the
     /// batch's validation (part of what a generation's evaluation costs).
     fn backend_call<T>(&mut self, work: impl FnOnce(&Self) -> T) -> T {

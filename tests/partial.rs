@@ -1,0 +1,199 @@
+//! Whole commands run in-process (`cli::run_with`) on a backend that fails partway, as a GPU
+//! lost in a later chunk does: the runs that finished are kept, beside `--out`, and the error
+//! says what was kept. The oracle is the same command on a backend that does not fail.
+
+use clap::Parser;
+use ridepop::cli::{run_with, Cli};
+use ridepop::eval::cpu::CpuEvaluator;
+use ridepop::eval::{Backend, Batch, Evaluator};
+use ridepop::metrics::Metrics;
+use std::fs;
+use std::path::Path;
+
+/// The CPU backend, except that a call keeps only its first `keep` runs and then fails.
+struct LostAfter {
+    keep: usize,
+}
+
+impl Evaluator for LostAfter {
+    fn describe(&self) -> String {
+        "a device lost partway".into()
+    }
+    fn evaluate(&self, batch: &Batch) -> ridepop::error::Result<Vec<Metrics>> {
+        let mut rows = Vec::new();
+        self.evaluate_into(batch, &mut rows)?;
+        Ok(rows)
+    }
+    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> ridepop::error::Result<()> {
+        *done = CpuEvaluator::new().evaluate(batch)?;
+        done.truncate(self.keep);
+        Err(ridepop::error::Error::Gpu(
+            "device lost (on purpose)".into(),
+        ))
+    }
+}
+
+/// Runs `args` (after `ridepop`) and then `--out out`, with every backend replaced by
+/// `evaluator`.
+fn run(
+    args: &[&str],
+    out: &Path,
+    evaluator: impl Fn() -> Box<dyn Evaluator>,
+) -> anyhow::Result<()> {
+    let out = out.display().to_string();
+    let words = std::iter::once("ridepop")
+        .chain(args.iter().copied())
+        .chain(["--quiet", "--out", &out]);
+    let cli = Cli::try_parse_from(words).expect("a valid command line");
+    run_with(cli, &|_: Backend| Ok(evaluator()))
+}
+
+fn lines(path: &Path) -> Vec<String> {
+    fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+fn designs(dir: &Path) -> String {
+    let path = dir.join("d.csv");
+    fs::write(&path, "label,k_s\na,15000\nb,20000\nc,25000\n").unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn evaluate_keeps_the_finished_rows_beside_the_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = designs(dir.path());
+    let args = [
+        "evaluate",
+        "--designs",
+        &d,
+        "--speed",
+        "60,90",
+        "--duration",
+        "0.2",
+    ];
+    let (whole, out) = (dir.path().join("whole.csv"), dir.path().join("res.csv"));
+    run(&args, &whole, || Box::new(CpuEvaluator::new())).unwrap();
+    let err = run(&args, &out, || Box::new(LostAfter { keep: 3 })).unwrap_err();
+    let said = format!("{err:#}");
+    assert!(
+        said.contains("failed after 3 of its 6 runs")
+            && said.contains("res.partial.csv")
+            && said.contains("device lost"),
+        "{said}"
+    );
+    assert!(!out.exists(), "nothing at --out looks complete");
+    // The header and the first three runs (design a at both speeds, b at the first), as the
+    // whole run wrote them.
+    let kept = lines(&dir.path().join("res.partial.csv"));
+    assert_eq!(kept, lines(&whole)[..4]);
+}
+
+#[test]
+fn sweep_keeps_the_design_speed_groups_whose_seeds_all_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = designs(dir.path());
+    let args = [
+        "sweep",
+        "--designs",
+        &d,
+        "--speed",
+        "50,80",
+        "--road-seed",
+        "0..2",
+        "--duration",
+        "0.2",
+    ];
+    let (whole, out) = (dir.path().join("whole.csv"), dir.path().join("sweep.csv"));
+    run(&args, &whole, || Box::new(CpuEvaluator::new())).unwrap();
+    // 3 designs × 2 speeds × 3 seeds; 8 runs finish: design a at both speeds (6 runs), then
+    // two of design b's first three, which are not kept.
+    let err = run(&args, &out, || Box::new(LostAfter { keep: 8 })).unwrap_err();
+    assert!(format!("{err:#}").contains("device lost"), "{err:#}");
+    assert!(!out.exists(), "nothing at --out looks complete");
+    let kept = lines(&dir.path().join("sweep.partial.csv"));
+    assert_eq!(kept, lines(&whole)[..3]);
+}
+
+/// The CPU backend, except that its call numbered `fail_at` (1-based) fails.
+struct LostOnCall {
+    calls: std::sync::atomic::AtomicUsize,
+    fail_at: usize,
+}
+
+impl Evaluator for LostOnCall {
+    fn describe(&self) -> String {
+        "a device lost on one call".into()
+    }
+    fn evaluate(&self, batch: &Batch) -> ridepop::error::Result<Vec<Metrics>> {
+        let call = 1 + self.calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        if call == self.fail_at {
+            return Err(ridepop::error::Error::Gpu(
+                "device lost (on purpose)".into(),
+            ));
+        }
+        CpuEvaluator::new().evaluate(batch)
+    }
+}
+
+#[test]
+fn optimize_keeps_the_last_finished_generation_and_resumes_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = |name: &str| dir.path().join(name).display().to_string();
+    let (ck, history) = (file("run.json"), file("history.csv"));
+    let base = ["optimize", "--pop", "8", "--duration", "0.2", "--seed", "3"];
+    let with = |extra: &[&'static str]| -> Vec<String> {
+        base.iter().chain(extra).map(|s| s.to_string()).collect()
+    };
+    let cpu = || -> Box<dyn Evaluator> { Box::new(CpuEvaluator::new()) };
+    let run_words = |words: Vec<String>, out: &str, open: &dyn Fn() -> Box<dyn Evaluator>| {
+        let words: Vec<&str> = words.iter().map(String::as_str).collect();
+        run(&words, Path::new(out), open)
+    };
+    run_words(with(&["--generations", "4"]), &file("whole.csv"), &cpu).unwrap();
+    run_words(with(&["--generations", "1"]), &file("one.csv"), &cpu).unwrap();
+    // Calls: the initial population, generation 1, then generation 2, which fails.
+    let mut words = with(&["--generations", "4", "--checkpoint-every", "100"]);
+    words.extend([
+        "--checkpoint".into(),
+        ck.clone(),
+        "--history".into(),
+        history.clone(),
+    ]);
+    let lost = || -> Box<dyn Evaluator> {
+        Box::new(LostOnCall {
+            calls: Default::default(),
+            fail_at: 3,
+        })
+    };
+    let err = run_words(words, &file("cut.csv"), &lost).unwrap_err();
+    let said = format!("{err:#}");
+    assert!(
+        said.contains("failed in generation 2")
+            && said.contains("up to generation 1 (16 evaluations)")
+            && said.contains(&format!("--resume {ck}"))
+            && said.contains("device lost"),
+        "{said}"
+    );
+    // The outputs of generation 1: its front as a one-generation run gives it, and its history.
+    assert_eq!(
+        lines(Path::new(&file("cut.csv"))),
+        lines(Path::new(&file("one.csv")))
+    );
+    assert_eq!(
+        lines(Path::new(&history)).len(),
+        3,
+        "header, generations 0 and 1"
+    );
+    // Its checkpoint (none was due) continues to the uninterrupted run's front.
+    let mut words = with(&["--generations", "4"]);
+    words.extend(["--resume".into(), ck]);
+    run_words(words, &file("resumed.csv"), &cpu).unwrap();
+    assert_eq!(
+        lines(Path::new(&file("resumed.csv"))),
+        lines(Path::new(&file("whole.csv")))
+    );
+}
