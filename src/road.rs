@@ -357,7 +357,8 @@ impl RoadProfile {
 /// anything is not plain, so that the CSV reader reads the file and names the fault. A road
 /// file has up to millions of rows, and the CSV machinery (record splitting, UTF-8 checks of
 /// each record, trimming) took more time than the number parsing itself. Reads in chunks
-/// into one buffer, and stops once it has more than `max_rows` rows.
+/// into one buffer, parses each chunk's two halves on two threads, and stops once it has more
+/// than `max_rows` rows.
 fn plain_rows(
     mut file: impl std::io::Read,
     max_rows: usize,
@@ -381,31 +382,29 @@ fn plain_rows(
             return Ok(None);
         };
         // Slicing at the byte offsets of `\n` and `,` is safe: both are ASCII.
-        let mut start = 0;
-        for end in memchr::memchr_iter(b'\n', text.as_bytes()).chain([text.len()]) {
-            if end == text.len() && start == end {
-                break; // after the last line end
+        let mut text = text;
+        if header {
+            let end = memchr::memchr(b'\n', text.as_bytes()).unwrap_or(text.len());
+            if without_cr(&text[..end]) != "x,z" {
+                return Ok(None);
             }
-            let line = without_cr(&text[start..end]);
-            start = end + 1;
-            if header {
-                if line != "x,z" {
-                    return Ok(None);
-                }
-                header = false;
-                continue;
-            }
-            let Some(comma) = memchr::memchr(b',', line.as_bytes()) else {
+            header = false;
+            text = &text[(end + 1).min(text.len())..];
+        }
+        // The two halves of a large chunk (split at a line end) on two threads.
+        let mid = text.len() / 2;
+        let split = match memchr::memchr(b'\n', &text.as_bytes()[mid..]) {
+            Some(at) if text.len() > 1 << 16 => mid + at + 1,
+            _ => text.len(),
+        };
+        let (first, second) = text.split_at(split);
+        let (a, b) = rayon::join(|| plain_lines(first), || plain_lines(second));
+        for part in [a, b] {
+            let Some((x, z)) = part else {
                 return Ok(None);
             };
-            let (Some(x), Some(z)) = (
-                plain_number(&line[..comma]),
-                plain_number(&line[comma + 1..]),
-            ) else {
-                return Ok(None);
-            };
-            xs.push(x);
-            zs.push(z);
+            xs.extend(x);
+            zs.extend(z);
         }
         if at_end && header {
             return Ok(None); // an empty file
@@ -416,6 +415,24 @@ fn plain_rows(
         buf.copy_within(whole..filled, 0);
         filled -= whole;
     }
+}
+
+/// The rows of `text`, whole `number,number` lines (the last one may lack its line end);
+/// `None` where one is not plain.
+fn plain_lines(text: &str) -> Option<(Vec<f64>, Vec<f64>)> {
+    let (mut xs, mut zs) = (Vec::new(), Vec::new());
+    let mut start = 0;
+    for end in memchr::memchr_iter(b'\n', text.as_bytes()).chain([text.len()]) {
+        if end == text.len() && start == end {
+            break; // after the last line end
+        }
+        let line = without_cr(&text[start..end]);
+        start = end + 1;
+        let comma = memchr::memchr(b',', line.as_bytes())?;
+        xs.push(plain_number(&line[..comma])?);
+        zs.push(plain_number(&line[comma + 1..])?);
+    }
+    Some((xs, zs))
 }
 
 /// The error for a road file of more than `max_rows` rows (its readers stop there).
