@@ -303,18 +303,18 @@ fn bits(f: &Front) -> Vec<Vec<u64>> {
         .collect()
 }
 
-/// Generation 7's evaluation fails: the run returns generation 6's front with the failure,
-/// and the checkpoint it writes of generation 6 (none was due) resumes to the uninterrupted
-/// run's front, bit for bit.
-fn failure_keeps_the_last_generation(algorithm: &str, p: TestProblem) {
+/// Generation `g`'s evaluation fails: the run returns generation g − 1's front with the
+/// failure, and the checkpoint it writes of generation g − 1 (none was due) resumes to the
+/// uninterrupted run's front, bit for bit.
+fn failure_keeps_the_last_generation(algorithm: &str, p: TestProblem, g: usize) {
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("run.json");
     let (whole, _) = run_counted(algorithm, p, &Control::default(), None);
-    let (six, _) = run_counted(
+    let (before, _) = run_counted(
         algorithm,
         p,
         &Control {
-            max_evaluations: Some(20 * 7),
+            max_evaluations: Some(20 * g),
             ..Default::default()
         },
         None,
@@ -327,13 +327,18 @@ fn failure_keeps_the_last_generation(algorithm: &str, p: TestProblem) {
             checkpoint_every: 100,
             ..Default::default()
         },
-        Some(8),
+        Some(g + 1),
     );
     let failure = cut.failure.as_ref().expect("the failure is reported");
-    assert_eq!((failure.generation, calls), (7, 8), "{algorithm}");
+    assert_eq!((failure.generation, calls), (g, g + 1), "{algorithm}");
     assert!(failure.error.to_string().contains("device lost"));
-    assert_eq!(cut.evaluations_used, 20 * 7);
-    assert_eq!(bits(&cut), bits(&six), "{algorithm}: generation 6's front");
+    assert_eq!(cut.evaluations_used, 20 * g);
+    assert_eq!(
+        bits(&cut),
+        bits(&before),
+        "{algorithm}: generation {}'s front",
+        g - 1
+    );
     let (resumed, calls) = run_counted(
         algorithm,
         p,
@@ -344,8 +349,9 @@ fn failure_keeps_the_last_generation(algorithm: &str, p: TestProblem) {
         None,
     );
     assert_eq!(
-        calls, 14,
-        "{algorithm}: the resumed run evaluates generations 7-20"
+        calls,
+        21 - g,
+        "{algorithm}: the resumed run evaluates generations {g}-20"
     );
     assert!(resumed.failure.is_none());
     assert_eq!(bits(&resumed), bits(&whole), "{algorithm} on {p:?}");
@@ -353,9 +359,11 @@ fn failure_keeps_the_last_generation(algorithm: &str, p: TestProblem) {
 
 #[test]
 fn a_failed_evaluation_keeps_the_last_generation_and_its_checkpoint() {
-    failure_keeps_the_last_generation("nsga2", TestProblem::Srn);
-    failure_keeps_the_last_generation("mopso-cd", TestProblem::Tnk);
-    failure_keeps_the_last_generation("nsga3", TestProblem::Constr);
+    for g in [1, 7] {
+        failure_keeps_the_last_generation("nsga2", TestProblem::Srn, g);
+        failure_keeps_the_last_generation("mopso-cd", TestProblem::Tnk, g);
+        failure_keeps_the_last_generation("nsga3", TestProblem::Constr, g);
+    }
 }
 
 /// Runs to generation 10 of a 20-generation run (stopped by an evaluation budget, as a
