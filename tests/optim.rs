@@ -4,7 +4,7 @@
 
 use ridepop::error::Result;
 use ridepop::optim::pareto::igd;
-use ridepop::optim::{mopso, nsga2, nsga3, Control, Evaluation, Front, Problem};
+use ridepop::optim::{mopso, nsga2, nsga3, Algorithm, Control, Evaluation, Front, Plan, Problem};
 use ridepop::problems::TestProblem;
 
 fn nsga(p: &mut dyn Problem, pop: usize, generations: usize, seed: u64) -> Front {
@@ -254,46 +254,21 @@ fn run_counted(
     control: &Control,
     fail_at: Option<usize>,
 ) -> (Front, usize) {
-    let (pop, generations, seed) = (20, 20, 5);
     let mut prob = Counting(p, 0, fail_at);
-    let front = match algorithm {
-        "nsga2" => nsga2::run(
-            &mut prob,
-            &nsga2::Nsga2Settings {
-                pop,
-                generations,
-                seed,
-                ..Default::default()
-            },
-            control,
-            |_| {},
-        )
-        .unwrap(),
-        "nsga3" => nsga3::run(
-            &mut prob,
-            &nsga3::Nsga3Settings {
-                pop,
-                generations,
-                seed,
-                ..Default::default()
-            },
-            control,
-            |_| {},
-        )
-        .unwrap(),
-        _ => mopso::run(
-            &mut prob,
-            &mopso::MopsoSettings {
-                pop,
-                generations,
-                seed,
-                ..Default::default()
-            },
-            control,
-            |_| {},
-        )
-        .unwrap(),
+    let plan = Plan {
+        algorithm: *Algorithm::ALL
+            .iter()
+            .find(|a| a.key() == algorithm)
+            .expect("an algorithm's name"),
+        pop: 20,
+        generations: 20,
+        seed: 5,
+        archive: 100,
+        encoding: Default::default(),
+        constraints: Default::default(),
+        partitions: None,
     };
+    let front = plan.run(&mut prob, control, |_| {}).unwrap();
     (front, prob.1)
 }
 

@@ -124,7 +124,7 @@ fn make_evaluator(backend: Backend) -> Result<Box<dyn Evaluator>> {
     Ok(selected.evaluator)
 }
 
-/// Opens the evaluator for a backend: [`make_evaluator`] in a real run.
+/// Opens the evaluator for a backend (in a real run, the one `--backend` and `--devices` name).
 pub type OpenEvaluator<'a> = dyn Fn(Backend) -> Result<Box<dyn Evaluator>> + 'a;
 
 /// Runs the parsed command line.
