@@ -192,12 +192,57 @@ fn describe_toml_error(text: &str, e: &toml::de::Error) -> Error {
         let dotted = section.map_or(key.to_string(), |t| format!("{t}.{key}"));
         let value = value.split('#').next().unwrap_or("").trim();
         Some(format!(
-            "line {}: `{dotted}` = {value}: {}",
+            "line {}: `{dotted}` = {value}: {}{}",
             line_no + 1,
-            e.message()
+            e.message(),
+            typo_hint(e.message())
         ))
     });
-    Error::Invalid(located.unwrap_or_else(|| format!("invalid config: {e}")))
+    Error::Invalid(located.unwrap_or_else(|| {
+        format!(
+            "invalid config: {}{}",
+            e.to_string().trim_end(),
+            typo_hint(e.message())
+        )
+    }))
+}
+
+/// For serde's "unknown field `x`, expected one of `a`, `b`, …": "; did you mean `a`?" where
+/// `x` is a small edit away from exactly one of the names (`simulaton`, `durtion`), else "".
+fn typo_hint(message: &str) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return String::new();
+    };
+    let Some((unknown, expected)) = rest.split_once('`') else {
+        return String::new();
+    };
+    let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    let allowed = if unknown.chars().count() >= 6 { 2 } else { 1 };
+    let near: Vec<&str> = names
+        .into_iter()
+        .filter(|n| edit_distance(unknown, n) <= allowed)
+        .collect();
+    match near.as_slice() {
+        [one] => format!("; did you mean `{one}`?"),
+        _ => String::new(),
+    }
+}
+
+/// Levenshtein distance between `a` and `b` (insertions, deletions and substitutions of
+/// characters).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitute = diagonal + usize::from(ca != cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitute.min(row[j] + 1).min(row[j + 1] + 1);
+        }
+    }
+    row[b.len()]
 }
 
 /// A config value as an error message shows it (numbers through [`number`]).
@@ -506,6 +551,34 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("k_x") && e.contains("k_s"), "{e}");
+    }
+
+    #[test]
+    fn a_misspelt_section_or_key_gets_the_name_it_is_near() {
+        for (toml, hint) in [
+            ("[simulaton]\nduration = 1\n", "did you mean `simulation`?"),
+            ("[simulation]\ndurtion = 1\n", "did you mean `duration`?"),
+            ("[constraint]\n", "did you mean `constraints`?"),
+            ("[optimize]\nseeed = 3\n", "did you mean `seed`?"),
+        ] {
+            let e = Config::parse(toml).unwrap_err().to_string();
+            assert!(e.contains(hint), "{toml}: {e}");
+        }
+        // Far from every name, or near two of them: no guess.
+        let e = Config::parse("[optimize]\npopulation = 1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(!e.contains("did you mean"), "{e}");
+        assert_eq!(
+            typo_hint("unknown field `ab`, expected one of `aa`, `bb`"),
+            ""
+        );
+        assert_eq!(
+            typo_hint("unknown field `ab`, expected one of `aa`, `cc`"),
+            "; did you mean `aa`?"
+        );
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "ab"), 2);
     }
 
     #[test]
