@@ -9,6 +9,8 @@
 //! was, or replace the file of a `>>` redirection. A symlink to a plain file keeps the link:
 //! its target is replaced.
 //!
+//! The path `-` is standard output, written in place like `/dev/stdout`.
+//!
 //! [`CsvOut`] is a CSV writer over such a file. Also [`check_writable`], which a command
 //! runs on its output paths before any work.
 
@@ -54,9 +56,29 @@ fn is_descriptor(path: &Path) -> bool {
             .is_some_and(|folder| under_proc(&folder))
 }
 
+/// Whether `path` is `-`, the name of standard output.
+fn is_standard_output(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Standard output as a file of its own (a duplicate of descriptor 1), to write in place.
+fn standard_output() -> std::io::Result<File> {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsFd;
+        Ok(File::from(std::io::stdout().as_fd().try_clone_to_owned()?))
+    }
+    #[cfg(not(unix))]
+    {
+        Err(std::io::Error::other(
+            "`-` names standard output only on Unix: leave the option out, or give a file name",
+        ))
+    }
+}
+
 impl Destination {
     fn of(path: &Path) -> Self {
-        if is_descriptor(path) {
+        if is_standard_output(path) || is_descriptor(path) {
             return Self::InPlace;
         }
         match std::fs::metadata(path) {
@@ -104,10 +126,12 @@ impl AtomicFile {
         }
         let (file, tmp) = match Destination::of(path) {
             Destination::InPlace => {
-                let file = std::fs::OpenOptions::new()
-                    .append(true)
-                    .open(path)
-                    .map_err(|e| file_error(path, "open it for writing", e))?;
+                let file = if is_standard_output(path) {
+                    standard_output()
+                } else {
+                    std::fs::OpenOptions::new().append(true).open(path)
+                }
+                .map_err(|e| file_error(path, "open it for writing", e))?;
                 (file, None)
             }
             Destination::Replace { target } => {
@@ -297,6 +321,9 @@ pub fn check_writable(flag: &str, path: &Path, inputs: &[&Path]) -> Result<()> {
     }
     if path.is_dir() {
         return Err(refuse(format!("{flag}: is a folder; give a file name")));
+    }
+    if is_standard_output(path) {
+        return Ok(());
     }
     if let Some(input) = inputs.iter().find(|i| same_file(path, i)) {
         return Err(refuse(format!(

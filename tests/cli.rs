@@ -1364,3 +1364,45 @@ fn devices_with_a_name_filter_that_matches_nothing_says_so() {
             "WGPU_ADAPTER_NAME=no-such-adapter-name: only adapters whose name contains it",
         ));
 }
+
+#[test]
+fn a_dash_output_is_standard_output_and_the_report_moves_to_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ridepop()
+        .current_dir(dir.path())
+        .args(["road", "--length", "2", "--dx", "1", "--out", "-"])
+        .assert()
+        .success()
+        .get_output()
+        .clone();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 5, "the header and 4 points: {text}");
+    assert!(text.starts_with("x,z\n0,"), "{text}");
+    assert!(!dir.path().join("-").exists(), "no file named `-`");
+    // A sweep's markdown report would corrupt the CSV on stdout: it goes to stderr.
+    let out = ridepop()
+        .current_dir(dir.path())
+        .args([
+            "sweep", "--speed", "50,80", "--road-seed", "0", "--duration", "0.2", "--backend",
+            "cpu", "--quiet", "--out", "-",
+        ])
+        .assert()
+        .success()
+        .get_output()
+        .clone();
+    let csv = String::from_utf8(out.stdout).unwrap();
+    let widths: Vec<usize> = csv.lines().map(|l| l.split(',').count()).collect();
+    assert_eq!(widths.len(), 3, "the header and two speeds: {csv}");
+    assert!(widths.iter().all(|&w| w == widths[0]), "{csv}");
+    assert!(String::from_utf8(out.stderr).unwrap().contains("| speed_kmh |"));
+    // Two outputs on standard output would interleave.
+    ridepop()
+        .current_dir(dir.path())
+        .args([
+            "optimize", "--pop", "8", "--generations", "1", "--duration", "0.2", "--out", "-",
+            "--history", "-",
+        ])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("name the same file"));
+}

@@ -95,10 +95,23 @@ pub enum Command {
     Slurm(slurm::SlurmArgs),
 }
 
-/// Writes `text` to standard output. A failure (a full disk behind `>`) is an error that
-/// says so, not a panic; a closed pipe (`| head`) ends the process quietly through SIGPIPE.
+/// Set when an output file is standard output (`--out -`): the reports [`emit`] writes then
+/// go to standard error, so that standard output holds the data alone.
+pub(crate) static STDOUT_IS_DATA: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+/// Writes `text` to standard output (to standard error when an output file is standard
+/// output, [`STDOUT_IS_DATA`]). A failure (a full disk behind `>`) is an error that says so,
+/// not a panic; a closed pipe (`| head`) ends the process quietly through SIGPIPE.
 pub(crate) fn emit(text: &str) -> Result<()> {
     use std::io::Write;
+    if STDOUT_IS_DATA.load(std::sync::atomic::Ordering::Relaxed) {
+        let mut err = std::io::stderr().lock();
+        return err
+            .write_all(text.as_bytes())
+            .and_then(|()| err.flush())
+            .context("cannot write to standard error");
+    }
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
