@@ -1383,8 +1383,18 @@ fn a_dash_output_is_standard_output_and_the_report_moves_to_stderr() {
     let out = ridepop()
         .current_dir(dir.path())
         .args([
-            "sweep", "--speed", "50,80", "--road-seed", "0", "--duration", "0.2", "--backend",
-            "cpu", "--quiet", "--out", "-",
+            "sweep",
+            "--speed",
+            "50,80",
+            "--road-seed",
+            "0",
+            "--duration",
+            "0.2",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            "-",
         ])
         .assert()
         .success()
@@ -1394,13 +1404,24 @@ fn a_dash_output_is_standard_output_and_the_report_moves_to_stderr() {
     let widths: Vec<usize> = csv.lines().map(|l| l.split(',').count()).collect();
     assert_eq!(widths.len(), 3, "the header and two speeds: {csv}");
     assert!(widths.iter().all(|&w| w == widths[0]), "{csv}");
-    assert!(String::from_utf8(out.stderr).unwrap().contains("| speed_kmh |"));
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("| speed_kmh |"));
     // Two outputs on standard output would interleave.
     ridepop()
         .current_dir(dir.path())
         .args([
-            "optimize", "--pop", "8", "--generations", "1", "--duration", "0.2", "--out", "-",
-            "--history", "-",
+            "optimize",
+            "--pop",
+            "8",
+            "--generations",
+            "1",
+            "--duration",
+            "0.2",
+            "--out",
+            "-",
+            "--history",
+            "-",
         ])
         .assert()
         .failure()

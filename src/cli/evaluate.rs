@@ -40,11 +40,18 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         &[Some(&args.designs), config, road_file],
     )?;
     let cfg = resolve_config(&args.scenario)?;
-    let mut table = DesignTable::read(&args.designs, &cfg.base_design())?;
+    let scen = cfg.scenario_list();
+    // The designs and the roads (a road file can be long) are read on two threads; the
+    // designs are then checked against the template's settings.
+    let (table, template) = rayon::join(
+        || DesignTable::read(&args.designs, &cfg.base_design()),
+        || cfg.batch(Vec::new(), scen.clone()),
+    );
+    let mut table = table?;
+    let template = template?;
     if cfg.simulation.linear {
         table.designs = table.designs.into_iter().map(Params::linearised).collect();
     }
-    let scen = cfg.scenario_list();
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
     let total = table.designs.len() * scen.len();
     let rows_wanted = shard.map_or(0..total, |s| s.rows(total));
@@ -59,8 +66,8 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
              own file, with a manifest beside it"
         );
     }
-    let batch = cfg
-        .batch(table.designs[designs.clone()].to_vec(), scen.clone())
+    let batch = template
+        .with_designs(table.designs[designs.clone()].to_vec())
         .map_err(|e| match e {
             // Design d (1-based) is on CSV row d + 1, below the header.
             Error::Design { row, inner } => {

@@ -268,23 +268,46 @@ pub fn write_metrics_rows(
     first_design: usize,
     range: std::ops::Range<usize>,
 ) -> Result<()> {
+    use rayon::prelude::*;
     let io = |e: csv::Error| Error::Invalid(format!("cannot write metrics: {e}"));
     let mut w = csv::Writer::from_writer(out);
     let mut header = table.header.clone();
     header.extend(metrics_header());
     w.write_record(&header).map_err(io)?;
+    w.flush().map_err(|e| io(e.into()))?;
+    let mut out = w.into_inner().map_err(|e| io(e.into_error().into()))?;
     let n = scenarios.len();
-    for r in range {
-        let (d, s) = (r / n, r % n);
-        for cell in &table.cells[d] {
-            w.write_field(cell).map_err(io)?;
+    // Rows formatted in blocks on every core (most of the time is number formatting), then
+    // written in order: the same bytes as one writer row by row. A few blocks per core are
+    // held at a time, so memory stays bounded however many rows there are.
+    let format = |start: usize| -> std::result::Result<Vec<u8>, csv::Error> {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in start..(start + FORMAT_BLOCK).min(range.end) {
+            let (d, s) = (r / n, r % n);
+            for cell in &table.cells[d] {
+                w.write_field(cell)?;
+            }
+            write_metrics_cells(&mut w, &scenarios[s], &rows[(d - first_design) * n + s])?;
+            w.write_record(None::<&[u8]>)?;
         }
-        write_metrics_cells(&mut w, &scenarios[s], &rows[(d - first_design) * n + s])
+        w.into_inner().map_err(|e| e.into_error().into())
+    };
+    let starts: Vec<usize> = range.clone().step_by(FORMAT_BLOCK).collect();
+    for group in starts.chunks(4 * rayon::current_num_threads()) {
+        let blocks: Vec<Vec<u8>> = group
+            .par_iter()
+            .map(|&start| format(start))
+            .collect::<std::result::Result<_, _>>()
             .map_err(io)?;
-        w.write_record(None::<&[u8]>).map_err(io)?;
+        for block in blocks {
+            out.write_all(&block).map_err(|e| io(e.into()))?;
+        }
     }
-    w.flush().map_err(|e| io(e.into()))
+    out.flush().map_err(|e| io(e.into()))
 }
+
+/// Rows a thread formats at a time in [`write_metrics_rows`].
+const FORMAT_BLOCK: usize = 256;
 
 #[cfg(test)]
 mod tests {
