@@ -58,7 +58,7 @@ fn is_descriptor(path: &Path) -> bool {
 
 /// Whether `path` is `-`, the name of standard output.
 fn is_standard_output(path: &Path) -> bool {
-    path.as_os_str() == "-"
+    crate::error::is_standard_stream(path)
 }
 
 /// Standard output as a file of its own (a duplicate of descriptor 1), to write in place.

@@ -77,6 +77,32 @@ impl Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// Whether an input or output path is `-`: standard input for an input file (`--designs -`,
+/// `--road-file -`), standard output for an output.
+pub fn is_standard_stream(path: &std::path::Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Opens an input file for reading; `-` is standard input (a duplicate of descriptor 0).
+pub fn open_input(path: &std::path::Path) -> std::io::Result<std::fs::File> {
+    if !is_standard_stream(path) {
+        return std::fs::File::open(path);
+    }
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsFd;
+        Ok(std::fs::File::from(
+            std::io::stdin().as_fd().try_clone_to_owned()?,
+        ))
+    }
+    #[cfg(not(unix))]
+    {
+        Err(std::io::Error::other(
+            "`-` names standard input only on Unix: give a file name",
+        ))
+    }
+}
+
 /// Reads the data rows of a CSV input file, calling `each(row, record)` for each with `row`
 /// as the file numbers it (the header is row 1), all into one reused record. Cells come as
 /// written: `csv::Trim` would copy every record to trim it, so callers trim the cells they

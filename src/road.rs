@@ -269,7 +269,7 @@ impl RoadProfile {
             message,
         };
         let read_err = |e: std::io::Error| file_err(format!("cannot read road file: {e}"));
-        let file = std::fs::File::open(path).map_err(read_err)?;
+        let file = crate::error::open_input(path).map_err(read_err)?;
         // A file that is not plain is read again by the CSV reader, from the start. A pipe
         // (`--road-file <(…)`) cannot be read twice, so the CSV reader alone reads it.
         let (xs, zs) = if file.metadata().map_err(read_err)?.is_file() {

@@ -1427,3 +1427,79 @@ fn a_dash_output_is_standard_output_and_the_report_moves_to_stderr() {
         .failure()
         .stderr(predicate::str::contains("name the same file"));
 }
+
+#[test]
+fn a_dash_input_is_standard_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = "label,k_s\na,15000\nb,25000\n";
+    let file = write(&dir, "d.csv", designs);
+    let args = ["--duration", "0.2", "--backend", "cpu", "--out", "-"];
+    let from_file = ridepop()
+        .args(["evaluate", "--designs"])
+        .arg(&file)
+        .args(args)
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let from_stdin = ridepop()
+        .args(["evaluate", "--designs", "-"])
+        .args(args)
+        .write_stdin(designs)
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    assert_eq!(
+        String::from_utf8(from_stdin).unwrap(),
+        String::from_utf8(from_file).unwrap()
+    );
+    // A road profile piped in drives the run as the same file does.
+    let road = ridepop()
+        .args(["road", "--length", "40", "--out", "-"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let road_file = write(&dir, "road.csv", std::str::from_utf8(&road).unwrap());
+    let run = |road_arg: &std::path::Path, stdin: &[u8]| {
+        ridepop()
+            .args([
+                "simulate",
+                "--speed",
+                "36",
+                "--duration",
+                "1",
+                "--road-file",
+            ])
+            .arg(road_arg)
+            .write_stdin(stdin.to_vec())
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone()
+    };
+    assert_eq!(run(std::path::Path::new("-"), &road), run(&road_file, b""));
+    // A sharded run reads its inputs in every part; two inputs cannot share stdin.
+    ridepop()
+        .args(["evaluate", "--designs", "-", "--shard", "1/2", "--out"])
+        .arg(dir.path().join("p.csv"))
+        .write_stdin(designs)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "must be files, not standard input",
+        ));
+    ridepop()
+        .args(["evaluate", "--designs", "-", "--road-file", "-"])
+        .write_stdin(designs)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "only one of them can be standard input",
+        ));
+}

@@ -299,6 +299,16 @@ pub fn check_outputs(
     inputs: &[Option<&PathBuf>],
 ) -> Result<()> {
     let inputs: Vec<&std::path::Path> = inputs.iter().flatten().map(|p| p.as_path()).collect();
+    if inputs
+        .iter()
+        .filter(|p| crate::error::is_standard_stream(p))
+        .count()
+        > 1
+    {
+        anyhow::bail!(
+            "two inputs are `-`: only one of them can be standard input; give the others as files"
+        );
+    }
     let given: Vec<(&str, &PathBuf)> = outputs
         .iter()
         .filter_map(|&(flag, path)| path.map(|p| (flag, p)))
@@ -324,6 +334,23 @@ pub fn check_outputs(
                 path.display()
             );
         }
+    }
+    Ok(())
+}
+
+/// Refuses `-` (standard input) among a sharded run's `inputs`: every part reads them again,
+/// and a part's manifest records the designs' hash.
+pub fn check_shard_inputs(sharded: bool, inputs: &[Option<&PathBuf>]) -> Result<()> {
+    if let Some(p) = inputs
+        .iter()
+        .flatten()
+        .find(|p| sharded && crate::error::is_standard_stream(p))
+    {
+        anyhow::bail!(
+            "{}: a sharded run reads its inputs in every part, so they must be files, not \
+             standard input: save them to a file first",
+            p.display()
+        );
     }
     Ok(())
 }

@@ -39,6 +39,10 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         &[("--out", args.out.as_ref())],
         &[Some(&args.designs), config, road_file],
     )?;
+    super::args::check_shard_inputs(
+        args.shard.is_some(),
+        &[Some(&args.designs), config, road_file],
+    )?;
     let cfg = resolve_config(&args.scenario)?;
     let scen = cfg.scenario_list();
     // The designs and the roads (a road file can be long) are read on two threads; the

@@ -126,8 +126,16 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 
 pub fn run(args: SlurmArgs) -> Result<()> {
     let (command, slurm, out) = match &args.job {
-        SlurmJob::Evaluate { slurm, args } => ("evaluate", slurm, args.out.clone()),
-        SlurmJob::Sweep { slurm, args } => ("sweep", slurm, args.out.clone()),
+        SlurmJob::Evaluate { slurm, args } => {
+            let [config, road_file] = args.scenario.inputs();
+            super::args::check_shard_inputs(true, &[Some(&args.designs), config, road_file])?;
+            ("evaluate", slurm, args.out.clone())
+        }
+        SlurmJob::Sweep { slurm, args } => {
+            let [config, road_file] = args.scenario.inputs();
+            super::args::check_shard_inputs(true, &[args.designs.as_ref(), config, road_file])?;
+            ("sweep", slurm, args.out.clone())
+        }
     };
     let Some(out) = out else {
         bail!("ridepop slurm {command} needs --out: the merge job writes the whole result there");

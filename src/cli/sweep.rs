@@ -74,6 +74,10 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         &[("--out", args.out.as_ref()), ("--plot", args.plot.as_ref())],
         &[args.designs.as_ref(), config, road_file],
     )?;
+    super::args::check_shard_inputs(
+        args.shard.is_some(),
+        &[args.designs.as_ref(), config, road_file],
+    )?;
     let cfg = resolve_config(&scenario)?;
     let mut base = cfg.base_design();
     let touched = apply_sets(&mut base, &args.set)?;

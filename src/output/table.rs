@@ -90,9 +90,9 @@ impl DesignTable {
             message,
         };
         // Cells are trimmed here, not by the reader (see `for_each_csv_row`).
-        let mut reader = csv::ReaderBuilder::new()
-            .from_path(path)
+        let file = crate::error::open_input(path)
             .map_err(|e| file_err(format!("cannot read designs: {e}")))?;
+        let mut reader = csv::ReaderBuilder::new().from_reader(file);
         let header: Vec<String> = reader
             .headers()
             .map_err(|e| file_err(format!("cannot read header: {e}")))?
