@@ -29,7 +29,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 pyo3::create_exception!(
-    _ridepop,
+    ridepop,
     EvaluationError,
     pyo3::exceptions::PyRuntimeError,
     "A backend failed partway through an evaluation (a lost GPU, a chunk's timeout); \
