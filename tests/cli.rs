@@ -1503,3 +1503,45 @@ fn a_dash_input_is_standard_input() {
             "only one of them can be standard input",
         ));
 }
+
+#[test]
+fn a_run_that_diverges_says_why() {
+    // Class H at 1000 km/h: the road drops away faster than the wheel follows, past the point
+    // where the quadratic tyre law stops pulling it back, and the state blows up.
+    ridepop()
+        .args([
+            "simulate",
+            "--class",
+            "H",
+            "--speed",
+            "1000",
+            "--duration",
+            "0.5",
+        ])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("NaN"))
+        .stderr(
+            predicate::str::contains("the run diverged").and(predicate::str::contains(
+                "past k_t/k_tnl = 0.667 m, where the tyre force",
+            )),
+        );
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n15000\n30000\n");
+    ridepop()
+        .args(["evaluate", "--designs"])
+        .arg(&designs)
+        .args([
+            "--class",
+            "H",
+            "--speed",
+            "1000,50",
+            "--duration",
+            "0.5",
+            "--backend",
+            "cpu",
+        ])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("2 of 4 runs diverged"));
+}

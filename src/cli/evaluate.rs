@@ -108,6 +108,19 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         )));
     }
     let part = output.write(args.out.as_deref(), rows_wanted.clone(), shard.is_some())?;
+    let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());
+    let mine = &rows[first..first + rows_wanted.len()];
+    let diverged = mine
+        .iter()
+        .filter(|m| m.values.iter().any(|v| !v.is_finite()))
+        .count();
+    if diverged > 0 {
+        eprintln!(
+            "note: {diverged} of {} runs diverged: their metrics are NaN and they count as \
+             infeasible (`ridepop simulate --set …` on one of them says why)",
+            mine.len()
+        );
+    }
     if let Some(path) = &args.out {
         if let (Some(s), Some(part)) = (shard, part) {
             let designs_bytes = std::fs::read(&args.designs)
@@ -124,8 +137,6 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
                 args.backend.into(),
             )?;
         }
-        let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());
-        let mine = &rows[first..first + rows_wanted.len()];
         let feasible = mine.iter().filter(|m| m.feasible).count();
         eprintln!(
             "wrote {} rows ({} feasible) to {}",
