@@ -83,15 +83,7 @@ impl Batch {
                 number(MAX_STEPS_PER_RUN as f64)
             )));
         }
-        let runs = designs.len() as f64 * scenarios.len() as f64;
-        if runs > MAX_BATCH_RUNS as f64 {
-            return Err(Error::Invalid(format!(
-                "{} designs × {} scenarios is {runs:.3e} runs in one batch, more than the limit of {}: split the designs into several files (or shards) and evaluate each",
-                designs.len(),
-                scenarios.len(),
-                number(MAX_BATCH_RUNS as f64)
-            )));
-        }
+        check_runs(designs.len(), scenarios.len())?;
         let steps = steps_f as usize;
         if steps == 0 {
             return Err(Error::Invalid(format!(
@@ -161,6 +153,7 @@ impl Batch {
     /// The same scenarios, roads and settings with other designs, validated like
     /// [`Batch::new`]'s: an optimiser builds its roads once, not once per generation.
     pub fn with_designs(&self, designs: Vec<Params>) -> Result<Self> {
+        check_runs(designs.len(), self.scenarios.len())?;
         validate_designs(&designs, &self.settings)?;
         Ok(self.sharing_roads(designs))
     }
@@ -300,6 +293,18 @@ pub const MAX_BATCH_RUNS: usize = 50_000_000;
 pub const MAX_BATCH_ROAD_SAMPLES: usize = 250_000_000;
 
 /// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
+/// Refuses a batch of more than [`MAX_BATCH_RUNS`] runs.
+fn check_runs(designs: usize, scenarios: usize) -> Result<()> {
+    let runs = designs as f64 * scenarios as f64;
+    if runs > MAX_BATCH_RUNS as f64 {
+        return Err(Error::Invalid(format!(
+            "{designs} designs × {scenarios} scenarios is {runs:.3e} runs in one batch, more than the limit of {}: split the designs into several files (or shards) and evaluate each",
+            number(MAX_BATCH_RUNS as f64)
+        )));
+    }
+    Ok(())
+}
+
 fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
     designs
         .par_iter()
@@ -316,4 +321,21 @@ pub fn validate_design(d: &Params, settings: &RunSettings) -> Result<()> {
         settings.limits.max_tyre,
         settings.limits.max_susp,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_of_more_runs_than_the_limit_is_refused_by_its_count() {
+        assert!(check_runs(MAX_BATCH_RUNS / 2, 2).is_ok());
+        let e = check_runs(MAX_BATCH_RUNS / 2 + 1, 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("2 scenarios") && e.contains("more than the limit of 5e7"),
+            "{e}"
+        );
+    }
 }
