@@ -322,10 +322,10 @@ impl Config {
     pub fn validate(&self) -> Result<()> {
         for name in self.model.keys() {
             if param_index(name).is_none() {
-                return Err(Error::UnknownParam {
-                    name: format!("model.{name}"),
-                    valid: PARAM_NAMES.join(", "),
-                });
+                return Err(crate::output::table::unknown_parameter(
+                    format!("model.{name}"),
+                    name,
+                ));
             }
         }
         self.base_design().validate()?;

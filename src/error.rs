@@ -15,8 +15,13 @@ pub enum Error {
         valid: String,
     },
 
-    #[error("unknown parameter `{name}`: valid names are {valid}")]
-    UnknownParam { name: String, valid: String },
+    /// `hint`: "" or " (did you mean `k_s`?)".
+    #[error("unknown parameter `{name}`{hint}: valid names are {valid}")]
+    UnknownParam {
+        name: String,
+        hint: String,
+        valid: String,
+    },
 
     #[error("dt = {} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", number(*.dt), suggest = max_stable * 0.9)]
     UnstableDt { dt: f64, max_stable: f64 },

@@ -6,7 +6,7 @@ use crate::config::Config;
 use crate::error::Error;
 use crate::eval::cpu::Precision;
 use crate::eval::{speed_is_valid, Backend, MAX_SPEED_KMH};
-use crate::model::{param_index, Params, PARAM_NAMES, PARAM_UNITS};
+use crate::model::{param_index, Params, PARAM_UNITS};
 use crate::optim::{directions::Partitions, nsga2::Encoding, Algorithm, ConstraintHandling};
 use crate::output::report::Format;
 use crate::road::RoadKind;
@@ -498,10 +498,8 @@ pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Er
             ))
         })?;
         let name = name.trim();
-        let i = param_index(name).ok_or_else(|| Error::UnknownParam {
-            name: name.into(),
-            valid: PARAM_NAMES.join(", "),
-        })?;
+        let i = param_index(name)
+            .ok_or_else(|| crate::output::table::unknown_parameter(name.into(), name))?;
         let v: f64 = value
             .trim()
             .parse()

@@ -30,9 +30,10 @@ fn looks_like_parameter(name: &str) -> bool {
             .is_some_and(|rest| !rest.is_empty() && rest.chars().all(|c| c.is_ascii_lowercase()))
 }
 
-/// The parameter `name` is one edit (or a change of case) away from, if any: `K_S`, `k_ss`,
-/// `ks`, `k_x` for `k_s`.
-fn near_parameter(name: &str) -> Option<&'static str> {
+/// The parameters `name` may have meant: the one it names in another case (`K_S`), else every
+/// one a single edit away (`k_ss` and `ks` for `k_s`; `k_x` for `k_t`, `k_s`, `k_f`, `k_c`
+/// and `k_h`).
+pub fn near_parameters(name: &str) -> Vec<&'static str> {
     let lower = name.to_ascii_lowercase();
     let near = |a: &str, b: &str| {
         let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
@@ -53,12 +54,35 @@ fn near_parameter(name: &str) -> Option<&'static str> {
             _ => false,
         }
     };
-    let names = PARAM_NAMES.iter().copied();
-    names.clone().find(|p| lower == *p).or_else(|| {
-        names
-            .into_iter()
-            .find(|p| lower.len() >= 3 && near(&lower, p))
-    })
+    if let Some(p) = PARAM_NAMES.iter().find(|p| lower == **p) {
+        return vec![p];
+    }
+    PARAM_NAMES
+        .iter()
+        .copied()
+        .filter(|p| lower.len() >= 3 && near(&lower, p))
+        .collect()
+}
+
+/// "did you mean `a`?" or "did you mean `a`, `b` or `c`?" for the names `near` (None when it
+/// is empty).
+pub fn did_you_mean(near: &[&str]) -> Option<String> {
+    let quoted: Vec<String> = near.iter().map(|n| format!("`{n}`")).collect();
+    match quoted.as_slice() {
+        [] => None,
+        [one] => Some(format!("did you mean {one}?")),
+        [init @ .., last] => Some(format!("did you mean {} or {last}?", init.join(", "))),
+    }
+}
+
+/// The error for `name`, not a parameter, shown as `shown` (`model.k_q`): the near names, if
+/// any, and the valid ones.
+pub fn unknown_parameter(shown: String, name: &str) -> Error {
+    Error::UnknownParam {
+        name: shown,
+        hint: did_you_mean(&near_parameters(name)).map_or(String::new(), |h| format!(" ({h})")),
+        valid: PARAM_NAMES.join(", "),
+    }
 }
 
 /// What a designs column named `name` is: a parameter (its index), a column carried
@@ -67,9 +91,9 @@ pub fn parameter_column(name: &str) -> std::result::Result<Option<usize>, String
     if let Some(i) = param_index(name) {
         return Ok(Some(i));
     }
-    if let Some(p) = near_parameter(name) {
+    if let Some(hint) = did_you_mean(&near_parameters(name)) {
         return Err(format!(
-            "unknown parameter; did you mean `{p}`? (parameter names are lower case: {})",
+            "unknown parameter; {hint} (parameter names are lower case: {})",
             PARAM_NAMES.join(", ")
         ));
     }
@@ -108,14 +132,14 @@ impl DesignTable {
                     }
                     param_cols.push((col, i));
                 }
-                None if near_parameter(name).is_some() => {
+                None if !near_parameters(name).is_empty() => {
                     return Err(Error::Csv {
                         path: path.to_path_buf(),
                         row: 1,
                         column: name.clone(),
                         message: format!(
-                            "unknown parameter; did you mean `{}`? (parameter names are lower case: {})",
-                            near_parameter(name).expect("checked"),
+                            "unknown parameter; {} (parameter names are lower case: {})",
+                            did_you_mean(&near_parameters(name)).expect("checked"),
                             PARAM_NAMES.join(", ")
                         ),
                     })
@@ -312,6 +336,25 @@ const FORMAT_BLOCK: usize = 256;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_misspelt_parameter_gets_every_name_it_is_near() {
+        assert_eq!(near_parameters("K_S"), ["k_s"]);
+        assert_eq!(near_parameters("k_ss"), ["k_s"]);
+        assert_eq!(near_parameters("k_x"), ["k_t", "k_s", "k_f", "k_c", "k_h"]);
+        assert!(near_parameters("speed").is_empty());
+        assert_eq!(did_you_mean(&["k_s"]).unwrap(), "did you mean `k_s`?");
+        assert_eq!(
+            did_you_mean(&["k_t", "k_s", "k_f"]).unwrap(),
+            "did you mean `k_t`, `k_s` or `k_f`?"
+        );
+        assert!(did_you_mean(&[]).is_none());
+        let e = unknown_parameter("model.K_S".into(), "K_S").to_string();
+        assert!(
+            e.starts_with("unknown parameter `model.K_S` (did you mean `k_s`?): valid"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn design_files_may_pad_their_cells_with_spaces() {
