@@ -84,7 +84,11 @@ fn backend(name: &str) -> PyResult<Backend> {
 /// The config file at `path`, or without one the paper's defaults (`configs/paper.toml`).
 fn config_file(path: Option<&std::path::Path>) -> PyResult<Config> {
     match path {
-        Some(p) => Config::load(p).map_err(py_err),
+        // A file that cannot be read is an OSError; a bad key or value in it, a ValueError.
+        Some(p) => Config::load(p).map_err(|e| match &e {
+            Error::File { message, .. } if message.starts_with("cannot read") => py_err(e),
+            _ => PyValueError::new_err(e.to_string()),
+        }),
         None => Ok(Config::default()),
     }
 }
@@ -103,6 +107,20 @@ fn config(
     speeds: Option<Vec<f64>>,
     seeds: Option<Vec<u64>>,
 ) -> PyResult<Config> {
+    // The config keys the keywords given set, for errors in the caller's terms.
+    let given: Vec<(&str, &str)> = [
+        ("road.kind", "road", road.is_some()),
+        ("road.class", "road_class", road_class.is_some()),
+        ("simulation.duration", "duration", duration.is_some()),
+        ("simulation.dt", "dt", dt.is_some()),
+        ("scenarios.speeds_kmh", "speeds_kmh", speeds.is_some()),
+        ("scenarios.road_seeds", "road_seeds", seeds.is_some()),
+    ]
+    .into_iter()
+    .filter(|&(_, _, set)| set)
+    .map(|(key, keyword, _)| (key, keyword))
+    .collect();
+    let path = config.clone();
     let mut cfg = config_file(config.as_deref())?;
     if let Some(road) = road {
         cfg.road.kind = road_kind(road)?;
@@ -127,8 +145,21 @@ fn config(
     if let Some(seeds) = seeds {
         cfg.scenarios.road_seeds = seeds;
     }
-    cfg.validate()
-        .map_err(|e| PyValueError::new_err(e.to_string().replace("config key", "argument")))?;
+    cfg.validate().map_err(|e| {
+        // A keyword's value is named as the keyword; a value from the config file, as its
+        // key in that file.
+        if let Error::Config { key, value, valid } = &e {
+            if let Some((_, keyword)) = given.iter().find(|(k, _)| k == key) {
+                return PyValueError::new_err(format!(
+                    "{keyword} = {value} is not valid: expected {valid}"
+                ));
+            }
+        }
+        match &path {
+            Some(p) => PyValueError::new_err(format!("{}: {e}", p.display())),
+            None => PyValueError::new_err(e.to_string()),
+        }
+    })?;
     Ok(cfg)
 }
 

@@ -137,6 +137,16 @@ def test_a_config_sets_what_the_keywords_leave_out(tmp_path):
     # A keyword overrides the config.
     one = ridepop.evaluate({"k_s": [20000.0]}, config=config, speeds_kmh=70.0, backend="cpu")
     assert one["speed_kmh"].tolist() == [70.0]
+    # A bad value is named as the keyword that gave it, or as the file's key; both are
+    # value errors (an unreadable file is an OSError).
+    with pytest.raises(ValueError, match=r"^duration = -1 is not valid: expected > 0 s"):
+        ridepop.evaluate({"k_s": [20000.0]}, config=config, duration=-1.0, backend="cpu")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulation]\nduration = -2\n")
+    with pytest.raises(ValueError, match=r"bad.toml: config key `simulation.duration` = -2"):
+        ridepop.evaluate({"k_s": [20000.0]}, config=bad, backend="cpu")
+    with pytest.raises(OSError, match="cannot read config"):
+        ridepop.evaluate({"k_s": [20000.0]}, config=tmp_path / "missing.toml", backend="cpu")
 
 
 def test_precision_f32_is_close_to_f64_and_a_bad_value_is_refused():
