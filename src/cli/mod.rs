@@ -149,6 +149,8 @@ pub fn run(cli: Cli) -> Result<()> {
 /// (tests drive whole commands on a backend that fails partway); the other commands open the
 /// real backends.
 pub fn run_with(cli: Cli, open: &OpenEvaluator<'_>) -> Result<()> {
+    // Set again by this command's outputs, if one is standard output.
+    STDOUT_IS_DATA.store(false, std::sync::atomic::Ordering::Relaxed);
     let _ = DEVICES.set(cli.devices.clone());
     let _ = PRECISION.set(cli.precision.map(Into::into));
     match cli.command {
