@@ -22,6 +22,7 @@ import os
 import re
 import sys
 import tempfile
+import warnings
 from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -176,7 +177,12 @@ _simulate_checked = _checked(_simulate, {**_SCENARIO, "speed_kmh": _real, "road_
 def simulate(design: Mapping[str, Any], **kwargs: Any) -> Any:
     if not isinstance(design, Mapping):
         raise ValueError(f"design must be a dict of parameter name -> value, not {type(design).__name__}")
-    return _simulate_checked({str(k): _real(f"design[{k!r}]", v) for k, v in design.items()}, **kwargs)
+    out = _simulate_checked({str(k): _real(f"design[{k!r}]", v) for k, v in design.items()}, **kwargs)
+    # A run whose state blew up has NaN metrics; say why, as the CLI does.
+    diverged = out.pop("diverged", None)
+    if diverged:
+        warnings.warn(_python_terms(diverged, list(_SCENARIO)), RuntimeWarning, stacklevel=2)
+    return out
 
 
 def _real_dtype(dtype: np.dtype) -> bool:

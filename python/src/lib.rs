@@ -806,5 +806,12 @@ fn simulate<'py>(
     m.set_item("violation", metrics.violation)?;
     m.set_item("feasible", metrics.feasible)?;
     out.set_item("metrics", m)?;
+    // A run that diverged says how (the wrapper warns with it).
+    let diverged = metrics
+        .values
+        .iter()
+        .any(|v| !v.is_finite())
+        .then(|| ridepop::eval::divergence(&batch, 0, 0).to_string());
+    out.set_item("diverged", diverged)?;
     Ok(out)
 }

@@ -6,6 +6,7 @@ import os
 import subprocess
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -322,3 +323,13 @@ def test_ctrl_c_stops_an_optimisation_and_keeps_the_last_generation():
     # The front is that generation's: the same run stopped there by its length.
     again = ridepop.problem("zdt1", pop=200, generations=int(generations[-1]))
     np.testing.assert_array_equal(partial["f"], again["f"])
+
+
+def test_a_run_that_diverges_warns_why():
+    # Class H at 1000 km/h lifts the wheel past k_t/k_tnl, where the tyre law stops pulling.
+    with pytest.warns(RuntimeWarning, match=r"the run diverged: .* past k_t/k_tnl = 0\.667 m"):
+        s = ridepop.simulate({"k_s": 20000.0}, road_class="H", speed_kmh=1000.0, duration=0.5)
+    assert np.isnan(s["metrics"]["a_wh"]) and "diverged" not in s
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ridepop.simulate({"k_s": 20000.0}, duration=0.5)["metrics"]["a_wh"] > 0

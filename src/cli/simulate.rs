@@ -116,7 +116,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             Some(format) => emit(&table.render(Format::from(format)))?,
         }
         if rows[s].values.iter().any(|v| !v.is_finite()) {
-            eprintln!("note: {}", divergence(&batch, s));
+            eprintln!("note: {}", eval::divergence(&batch, 0, s));
         }
     }
     if let Some(path) = &args.plot {
@@ -241,48 +241,6 @@ fn plot_time_responses(
     };
     plot::render(&fig, path)?;
     Ok(())
-}
-
-/// Why run `scenario` of `batch` (one design) has non-finite metrics, from the reference
-/// simulation: where its state stopped being finite, and whether the wheel had first risen
-/// past the point where SPEC §1's quadratic tyre law stops pulling it back.
-fn divergence(batch: &Batch, scenario: usize) -> String {
-    let design = &batch.designs()[0];
-    let turn = design.get(crate::model::p::K_T) / design.get(crate::model::p::K_TNL);
-    let (mut lifted, mut blown, mut widest_susp) = (None, None, 0.0_f64);
-    let mut watch = |row: &SeriesRow| {
-        if blown.is_some() {
-            return;
-        }
-        if row.x.iter().any(|v| !v.is_finite()) {
-            blown = Some(row.t);
-            return;
-        }
-        let tyre = row.x[0] - row.road;
-        if lifted.is_none() && tyre > turn {
-            lifted = Some((row.t, tyre));
-        }
-        widest_susp = widest_susp.max((row.x[1] - row.x[0]).abs());
-    };
-    eval::simulate_reference(batch, 0, scenario, Some(&mut watch));
-    let end = match blown {
-        Some(t) => format!("its state stopped being finite at t = {t} s"),
-        None => "its metrics are not finite".into(),
-    };
-    match lifted {
-        Some((t, tyre)) => format!(
-            "the run diverged: at t = {t} s the wheel was {tyre:.3} m above the road, past \
-             k_t/k_tnl = {turn:.3} m, where the tyre force −k_t·d + k_tnl·d² stops pulling it \
-             back (the model has no lift-off), and {end}. This road and speed take the model \
-             outside the range of its tyre law: a smoother road or a lower speed stays inside it"
-        ),
-        None => format!(
-            "the run diverged: {end}, with suspension deflections up to {widest_susp:.3} m. \
-             The cubic suspension spring stiffens at large deflections, which can make \
-             dt = {} s unstable although the design is stable at rest: try a smaller --dt",
-            batch.settings().dt
-        ),
-    }
 }
 
 fn write_series(batch: &Batch, path: &std::path::Path) -> Result<()> {

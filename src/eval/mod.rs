@@ -10,7 +10,7 @@ mod reference;
 pub use batch::{
     validate_design, Batch, MAX_BATCH_ROAD_SAMPLES, MAX_BATCH_RUNS, MAX_STEPS_PER_RUN,
 };
-pub use reference::{simulate_reference, SeriesRow};
+pub use reference::{divergence, simulate_reference, Divergence, SeriesRow};
 
 use crate::error::Result;
 use crate::metrics::{Limits, Metrics};

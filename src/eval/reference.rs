@@ -1,6 +1,7 @@
 //! The scalar reference simulation: one run of a batch with [`crate::equations`] in
 //! f64, optionally reporting every sample. It is the truth the backends are tested against,
-//! and what `simulate --series` writes.
+//! and what `simulate --series` writes. [`divergence`] replays a run whose metrics are not
+//! finite and says how it got there.
 
 use super::Batch;
 use crate::equations::{self, Coefficients, DirectForm, RoadSource, Steps};
@@ -84,4 +85,78 @@ pub fn simulate_reference(
         },
     );
     Metrics::from_reductions(&totals, batch.steps(), dt, &batch.settings().limits)
+}
+
+/// How a run whose metrics are not finite got there, from the reference simulation
+/// ([`divergence`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Divergence {
+    /// When the state stopped being finite (s), if it did.
+    pub blown_at: Option<f64>,
+    /// When the wheel first rose more than `tyre_turn` above the road, and how far (s, m).
+    pub lifted: Option<(f64, f64)>,
+    /// k_t/k_tnl (m): beyond this extension SPEC §1's tyre force −k_t·d + k_tnl·d² stops
+    /// pulling the wheel back.
+    pub tyre_turn: f64,
+    /// The largest suspension deflection |x_s − x_us| while the state was finite (m).
+    pub widest_susp: f64,
+    /// The run's step (s).
+    pub dt: f64,
+}
+
+/// Runs `(design, scenario)` of `batch` again on the reference and says how it diverged.
+pub fn divergence(batch: &Batch, design: usize, scenario: usize) -> Divergence {
+    let p = &batch.designs()[design];
+    let tyre_turn = p.get(crate::model::p::K_T) / p.get(crate::model::p::K_TNL);
+    let (mut lifted, mut blown_at, mut widest_susp) = (None, None, 0.0_f64);
+    let mut watch = |row: &SeriesRow| {
+        if blown_at.is_some() {
+            return;
+        }
+        if row.x.iter().any(|v| !v.is_finite()) {
+            blown_at = Some(row.t);
+            return;
+        }
+        let tyre = row.x[0] - row.road;
+        if lifted.is_none() && tyre > tyre_turn {
+            lifted = Some((row.t, tyre));
+        }
+        widest_susp = widest_susp.max((row.x[1] - row.x[0]).abs());
+    };
+    simulate_reference(batch, design, scenario, Some(&mut watch));
+    Divergence {
+        blown_at,
+        lifted,
+        tyre_turn,
+        widest_susp,
+        dt: batch.settings().dt,
+    }
+}
+
+impl std::fmt::Display for Divergence {
+    /// What happened and what would keep the model in range, in one paragraph.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let end = match self.blown_at {
+            Some(t) => format!("its state stopped being finite at t = {t} s"),
+            None => "its metrics are not finite".into(),
+        };
+        match self.lifted {
+            Some((t, tyre)) => write!(
+                f,
+                "the run diverged: at t = {t} s the wheel was {tyre:.3} m above the road, past \
+                 k_t/k_tnl = {:.3} m, where the tyre force −k_t·d + k_tnl·d² stops pulling it \
+                 back (the model has no lift-off), and {end}. This road and speed take the \
+                 model outside the range of its tyre law: a smoother road or a lower speed \
+                 stays inside it",
+                self.tyre_turn
+            ),
+            None => write!(
+                f,
+                "the run diverged: {end}, with suspension deflections up to {:.3} m. The cubic \
+                 suspension spring stiffens at large deflections, which can make dt = {} s \
+                 unstable although the design is stable at rest: try a smaller --dt",
+                self.widest_susp, self.dt
+            ),
+        }
+    }
 }
