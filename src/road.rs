@@ -378,11 +378,11 @@ fn plain_rows(
             None if filled == buf.len() => return Ok(None), // a line longer than a chunk
             None => continue,
         };
-        let Ok(text) = std::str::from_utf8(&buf[..whole]) else {
+        let Ok(mut text) = std::str::from_utf8(&buf[..whole]) else {
             return Ok(None);
         };
-        // Slicing at the byte offsets of `\n` and `,` is safe: both are ASCII.
-        let mut text = text;
+        // Slicing at the byte offsets of `\n` and `,` is safe: both are ASCII. The header
+        // line comes first (an empty file fails its check).
         if header {
             let end = memchr::memchr(b'\n', text.as_bytes()).unwrap_or(text.len());
             if without_cr(&text[..end]) != "x,z" {
@@ -405,9 +405,6 @@ fn plain_rows(
             };
             xs.extend(x);
             zs.extend(z);
-        }
-        if at_end && header {
-            return Ok(None); // an empty file
         }
         if at_end || xs.len() > max_rows {
             return Ok(Some((xs, zs)));

@@ -292,7 +292,6 @@ pub const MAX_BATCH_RUNS: usize = 50_000_000;
 /// 80 km/h on the 5 mm grid is 44 445 heights a seed, so about 5 600 seeds).
 pub const MAX_BATCH_ROAD_SAMPLES: usize = 250_000_000;
 
-/// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
 /// Refuses a batch of more than [`MAX_BATCH_RUNS`] runs.
 fn check_runs(designs: usize, scenarios: usize) -> Result<()> {
     let runs = designs as f64 * scenarios as f64;
@@ -305,6 +304,7 @@ fn check_runs(designs: usize, scenarios: usize) -> Result<()> {
     Ok(())
 }
 
+/// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
 fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
     designs
         .par_iter()
