@@ -14,7 +14,7 @@
 //! [`CsvOut`] is a CSV writer over such a file. Also [`check_writable`], which a command
 //! runs on its output paths before any work.
 
-use crate::error::{Error, Result};
+use crate::error::{is_standard_stream, standard_stream, Error, Result, Stream};
 use crate::fingerprint::Fingerprint;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -56,29 +56,15 @@ fn is_descriptor(path: &Path) -> bool {
             .is_some_and(|folder| under_proc(&folder))
 }
 
-/// Whether `path` is `-`, the name of standard output.
-fn is_standard_output(path: &Path) -> bool {
-    crate::error::is_standard_stream(path)
-}
-
-/// Standard output as a file of its own (a duplicate of descriptor 1), to write in place.
-fn standard_output() -> std::io::Result<File> {
-    #[cfg(unix)]
-    {
-        use std::os::fd::AsFd;
-        Ok(File::from(std::io::stdout().as_fd().try_clone_to_owned()?))
-    }
-    #[cfg(not(unix))]
-    {
-        Err(std::io::Error::other(
-            "`-` names standard output only on Unix: leave the option out, or give a file name",
-        ))
-    }
+/// Whether `path` names this process's standard output: `-`, `/dev/stdout` or
+/// `/dev/fd/1` (the CLI then sends its report to stderr, so that stdout holds the data).
+pub fn names_standard_output(path: &Path) -> bool {
+    is_standard_stream(path) || path == Path::new("/dev/stdout") || path == Path::new("/dev/fd/1")
 }
 
 impl Destination {
     fn of(path: &Path) -> Self {
-        if is_standard_output(path) || is_descriptor(path) {
+        if is_standard_stream(path) || is_descriptor(path) {
             return Self::InPlace;
         }
         match std::fs::metadata(path) {
@@ -126,8 +112,8 @@ impl AtomicFile {
         }
         let (file, tmp) = match Destination::of(path) {
             Destination::InPlace => {
-                let file = if is_standard_output(path) {
-                    standard_output()
+                let file = if is_standard_stream(path) {
+                    standard_stream(Stream::Output)
                 } else {
                     std::fs::OpenOptions::new().append(true).open(path)
                 }
@@ -322,7 +308,7 @@ pub fn check_writable(flag: &str, path: &Path, inputs: &[&Path]) -> Result<()> {
     if path.is_dir() {
         return Err(refuse(format!("{flag}: is a folder; give a file name")));
     }
-    if is_standard_output(path) {
+    if is_standard_stream(path) {
         return Ok(());
     }
     if let Some(input) = inputs.iter().find(|i| same_file(path, i)) {

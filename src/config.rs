@@ -5,7 +5,7 @@
 //! ones; unknown keys and out-of-range values are refused with the key's name and what would
 //! be valid. Only the CLI reads a `Config`: nothing below it sees one.
 
-use crate::error::{number, Error, Result};
+use crate::error::{did_you_mean, edit_distance, number, Error, Result};
 use crate::eval::{speed_is_valid, Batch, RunSettings, Scenario, MAX_SPEED_KMH};
 use crate::metrics::{metric_index, Limits, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
@@ -223,26 +223,9 @@ fn typo_hint(message: &str) -> String {
         .filter(|n| edit_distance(unknown, n) <= allowed)
         .collect();
     match near.as_slice() {
-        [one] => format!("; did you mean `{one}`?"),
+        [one] => format!("; {}", did_you_mean(&[one]).expect("one name")),
         _ => String::new(),
     }
-}
-
-/// Levenshtein distance between `a` and `b` (insertions, deletions and substitutions of
-/// characters).
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut diagonal = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let substitute = diagonal + usize::from(ca != cb);
-            diagonal = row[j + 1];
-            row[j + 1] = substitute.min(row[j] + 1).min(row[j + 1] + 1);
-        }
-    }
-    row[b.len()]
 }
 
 /// A config value as an error message shows it (numbers through [`number`]).

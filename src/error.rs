@@ -88,23 +88,68 @@ pub fn is_standard_stream(path: &std::path::Path) -> bool {
     path.as_os_str() == "-"
 }
 
-/// Opens an input file for reading; `-` is standard input (a duplicate of descriptor 0).
+/// Opens an input file for reading; `-` is standard input.
 pub fn open_input(path: &std::path::Path) -> std::io::Result<std::fs::File> {
-    if !is_standard_stream(path) {
-        return std::fs::File::open(path);
+    if is_standard_stream(path) {
+        standard_stream(Stream::Input)
+    } else {
+        std::fs::File::open(path)
     }
+}
+
+/// A standard stream.
+#[derive(Clone, Copy)]
+pub enum Stream {
+    Input,
+    Output,
+}
+
+/// A standard stream as a file of its own (a duplicate of its descriptor): reading or
+/// writing it is reading or writing the stream, and dropping it leaves the stream open.
+pub fn standard_stream(stream: Stream) -> std::io::Result<std::fs::File> {
     #[cfg(unix)]
     {
         use std::os::fd::AsFd;
-        Ok(std::fs::File::from(
-            std::io::stdin().as_fd().try_clone_to_owned()?,
-        ))
+        let fd = match stream {
+            Stream::Input => std::io::stdin().as_fd().try_clone_to_owned()?,
+            Stream::Output => std::io::stdout().as_fd().try_clone_to_owned()?,
+        };
+        Ok(std::fs::File::from(fd))
     }
     #[cfg(not(unix))]
     {
+        let _ = stream;
         Err(std::io::Error::other(
-            "`-` names standard input only on Unix: give a file name",
+            "`-` names a standard stream only on Unix: give a file name",
         ))
+    }
+}
+
+/// Levenshtein distance between `a` and `b` (insertions, deletions and substitutions of
+/// characters).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitute = diagonal + usize::from(ca != cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitute.min(row[j] + 1).min(row[j + 1] + 1);
+        }
+    }
+    row[b.len()]
+}
+
+/// "did you mean `a`?" or "did you mean `a`, `b` or `c`?" for the names `near` (None when it
+/// is empty).
+pub fn did_you_mean(near: &[&str]) -> Option<String> {
+    let quoted: Vec<String> = near.iter().map(|n| format!("`{n}`")).collect();
+    match quoted.as_slice() {
+        [] => None,
+        [one] => Some(format!("did you mean {one}?")),
+        [init @ .., last] => Some(format!("did you mean {} or {last}?", init.join(", "))),
     }
 }
 

@@ -315,10 +315,7 @@ pub fn check_outputs(
         .collect();
     for (i, &(flag, path)) in given.iter().enumerate() {
         crate::atomic::check_writable(flag, path, &inputs)?;
-        if ["-", "/dev/stdout", "/dev/fd/1"]
-            .map(std::ffi::OsStr::new)
-            .contains(&path.as_os_str())
-        {
+        if crate::atomic::names_standard_output(path) {
             super::STDOUT_IS_DATA.store(true, std::sync::atomic::Ordering::Relaxed);
         }
         if flag == "--plot" {

@@ -2,7 +2,7 @@
 //! set the design, other columns are carried through) and writing metric rows with floats
 //! that round-trip.
 
-use crate::error::{finite_cell, for_each_csv_row, Error, Result};
+use crate::error::{did_you_mean, edit_distance, finite_cell, for_each_csv_row, Error, Result};
 use crate::eval::Scenario;
 use crate::metrics::{Metrics, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
@@ -35,44 +35,14 @@ fn looks_like_parameter(name: &str) -> bool {
 /// and `k_h`).
 pub fn near_parameters(name: &str) -> Vec<&'static str> {
     let lower = name.to_ascii_lowercase();
-    let near = |a: &str, b: &str| {
-        let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
-        let (short, long) = if a.len() <= b.len() {
-            (&a, &b)
-        } else {
-            (&b, &a)
-        };
-        match long.len() - short.len() {
-            0 => a.iter().zip(&b).filter(|(x, y)| x != y).count() <= 1,
-            1 => (0..long.len()).any(|skip| {
-                long.iter()
-                    .enumerate()
-                    .filter(|(i, _)| *i != skip)
-                    .map(|(_, c)| c)
-                    .eq(short.iter())
-            }),
-            _ => false,
-        }
-    };
     if let Some(p) = PARAM_NAMES.iter().find(|p| lower == **p) {
         return vec![p];
     }
     PARAM_NAMES
         .iter()
         .copied()
-        .filter(|p| lower.len() >= 3 && near(&lower, p))
+        .filter(|p| lower.len() >= 3 && edit_distance(&lower, p) <= 1)
         .collect()
-}
-
-/// "did you mean `a`?" or "did you mean `a`, `b` or `c`?" for the names `near` (None when it
-/// is empty).
-pub fn did_you_mean(near: &[&str]) -> Option<String> {
-    let quoted: Vec<String> = near.iter().map(|n| format!("`{n}`")).collect();
-    match quoted.as_slice() {
-        [] => None,
-        [one] => Some(format!("did you mean {one}?")),
-        [init @ .., last] => Some(format!("did you mean {} or {last}?", init.join(", "))),
-    }
 }
 
 /// The error for `name`, not a parameter, shown as `shown` (`model.k_q`): the near names, if
@@ -125,37 +95,22 @@ impl DesignTable {
             .collect();
         let mut param_cols = Vec::new();
         for (col, name) in header.iter().enumerate() {
-            match param_index(name) {
-                Some(i) => {
+            match parameter_column(name) {
+                Ok(Some(i)) => {
                     if param_cols.iter().any(|(_, j)| *j == i) {
                         return Err(file_err(format!("column `{name}` appears twice")));
                     }
                     param_cols.push((col, i));
                 }
-                None if !near_parameters(name).is_empty() => {
+                Ok(None) => {}
+                Err(message) => {
                     return Err(Error::Csv {
                         path: path.to_path_buf(),
                         row: 1,
                         column: name.clone(),
-                        message: format!(
-                            "unknown parameter; {} (parameter names are lower case: {})",
-                            did_you_mean(&near_parameters(name)).expect("checked"),
-                            PARAM_NAMES.join(", ")
-                        ),
+                        message,
                     })
                 }
-                None if looks_like_parameter(name) => {
-                    return Err(Error::Csv {
-                        path: path.to_path_buf(),
-                        row: 1,
-                        column: name.clone(),
-                        message: format!(
-                            "unknown parameter; valid names are {} (columns not shaped like a parameter name are carried through unchanged)",
-                            PARAM_NAMES.join(", ")
-                        ),
-                    })
-                }
-                None => {}
             }
         }
         if param_cols.is_empty() {
@@ -298,7 +253,6 @@ pub fn write_metrics_rows(
     let mut header = table.header.clone();
     header.extend(metrics_header());
     w.write_record(&header).map_err(io)?;
-    w.flush().map_err(|e| io(e.into()))?;
     let mut out = w.into_inner().map_err(|e| io(e.into_error().into()))?;
     let n = scenarios.len();
     // Rows formatted in blocks on every core (most of the time is number formatting), then
