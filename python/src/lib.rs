@@ -693,12 +693,7 @@ fn optimize<'py>(
         &plan(algorithm, pop, generations, seed, archive, partitions)?,
     )?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
-    // A backend that failed during the run is not asked again: the CPU computes the same.
-    let rows = match &front.failure {
-        None => problem.metrics(designs),
-        Some(_) => problem.metrics_on(&ridepop::eval::cpu::CpuEvaluator::new(), designs),
-    }
-    .map_err(py_err)?;
+    let rows = problem.front_metrics(&front, designs).map_err(py_err)?;
     let s = cfg.scenario_list().len();
     let per: Vec<Metrics> = rows.chunks(s).map(|r| problem.aggregate(r)).collect();
     let names = problem.variable_names();
@@ -806,12 +801,12 @@ fn simulate<'py>(
     m.set_item("violation", metrics.violation)?;
     m.set_item("feasible", metrics.feasible)?;
     out.set_item("metrics", m)?;
-    // A run that diverged says how (the wrapper warns with it).
-    let diverged = metrics
-        .values
-        .iter()
-        .any(|v| !v.is_finite())
-        .then(|| ridepop::eval::divergence(&batch, 0, 0).to_string());
+    // A run that diverged says how, from the series it already has (the wrapper warns).
+    let diverged = metrics.values.iter().any(|v| !v.is_finite()).then(|| {
+        let mut seen = ridepop::eval::Divergence::watching(&d, cfg.simulation.dt);
+        rows.iter().for_each(|r| seen.see(r));
+        seen.to_string()
+    });
     out.set_item("diverged", diverged)?;
     Ok(out)
 }

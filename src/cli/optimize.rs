@@ -390,18 +390,13 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     } else {
         classical
     });
-    // A backend that failed during the run is not asked again: the CPU backend computes the
-    // same metrics.
-    let rows = match &front.failure {
-        None => problem.metrics(designs)?,
-        Some(_) => {
-            eprintln!(
-                "the front's metrics are computed on the CPU backend, since {} failed",
-                evaluator.describe()
-            );
-            problem.metrics_on(&crate::eval::cpu::CpuEvaluator::new(), designs)?
-        }
-    };
+    if front.failure.is_some() {
+        eprintln!(
+            "the front's metrics are computed on the CPU backend, since {} failed",
+            evaluator.describe()
+        );
+    }
+    let rows = problem.front_metrics(&front, designs)?;
     let s = scen.len();
     let metrics: Vec<_> = rows.chunks(s).map(|r| problem.aggregate(r)).collect();
     let (front_metrics, classical_metrics) = metrics.split_at(metrics.len() - 1);

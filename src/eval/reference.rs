@@ -106,30 +106,38 @@ pub struct Divergence {
 
 /// Runs `(design, scenario)` of `batch` again on the reference and says how it diverged.
 pub fn divergence(batch: &Batch, design: usize, scenario: usize) -> Divergence {
-    let p = &batch.designs()[design];
-    let tyre_turn = p.get(crate::model::p::K_T) / p.get(crate::model::p::K_TNL);
-    let (mut lifted, mut blown_at, mut widest_susp) = (None, None, 0.0_f64);
-    let mut watch = |row: &SeriesRow| {
-        if blown_at.is_some() {
+    let mut seen = Divergence::watching(&batch.designs()[design], batch.settings().dt);
+    simulate_reference(batch, design, scenario, Some(&mut |row| seen.see(row)));
+    seen
+}
+
+impl Divergence {
+    /// Nothing seen yet of a run of `design` at step `dt` (s); [`Self::see`] takes its
+    /// samples in order (a caller that has the series already needs no second run).
+    pub fn watching(design: &crate::model::Params, dt: f64) -> Self {
+        Self {
+            blown_at: None,
+            lifted: None,
+            tyre_turn: design.get(crate::model::p::K_T) / design.get(crate::model::p::K_TNL),
+            widest_susp: 0.0,
+            dt,
+        }
+    }
+
+    /// Takes the next sample of the run.
+    pub fn see(&mut self, row: &SeriesRow) {
+        if self.blown_at.is_some() {
             return;
         }
         if row.x.iter().any(|v| !v.is_finite()) {
-            blown_at = Some(row.t);
+            self.blown_at = Some(row.t);
             return;
         }
         let tyre = row.x[0] - row.road;
-        if lifted.is_none() && tyre > tyre_turn {
-            lifted = Some((row.t, tyre));
+        if self.lifted.is_none() && tyre > self.tyre_turn {
+            self.lifted = Some((row.t, tyre));
         }
-        widest_susp = widest_susp.max((row.x[1] - row.x[0]).abs());
-    };
-    simulate_reference(batch, design, scenario, Some(&mut watch));
-    Divergence {
-        blown_at,
-        lifted,
-        tyre_turn,
-        widest_susp,
-        dt: batch.settings().dt,
+        self.widest_susp = self.widest_susp.max((row.x[1] - row.x[0]).abs());
     }
 }
 

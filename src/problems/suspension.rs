@@ -8,7 +8,7 @@ use crate::eval::{Batch, Evaluator};
 use crate::fingerprint::Fingerprint;
 use crate::metrics::{metric_index, Metrics, METRIC_COUNT, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
-use crate::optim::{Evaluation, Problem};
+use crate::optim::{Evaluation, Front, Problem};
 
 /// How a design's objectives combine its scenarios (`scenarios.aggregate`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -258,13 +258,15 @@ impl<'a> SuspensionProblem<'a> {
         })
     }
 
-    /// As [`Self::metrics`], on `evaluator` instead of the problem's backend (not counted).
-    pub fn metrics_on(
-        &self,
-        evaluator: &dyn Evaluator,
-        designs: Vec<Params>,
-    ) -> Result<Vec<Metrics>> {
-        evaluator.evaluate(&self.template.with_designs(designs)?)
+    /// [`Self::metrics`] of the designs of `front` after the run that ended with it. A run
+    /// whose evaluation failed ([`Front::failure`]) does not ask its backend again: the CPU
+    /// backend computes the same metrics (not counted in `calls`).
+    pub fn front_metrics(&mut self, front: &Front, designs: Vec<Params>) -> Result<Vec<Metrics>> {
+        if front.failure.is_none() {
+            return self.metrics(designs);
+        }
+        let batch = self.template.with_designs(designs)?;
+        crate::eval::cpu::CpuEvaluator::new().evaluate(&batch)
     }
 
     /// One backend call, counted in `calls` and timed in `eval_seconds` together with the
