@@ -10,28 +10,8 @@ use ridepop::metrics::Metrics;
 use std::fs;
 use std::path::Path;
 
-/// The CPU backend, except that a call keeps only its first `keep` runs and then fails.
-struct LostAfter {
-    keep: usize,
-}
-
-impl Evaluator for LostAfter {
-    fn describe(&self) -> String {
-        "a device lost partway".into()
-    }
-    fn evaluate(&self, batch: &Batch) -> ridepop::error::Result<Vec<Metrics>> {
-        let mut rows = Vec::new();
-        self.evaluate_into(batch, &mut rows)?;
-        Ok(rows)
-    }
-    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> ridepop::error::Result<()> {
-        *done = CpuEvaluator::new().evaluate(batch)?;
-        done.truncate(self.keep);
-        Err(ridepop::error::Error::Gpu(
-            "device lost (on purpose)".into(),
-        ))
-    }
-}
+mod doubles;
+use doubles::LostAfter;
 
 /// Runs `args` (after `ridepop`) and then `--out out`, with every backend replaced by
 /// `evaluator`.

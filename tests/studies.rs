@@ -13,6 +13,9 @@ use ridepop::studies::sweep::{sweep, sweep_into, SweepSpec};
 use std::fs;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+mod doubles;
+use doubles::LostAfter;
+
 /// The CPU backend, counting its calls and the runs per call.
 struct Counting {
     inner: CpuEvaluator,
@@ -28,30 +31,6 @@ impl Evaluator for Counting {
         self.calls.fetch_add(1, Ordering::SeqCst);
         self.runs.store(batch.len(), Ordering::SeqCst);
         self.inner.evaluate(batch)
-    }
-}
-
-/// The CPU backend, losing the batch after its first `keep` runs as a GPU lost partway would.
-struct FailingAfter {
-    inner: CpuEvaluator,
-    keep: usize,
-}
-
-impl Evaluator for FailingAfter {
-    fn describe(&self) -> String {
-        "failing cpu".into()
-    }
-    fn evaluate(&self, batch: &Batch) -> Result<Vec<Metrics>> {
-        let mut rows = Vec::new();
-        self.evaluate_into(batch, &mut rows)?;
-        Ok(rows)
-    }
-    fn evaluate_into(&self, batch: &Batch, done: &mut Vec<Metrics>) -> Result<()> {
-        *done = self.inner.evaluate(batch)?;
-        done.truncate(self.keep);
-        Err(ridepop::error::Error::Gpu(
-            "device lost (on purpose)".into(),
-        ))
     }
 }
 
@@ -77,10 +56,7 @@ fn a_sweep_that_fails_partway_keeps_the_groups_whose_seeds_all_finished() {
     let whole = sweep(spec(designs()), &CpuEvaluator::new()).unwrap();
     // 2 designs × 2 speeds × 3 seeds; 7 runs finished: the first two groups of 3, and one
     // seed of the third.
-    let failing = FailingAfter {
-        inner: CpuEvaluator::new(),
-        keep: 7,
-    };
+    let failing = LostAfter { keep: 7 };
     let mut rows = Vec::new();
     let err = sweep_into(spec(designs()), &failing, &mut rows).unwrap_err();
     assert!(err.to_string().contains("device lost"), "{err}");

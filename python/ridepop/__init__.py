@@ -134,6 +134,7 @@ def _reals(name: str, value: Any) -> "list[float]":
 _SCENARIO = {"road": _text, "road_class": _text, "duration": _real, "dt": _real, "linear": _flag}
 _RUN = {"algorithm": _text, "pop": _count, "generations": _count, "seed": _count, "archive": _count,
         "partitions": _counts}
+_EVALUATE = {**_SCENARIO, "speeds_kmh": _reals, "road_seeds": _counts, "backend": _text, "precision": _text}
 
 
 def _python_terms(message: str, keywords: "Sequence[str]") -> str:
@@ -167,8 +168,7 @@ def _checked(f: Any, kinds: "dict[str, Any]") -> Any:
     return call
 
 
-optimize = _checked(_optimize, {**_RUN, **_SCENARIO, "speeds_kmh": _reals, "road_seeds": _counts,
-                                "backend": _text, "precision": _text})
+optimize = _checked(_optimize, {**_RUN, **_EVALUATE})
 problem = _checked(_problem, {**_RUN, "objectives": _count})
 _simulate_checked = _checked(_simulate, {**_SCENARIO, "speed_kmh": _real, "road_seed": _count})
 
@@ -219,7 +219,6 @@ def _profile_error(message: str, file: str) -> str:
     return rows.replace(file, "road_profile")
 
 
-_EVALUATE_KEYWORDS = ["speeds_kmh", "road_seeds", "road", "road_class", "duration", "dt", "linear", "backend", "precision"]
 
 
 def evaluate(
@@ -287,9 +286,9 @@ def evaluate(
         # The profile's temporary file is the caller's arrays: its errors are value errors.
         if tmp is None or tmp.name not in str(e):
             if isinstance(e, ValueError):
-                raise ValueError(_python_terms(str(e), _EVALUATE_KEYWORDS)) from None
+                raise ValueError(_python_terms(str(e), list(_EVALUATE))) from None
             raise
-        raise ValueError(_python_terms(_profile_error(str(e), tmp.name), _EVALUATE_KEYWORDS)) from None
+        raise ValueError(_python_terms(_profile_error(str(e), tmp.name), list(_EVALUATE))) from None
     except (EvaluationError, KeyboardInterrupt) as e:
         # The runs that finished before a backend failure or Ctrl-C, in the result's form.
         if isinstance(getattr(e, "partial", None), dict):
