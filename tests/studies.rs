@@ -16,6 +16,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 mod doubles;
 use doubles::LostAfter;
 
+/// ISO 8608 class C, the sweeps' road.
+const CLASS_C: RoadSpec = RoadSpec::Iso8608 {
+    gd_n0: 256e-6,
+    n0: 0.1,
+    n00: 0.011,
+};
+
 /// The CPU backend, counting its calls and the runs per call.
 struct Counting {
     inner: CpuEvaluator,
@@ -40,11 +47,7 @@ fn a_sweep_that_fails_partway_keeps_the_groups_whose_seeds_all_finished() {
         designs,
         speeds_kmh: &[50.0, 80.0],
         road_seeds: &[0, 1, 2],
-        road: &RoadSpec::Iso8608 {
-            gd_n0: 256e-6,
-            n0: 0.1,
-            n00: 0.011,
-        },
+        road: &CLASS_C,
         dx: 0.005,
         settings: RunSettings {
             duration: 0.2,
@@ -84,11 +87,7 @@ fn sweep_sends_the_whole_grid_as_one_batch() {
             designs: vec![Params::default(), soft],
             speeds_kmh: &speeds,
             road_seeds: &seeds,
-            road: &RoadSpec::Iso8608 {
-                gd_n0: 256e-6,
-                n0: 0.1,
-                n00: 0.011,
-            },
+            road: &CLASS_C,
             dx: 0.005,
             settings: RunSettings {
                 duration: 1.0,
