@@ -240,6 +240,58 @@ fn negative_numbers_reach_the_checks_that_explain_them() {
         );
 }
 
+/// Runs `args` in-process with a backend opener that records being called, and returns
+/// whether it was, with the command's error.
+fn refusal_and_whether_a_backend_opened(args: &[&str]) -> (bool, String) {
+    use clap::Parser;
+    let words = std::iter::once("ridepop").chain(args.iter().copied());
+    let cli = ridepop::cli::Cli::try_parse_from(words).unwrap();
+    let opened = std::cell::Cell::new(false);
+    let err = ridepop::cli::run_with(cli, &|_| {
+        opened.set(true);
+        anyhow::bail!("this test opens no backend")
+    })
+    .unwrap_err();
+    (opened.get(), format!("{err:#}"))
+}
+
+/// Inputs the model cannot simulate are refused before a backend is opened: opening a GPU
+/// takes time, and its note ("backend: CPU, because …") would stand before the error.
+#[test]
+fn bad_designs_are_refused_before_a_backend_opens() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(
+        &dir,
+        "c.toml",
+        "[optimize]\nupper = [35250.0, 1050.0, 20000.0, 3350.0]\n",
+    );
+    let designs = write(&dir, "d.csv", "k_s\n23500\n");
+    let cases: [(Vec<&str>, &str); 3] = [
+        (
+            vec!["optimize", "--config", cfg.to_str().unwrap()],
+            "optimize.lower/upper",
+        ),
+        (vec!["sweep", "--dt", "0.01", "--duration", "1"], "unstable"),
+        (
+            vec![
+                "evaluate",
+                "--designs",
+                designs.to_str().unwrap(),
+                "--dt",
+                "0.01",
+            ],
+            "unstable",
+        ),
+    ];
+    for (args, needle) in cases {
+        let mut args = args;
+        args.push("--quiet");
+        let (opened, text) = refusal_and_whether_a_backend_opened(&args);
+        assert!(!opened, "{args:?}: a backend was opened before the check");
+        assert!(text.contains(needle), "{args:?}: {text}");
+    }
+}
+
 #[test]
 fn outputs_that_would_overwrite_each_other_or_cannot_be_drawn_are_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();

@@ -678,15 +678,11 @@ fn optimize<'py>(
     )?;
     let kind = self::backend(backend)?;
     let partitions = parse_partitions(partitions)?;
-    let evaluator = evaluator_for(kind, precision)?;
     let template = cfg.batch(Vec::new(), cfg.scenario_list()).map_err(py_err)?;
-    let mut problem = SuspensionProblem::new(
-        cfg.suspension_spec().map_err(py_err)?,
-        template,
-        evaluator.as_ref(),
-    )
-    .map_err(py_err)?;
-    problem.check_bounds().map_err(py_err)?;
+    let spec = cfg.suspension_spec().map_err(py_err)?;
+    spec.check_bounds(template.settings()).map_err(py_err)?;
+    let evaluator = evaluator_for(kind, precision)?;
+    let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref()).map_err(py_err)?;
     let (front, history) = run_optimiser(
         py,
         &mut problem,

@@ -334,14 +334,13 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         opt.generations.unwrap_or(o.generations),
         opt.seed.unwrap_or(o.seed),
     );
-    let evaluator = open(args.backend.into())?;
     let scen = cfg.scenario_list();
-    let mut problem = SuspensionProblem::new(
-        cfg.suspension_spec()?,
-        cfg.batch(Vec::new(), scen.clone())?,
-        evaluator.as_ref(),
-    )?;
-    problem.check_bounds()?;
+    let spec = cfg.suspension_spec()?;
+    let template = cfg.batch(Vec::new(), scen.clone())?;
+    // A box the model cannot simulate is refused before a backend (a GPU) is opened.
+    spec.check_bounds(template.settings())?;
+    let evaluator = open(args.backend.into())?;
+    let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
     for note in opt.notes(algorithm, problem.objective_count(), pop) {
         eprintln!("{note}");
     }

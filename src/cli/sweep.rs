@@ -13,7 +13,7 @@ use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
 use crate::output::shard::{items_for, Shard};
 use crate::output::table::DesignTable;
-use crate::studies::sweep::{sweep_cells, sweep_header, sweep_into, SweepSpec};
+use crate::studies::sweep::{sweep_cells, sweep_header, SweepSpec};
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
@@ -103,6 +103,30 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let total = table.designs.len() * speeds.len();
     let wanted = shard.map_or(0..total, |s| s.rows(total));
     let designs = items_for(&wanted, speeds.len());
+    let refusal = |e: crate::error::Error| match (e, &args.designs) {
+        // Design d (1-based) is on CSV row d + 1, below the header.
+        (crate::error::Error::Design { row, inner }, Some(path)) => {
+            anyhow::anyhow!(
+                "{}: row {}: {inner}",
+                path.display(),
+                row + designs.start + 1
+            )
+        }
+        (e, _) => anyhow::anyhow!(e.without_design()),
+    };
+    // The batch is built, and its designs checked, before a backend (a GPU) is opened.
+    let road = cfg.road_spec()?;
+    let prepared = SweepSpec {
+        designs: table.designs[designs.clone()].to_vec(),
+        speeds_kmh: speeds,
+        road_seeds: seeds,
+        road: &road,
+        dx: cfg.road.dx,
+        settings: cfg.run_settings(),
+        health: cfg.health,
+    }
+    .prepare()
+    .map_err(refusal)?;
     let evaluator = open(args.backend.into())?;
     let runs = table.designs.len() * speeds.len() * seeds.len();
     let bar = spinner(
@@ -117,30 +141,9 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     );
     let start = Instant::now();
     let mut rows = Vec::new();
-    let swept = sweep_into(
-        SweepSpec {
-            designs: table.designs[designs.clone()].to_vec(),
-            speeds_kmh: speeds,
-            road_seeds: seeds,
-            road: &cfg.road_spec()?,
-            dx: cfg.road.dx,
-            settings: cfg.run_settings(),
-            health: cfg.health,
-        },
-        evaluator.as_ref(),
-        &mut rows,
-    )
-    .map_err(|e| match (e, &args.designs) {
-        // Design d (1-based) is on CSV row d + 1, below the header.
-        (crate::error::Error::Design { row, inner }, Some(path)) => {
-            anyhow::anyhow!(
-                "{}: row {}: {inner}",
-                path.display(),
-                row + designs.start + 1
-            )
-        }
-        (e, _) => anyhow::anyhow!(e.without_design()),
-    });
+    let swept = prepared
+        .run_into(evaluator.as_ref(), &mut rows)
+        .map_err(refusal);
     // Rows of the designs swept, in design × speed order: keep this shard's, with design
     // indices into the whole table.
     let first = designs.start * speeds.len();

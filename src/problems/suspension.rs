@@ -4,7 +4,7 @@
 //! the worst over scenarios, its violation the worst.
 
 use crate::error::{Error, Result};
-use crate::eval::{Batch, Evaluator};
+use crate::eval::{Batch, Evaluator, RunSettings};
 use crate::fingerprint::Fingerprint;
 use crate::metrics::{metric_index, Metrics, METRIC_COUNT, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
@@ -108,6 +108,84 @@ impl SuspensionSpec {
         }
         None
     }
+
+    /// [`Self::check`] as an error.
+    fn checked(&self) -> Result<()> {
+        match self.check() {
+            Some((field, value, valid)) => Err(Error::Invalid(format!(
+                "suspension problem: {field} = {value} is not valid: expected {valid}"
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// Checks the bounds box before generation 0, under `settings` (the dt and duration of
+    /// the run): every corner (or, past 10 variables, 1 024 of them) and 64 seeded points
+    /// inside must be designs the model accepts. The error names `optimize.lower/upper` and
+    /// the design refused. Needs no backend, so a caller can refuse a bad box before opening
+    /// one.
+    pub fn check_bounds(&self, settings: &RunSettings) -> Result<()> {
+        self.checked()?;
+        use rand::{Rng, SeedableRng};
+        let n = self.variables.len();
+        let corners = if n <= 10 { 1usize << n } else { 1024 };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let mut points: Vec<Vec<f64>> = (0..corners)
+            .map(|c| {
+                (0..n)
+                    .map(|k| {
+                        let upper = if n <= 10 {
+                            c >> k & 1 == 1
+                        } else {
+                            rng.random_bool(0.5)
+                        };
+                        if upper {
+                            self.upper[k]
+                        } else {
+                            self.lower[k]
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        points.extend((0..64).map(|_| {
+            (0..n)
+                .map(|k| rng.random_range(self.lower[k]..=self.upper[k]))
+                .collect()
+        }));
+        for x in &points {
+            if let Err(e) = crate::eval::validate_design(&self.design(x), settings) {
+                let at: Vec<String> = self
+                    .variables
+                    .iter()
+                    .map(|&i| PARAM_NAMES[i])
+                    .zip(x)
+                    .map(|(name, v)| format!("{name} = {v}"))
+                    .collect();
+                return Err(Error::Config {
+                    key: "optimize.lower/upper".into(),
+                    value: format!("a box containing {}", at.join(", ")),
+                    valid: format!(
+                        "bounds inside which every design can be simulated; that one is refused: {e}"
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The design a variable vector describes: the base design with each variable set, and
+    /// linearised when the spec asks for it.
+    pub fn design(&self, x: &[f64]) -> Params {
+        let mut d = self.base;
+        for (k, &i) in self.variables.iter().enumerate() {
+            d.set(i, x[k]);
+        }
+        if self.linear {
+            d = d.linearised();
+        }
+        d
+    }
 }
 
 /// `n` designs drawn uniformly inside the paper's bounds of [`SuspensionSpec::paper`]
@@ -149,11 +227,7 @@ impl<'a> SuspensionProblem<'a> {
         template: Batch,
         evaluator: &'a dyn Evaluator,
     ) -> Result<Self> {
-        if let Some((field, value, valid)) = spec.check() {
-            return Err(Error::Invalid(format!(
-                "suspension problem: {field} = {value} is not valid: expected {valid}"
-            )));
-        }
+        spec.checked()?;
         Ok(Self {
             evaluator,
             spec,
@@ -165,58 +239,6 @@ impl<'a> SuspensionProblem<'a> {
         })
     }
 
-    /// Checks the bounds box before generation 0: every corner (or, past 10 variables, 1 024
-    /// of them) and 64 seeded points inside must be designs the model accepts at this dt. The
-    /// error names `optimize.lower/upper` and the design refused.
-    pub fn check_bounds(&self) -> Result<()> {
-        use rand::{Rng, SeedableRng};
-        let n = self.spec.variables.len();
-        let corners = if n <= 10 { 1usize << n } else { 1024 };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let mut points: Vec<Vec<f64>> = (0..corners)
-            .map(|c| {
-                (0..n)
-                    .map(|k| {
-                        let upper = if n <= 10 {
-                            c >> k & 1 == 1
-                        } else {
-                            rng.random_bool(0.5)
-                        };
-                        if upper {
-                            self.spec.upper[k]
-                        } else {
-                            self.spec.lower[k]
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        points.extend((0..64).map(|_| {
-            (0..n)
-                .map(|k| rng.random_range(self.spec.lower[k]..=self.spec.upper[k]))
-                .collect()
-        }));
-        let settings = *self.template.settings();
-        for x in &points {
-            if let Err(e) = crate::eval::validate_design(&self.design(x), &settings) {
-                let at: Vec<String> = self
-                    .variable_names()
-                    .iter()
-                    .zip(x)
-                    .map(|(name, v)| format!("{name} = {v}"))
-                    .collect();
-                return Err(Error::Config {
-                    key: "optimize.lower/upper".into(),
-                    value: format!("a box containing {}", at.join(", ")),
-                    valid: format!(
-                        "bounds inside which every design can be simulated; that one is refused: {e}"
-                    ),
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// The problem's spec.
     pub fn spec(&self) -> &SuspensionSpec {
         &self.spec
@@ -224,14 +246,7 @@ impl<'a> SuspensionProblem<'a> {
 
     /// The design a variable vector describes.
     pub fn design(&self, x: &[f64]) -> Params {
-        let mut d = self.spec.base;
-        for (k, &i) in self.spec.variables.iter().enumerate() {
-            d.set(i, x[k]);
-        }
-        if self.spec.linear {
-            d = d.linearised();
-        }
-        d
+        self.spec.design(x)
     }
 
     pub fn variable_names(&self) -> Vec<&'static str> {

@@ -50,59 +50,94 @@ pub fn sweep_into(
     evaluator: &dyn Evaluator,
     out: &mut Vec<SweepRow>,
 ) -> Result<()> {
-    out.clear();
-    let scenarios: Vec<Scenario> = spec
-        .speeds_kmh
-        .iter()
-        .flat_map(|&speed_kmh| {
-            spec.road_seeds.iter().map(move |&road_seed| Scenario {
-                speed_kmh,
-                road_seed,
+    spec.prepare()?.run_into(evaluator, out)
+}
+
+/// A sweep whose batch is built and checked (every design accepted at this dt, the roads
+/// generated), ready to run on an evaluator: a caller can refuse bad designs before it
+/// opens one.
+pub struct PreparedSweep<'a> {
+    batch: Batch,
+    n_designs: usize,
+    speeds_kmh: &'a [f64],
+    road_seeds: &'a [u64],
+    settings: RunSettings,
+    health: HealthBoundaries,
+}
+
+impl<'a> SweepSpec<'a> {
+    /// Builds and checks the sweep's one batch: design × speed × seed, seeds innermost.
+    pub fn prepare(self) -> Result<PreparedSweep<'a>> {
+        let scenarios: Vec<Scenario> = self
+            .speeds_kmh
+            .iter()
+            .flat_map(|&speed_kmh| {
+                self.road_seeds.iter().map(move |&road_seed| Scenario {
+                    speed_kmh,
+                    road_seed,
+                })
             })
+            .collect();
+        let n_designs = self.designs.len();
+        let batch = Batch::new(self.designs, scenarios, self.road, self.dx, self.settings)?;
+        Ok(PreparedSweep {
+            batch,
+            n_designs,
+            speeds_kmh: self.speeds_kmh,
+            road_seeds: self.road_seeds,
+            settings: self.settings,
+            health: self.health,
         })
-        .collect();
-    let n_designs = spec.designs.len();
-    let batch = Batch::new(spec.designs, scenarios, spec.road, spec.dx, spec.settings)?;
-    let mut rows = Vec::new();
-    let evaluated = evaluator.evaluate_into(&batch, &mut rows);
-    let per_design = batch.scenarios().len();
-    let n_seeds = spec.road_seeds.len();
-    out.reserve(n_designs * spec.speeds_kmh.len());
-    for d in 0..n_designs {
-        for (si, &speed_kmh) in spec.speeds_kmh.iter().enumerate() {
-            let start = d * per_design + si * n_seeds;
-            if start + n_seeds > rows.len() {
-                // A failure partway: the groups before this one are whole.
-                return evaluated.and(Err(crate::error::Error::Invalid(
-                    "the evaluator returned fewer rows than the batch has runs".into(),
-                )));
-            }
-            let group: &[Metrics] = &rows[start..start + n_seeds];
-            let mut mean = [0.0; METRIC_COUNT];
-            let mut std = [0.0; METRIC_COUNT];
-            for k in 0..METRIC_NAMES.len() {
-                let vals: Vec<f64> = group.iter().map(|m| m.values[k]).collect();
-                mean[k] = vals.iter().sum::<f64>() / n_seeds as f64;
-                std[k] = if n_seeds > 1 {
-                    (vals.iter().map(|v| (v - mean[k]).powi(2)).sum::<f64>() / (n_seeds - 1) as f64)
-                        .sqrt()
-                } else {
-                    0.0
-                };
-            }
-            let (a_wh, vdv) = (mean[m::A_WH], mean[m::VDV_H]);
-            out.push(SweepRow {
-                design: d,
-                speed_kmh,
-                n_seeds,
-                mean,
-                std,
-                exposure: exposure(a_wh, vdv, spec.settings.steps_duration(), &spec.health),
-                comfort: comfort_label(a_wh),
-            });
-        }
     }
-    evaluated
+}
+
+impl PreparedSweep<'_> {
+    /// Runs the batch in one evaluator call and reduces it into `out`, as [`sweep_into`].
+    pub fn run_into(&self, evaluator: &dyn Evaluator, out: &mut Vec<SweepRow>) -> Result<()> {
+        out.clear();
+        let (batch, n_designs) = (&self.batch, self.n_designs);
+        let mut rows = Vec::new();
+        let evaluated = evaluator.evaluate_into(batch, &mut rows);
+        let per_design = batch.scenarios().len();
+        let n_seeds = self.road_seeds.len();
+        out.reserve(n_designs * self.speeds_kmh.len());
+        for d in 0..n_designs {
+            for (si, &speed_kmh) in self.speeds_kmh.iter().enumerate() {
+                let start = d * per_design + si * n_seeds;
+                if start + n_seeds > rows.len() {
+                    // A failure partway: the groups before this one are whole.
+                    return evaluated.and(Err(crate::error::Error::Invalid(
+                        "the evaluator returned fewer rows than the batch has runs".into(),
+                    )));
+                }
+                let group: &[Metrics] = &rows[start..start + n_seeds];
+                let mut mean = [0.0; METRIC_COUNT];
+                let mut std = [0.0; METRIC_COUNT];
+                for k in 0..METRIC_NAMES.len() {
+                    let vals: Vec<f64> = group.iter().map(|m| m.values[k]).collect();
+                    mean[k] = vals.iter().sum::<f64>() / n_seeds as f64;
+                    std[k] = if n_seeds > 1 {
+                        (vals.iter().map(|v| (v - mean[k]).powi(2)).sum::<f64>()
+                            / (n_seeds - 1) as f64)
+                            .sqrt()
+                    } else {
+                        0.0
+                    };
+                }
+                let (a_wh, vdv) = (mean[m::A_WH], mean[m::VDV_H]);
+                out.push(SweepRow {
+                    design: d,
+                    speed_kmh,
+                    n_seeds,
+                    mean,
+                    std,
+                    exposure: exposure(a_wh, vdv, self.settings.steps_duration(), &self.health),
+                    comfort: comfort_label(a_wh),
+                });
+            }
+        }
+        evaluated
+    }
 }
 
 /// Column names after the design's columns (issue #5's order).
