@@ -6,7 +6,6 @@ use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
 use super::emit;
 use crate::atomic::CsvOut;
 use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
-use crate::optim::directions::Partitions;
 use crate::optim::nsga2::Encoding;
 use crate::optim::pareto::{hypervolume, igd};
 use crate::optim::{
@@ -119,17 +118,12 @@ impl Monitor {
     }
 }
 
-fn run_algorithm(
+/// Runs `plan` on `problem` under the limits, checkpointing and history of `opt`, with the
+/// first SIGINT or SIGTERM stopping it after the generation in progress.
+fn run_plan(
     problem: &mut dyn Problem,
-    algorithm: Algorithm,
-    pop: usize,
-    generations: usize,
-    seed: u64,
-    archive: usize,
+    plan: &Plan,
     opt: &OptimiserArgs,
-    encoding: Encoding,
-    constraints: ConstraintHandling,
-    partitions: Option<Partitions>,
     monitor: &mut Monitor,
 ) -> Result<Front> {
     let control = Control {
@@ -140,16 +134,6 @@ fn run_algorithm(
         resume: opt.resume.clone(),
         track_hypervolume: opt.history.is_some(),
         interrupt: Some(super::interrupt::install()),
-    };
-    let plan = Plan {
-        algorithm,
-        pop,
-        generations,
-        seed,
-        archive,
-        encoding,
-        constraints,
-        partitions,
     };
     Ok(plan.run(problem, &control, |s| monitor.update(s))?)
 }
@@ -216,20 +200,19 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let fixed = p;
     let (front, reference) = rayon::join(
         || {
-            let front = run_algorithm(
-                &mut p,
+            let plan = Plan {
                 algorithm,
                 pop,
                 generations,
                 seed,
-                opt.archive.unwrap_or(100),
-                opt,
-                opt.encoding.map_or(Encoding::Real, Encoding::from),
-                opt.constraints
+                archive: opt.archive.unwrap_or(100),
+                encoding: opt.encoding.map_or(Encoding::Real, Encoding::from),
+                constraints: opt
+                    .constraints
                     .map_or(ConstraintHandling::Feasibility, Into::into),
-                opt.partitions,
-                &mut monitor,
-            );
+                partitions: opt.partitions,
+            };
+            let front = run_plan(&mut p, &plan, opt, &mut monitor);
             (front, start.elapsed().as_secs_f64())
         },
         || fixed.reference_front(),
@@ -359,19 +342,17 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     );
     let mut monitor = Monitor::new(opt, generations, best_index)?;
     let start = Instant::now();
-    let front = run_algorithm(
-        &mut problem,
+    let plan = Plan {
         algorithm,
         pop,
         generations,
         seed,
-        opt.archive.unwrap_or(o.archive),
-        opt,
+        archive: opt.archive.unwrap_or(o.archive),
         encoding,
         constraints,
-        opt.partitions,
-        &mut monitor,
-    )?;
+        partitions: opt.partitions,
+    };
+    let front = run_plan(&mut problem, &plan, opt, &mut monitor)?;
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
