@@ -9,7 +9,7 @@ Sections (run all, or name some):
   mopso     MOPSO-CD median hypervolume against pymoo NSGA-II's on CONSTR/TNK/BNH/SRN
 
 Usage: python3 benches/pymoo_compare.py [--ridepop target/release/ridepop] [--seeds 1-11]
-       [--quick] [--set-size K] [--problems tnk,dtlz1,...] [--igd-csv FILE] [section ...]
+       [--quick] [--set-size K] [--problems tnk,dtlz1,...] [--clip C,...] [--igd-csv FILE] [section ...]
 Needs: pip install pymoo (numpy comes with it). Build ridepop first: cargo build --release.
 Both sides' fronts are scored with pymoo's own IGD/HV indicators against the same reference
 sets, so the numbers compare like for like. Ratios are ridepop / pymoo.
@@ -190,7 +190,7 @@ def constrained_problems():
     ]
 
 
-def section_mopso(exe, seeds, set_size=None, only=None):
+def section_mopso(exe, seeds, set_size=None, only=None, clip=()):
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.indicators.hv import HV
     from pymoo.optimize import minimize
@@ -205,6 +205,9 @@ def section_mopso(exe, seeds, set_size=None, only=None):
         hv = HV(ref_point=ref)
         scores = {"mopso-cd": [], "nsga2": []}
         theirs = []
+        # Per clip level c: both sides' hypervolumes with every objective raised to at least c,
+        # which leaves out the ends of the front where an objective is below c.
+        clipped = {c: ([], []) for c in clip}
         with tempfile.TemporaryDirectory() as d:
             for seed in seeds:
                 for alg in scores:
@@ -212,10 +215,15 @@ def section_mopso(exe, seeds, set_size=None, only=None):
                     ridepop_run(exe, ["problem", name, "--algorithm", alg, "--seed", str(seed), "--out", out])
                     front = read_front(out, 2)
                     scores[alg].append(hv(front) if len(front) else 0.0)
+                    if alg == "mopso-cd":
+                        for c in clip:
+                            clipped[c][0].append(hv(np.maximum(front, c)) if len(front) else 0.0)
                 # 101: the initial population and 100 offspring generations, the 10 100
                 # evaluations that ridepop's initial swarm and 100 iterations spend.
                 res = minimize(problem, NSGA2(pop_size=100), ("n_gen", 101), seed=seed, verbose=False)
                 theirs.append(hv(res.F) if res.F is not None else 0.0)
+                for c in clip:
+                    clipped[c][1].append(hv(np.maximum(res.F, c)) if res.F is not None else 0.0)
         # One row per consecutive set of `size` seeds (the target holds for any seed set),
         # then one over all of them when there are several sets.
         sets = [(k, min(k + size, len(seeds))) for k in range(0, len(seeds), size)]
@@ -225,6 +233,10 @@ def section_mopso(exe, seeds, set_size=None, only=None):
             mo, mn, mt = (statistics.median(v[a:b]) for v in (scores["mopso-cd"], scores["nsga2"], theirs))
             label = f"{seeds[a]}–{seeds[b - 1]}"
             print(f"| {name.upper()} | {label} | {mo:.5f} | {mn:.5f} | {mt:.5f} | {mo / mt:.4f} | {mn / mt:.4f} |", flush=True)
+        for c, (mine, pymoo) in clipped.items():
+            ratio = statistics.median(mine) / statistics.median(pymoo)
+            print(f"{name.upper()}, objectives clipped up to {c}: MOPSO-CD / pymoo NSGA-II median hypervolume {ratio:.4f} "
+                  f"(seeds {seeds[0]}–{seeds[-1]})", flush=True)
 
 
 def section_nsga3_scale(exe, seeds):
@@ -266,6 +278,8 @@ def main():
     ap.add_argument("--set-size", type=int, help="mopso: also report medians over consecutive sets of this many seeds")
     ap.add_argument("--problems", help="mopso, nsga3: only these problems (comma list of constr, tnk, bnh, srn; dtlz1, dtlz2, "
                     "or dtlz2:M for one number of objectives)")
+    ap.add_argument("--clip", help="mopso: also score both fronts with every objective raised to at least each of these "
+                    "values (comma list), to see how much of a gap lies at the ends of the front")
     ap.add_argument("--igd-csv", help="nsga3: also write every seed's IGD on both sides to this CSV")
     ap.add_argument("sections", nargs="*", default=["zdt1", "survival", "nsga3", "mopso"])
     a = ap.parse_args()
@@ -286,7 +300,8 @@ def main():
         elif s == "nsga3":
             section_nsga3(a.ridepop, seeds, a.quick, only, a.igd_csv)
         elif s == "mopso":
-            section_mopso(a.ridepop, seeds, a.set_size, only)
+            section_mopso(a.ridepop, seeds, a.set_size, only,
+                          [float(c) for c in a.clip.split(",")] if a.clip else [])
         elif s == "nsga3-scale":
             section_nsga3_scale(a.ridepop, seeds)
         else:
