@@ -125,8 +125,8 @@ impl SuspensionSpec {
     /// the design refused. Needs no backend, so a caller can refuse a bad box before opening
     /// one.
     pub fn check_bounds(&self, settings: &RunSettings) -> Result<()> {
-        self.checked()?;
         use rand::{Rng, SeedableRng};
+        self.checked()?;
         let n = self.variables.len();
         let corners = if n <= 10 { 1usize << n } else { 1024 };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
