@@ -23,7 +23,7 @@ pub enum Error {
         valid: String,
     },
 
-    #[error("dt = {} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", number(*.dt), suggest = max_stable * 0.9)]
+    #[error("dt = {} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", number(*.dt), suggest = crate::model::suggested_dt(*max_stable))]
     UnstableDt { dt: f64, max_stable: f64 },
 
     /// A design of a batch was refused; `row` is 1-based. The inner error is part of the

@@ -870,8 +870,38 @@ fn no_work_is_lost_to_a_bad_output_path() {
             "--generations",
             "2",
         ],
-        &["optimize.lower/upper", "c_c = 3350", "unstable"],
+        &["optimize.lower/upper", "c_c = 3350", "stable only below"],
     );
+    // A dt too large for the box is refused with one step that suits the whole box: the
+    // least stable of its corners and samples decides it, so the suggestion runs.
+    let args = [
+        "optimize",
+        "--pop",
+        "8",
+        "--generations",
+        "1",
+        "--duration",
+        "0.2",
+    ];
+    let out = ridepop()
+        .args(args)
+        .args(["--dt", "0.01", "--quiet"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let suggested = stderr
+        .split("use --dt ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no suggested dt in {stderr}"));
+    let elsewhere = tempfile::tempdir().unwrap();
+    ridepop()
+        .args(args)
+        .args(["--dt", suggested, "--quiet", "--out"])
+        .arg(elsewhere.path().join("suggested.csv"))
+        .assert()
+        .success();
     // A variable or an objective listed twice.
     for (body, needles) in [
         (

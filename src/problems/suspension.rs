@@ -153,25 +153,48 @@ impl SuspensionSpec {
                 .map(|k| rng.random_range(self.lower[k]..=self.upper[k]))
                 .collect()
         }));
+        let describe = |x: &[f64]| -> String {
+            self.variables
+                .iter()
+                .map(|&i| PARAM_NAMES[i])
+                .zip(x)
+                .map(|(name, v)| format!("{name} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        // A parameter out of its range is refused at once; for a dt too large, the least
+        // stable point is named, so that the step suggested suits the whole box at once.
+        let mut least_stable: Option<(f64, &Vec<f64>)> = None;
         for x in &points {
-            if let Err(e) = crate::eval::validate_design(&self.design(x), settings) {
-                let at: Vec<String> = self
-                    .variables
-                    .iter()
-                    .map(|&i| PARAM_NAMES[i])
-                    .zip(x)
-                    .map(|(name, v)| format!("{name} = {v}"))
-                    .collect();
-                return Err(Error::Config {
-                    key: "optimize.lower/upper".into(),
-                    value: format!("a box containing {}", at.join(", ")),
-                    valid: format!(
-                        "bounds inside which every design can be simulated; that one is refused: {e}"
-                    ),
-                });
+            match crate::eval::validate_design(&self.design(x), settings) {
+                Ok(()) => {}
+                Err(Error::UnstableDt { max_stable, .. }) => {
+                    if least_stable.is_none_or(|(m, _)| max_stable < m) {
+                        least_stable = Some((max_stable, x));
+                    }
+                }
+                Err(e) => {
+                    return Err(Error::Config {
+                        key: "optimize.lower/upper".into(),
+                        value: format!("a box containing {}", describe(x)),
+                        valid: format!(
+                            "bounds inside which every design can be simulated; that one is refused: {e}"
+                        ),
+                    })
+                }
             }
         }
-        Ok(())
+        match least_stable {
+            Some((max_stable, x)) => Err(Error::Invalid(format!(
+                "dt = {} s is too large for the bound box `optimize.lower/upper`: the least \
+                 stable of its corners and sample points, {}, is stable only below {max_stable:.3e} s \
+                 (use --dt {:.1e} or smaller, or narrow the box)",
+                crate::error::number(settings.dt),
+                describe(x),
+                crate::model::suggested_dt(max_stable)
+            ))),
+            None => Ok(()),
+        }
     }
 
     /// The design a variable vector describes: the base design with each variable set, and
