@@ -23,8 +23,18 @@ pub enum Error {
         valid: String,
     },
 
-    #[error("dt = {} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", number(*.dt), suggest = crate::model::suggested_dt(*max_stable))]
+    #[error("dt = {} s is unstable for RK4 with these parameters: the largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller)", number(*.dt), suggest = suggested_dt(*max_stable))]
     UnstableDt { dt: f64, max_stable: f64 },
+
+    /// Several designs of a batch are unstable at `dt`; the error is about the least stable
+    /// one, whose largest stable step `max_stable` suits all of those checked.
+    #[error("dt = {} s is unstable for RK4 for {unstable} of the {checked} designs checked; this one is the least stable: its largest stable step is {max_stable:.3e} s (use --dt {suggest:.1e} or smaller, which suits all {checked})", number(*.dt), suggest = suggested_dt(*max_stable))]
+    UnstableDesigns {
+        dt: f64,
+        max_stable: f64,
+        unstable: usize,
+        checked: usize,
+    },
 
     /// A design of a batch was refused; `row` is 1-based. The inner error is part of the
     /// message (not a `source`), so chains do not print it twice.
@@ -222,6 +232,12 @@ fn number_hint(cell: &str) -> &'static str {
 
 /// A number as a person reads it in a message: plain where that is short (`0.0005`,
 /// `23500`), in exponent form where plain would be long (`1e150`, `5e-324`).
+/// The step (s) to suggest where `max_stable` (s) is the largest stable one: 10 % below it,
+/// since at the bound itself the step no longer damps the fastest mode at all.
+pub fn suggested_dt(max_stable: f64) -> f64 {
+    0.9 * max_stable
+}
+
 pub fn number(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&a) {

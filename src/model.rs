@@ -470,12 +470,6 @@ pub fn check_stable_dt(
     Err(Error::UnstableDt { dt, max_stable: lo })
 }
 
-/// The step (s) to suggest where `max_stable` (s) is the largest stable one: 10 % below it,
-/// since at the bound itself the step no longer damps the fastest mode at all.
-pub fn suggested_dt(max_stable: f64) -> f64 {
-    0.9 * max_stable
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

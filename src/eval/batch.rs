@@ -304,12 +304,57 @@ fn check_runs(designs: usize, scenarios: usize) -> Result<()> {
     Ok(())
 }
 
+/// Designs checked for stability after the first unstable one, to find the least stable:
+/// enough for a step that suits a file of designs at once. Each unstable one costs an
+/// eigenvalue solve and a bisection (about 0.2 ms on one core), so a huge file at a far too
+/// large dt is refused in seconds, not minutes.
+const STABILITY_SCAN: usize = 20_000;
+
 /// Each design's parameters and RK4 stability at `settings.dt`; errors name the design.
+/// The first design refused is named, whichever thread finds it; when it is refused for
+/// its dt, the designs after it are checked too (up to [`STABILITY_SCAN`]) and the error is
+/// about the least stable of them, so that its suggested step suits them all.
 fn validate_designs(designs: &[Params], settings: &RunSettings) -> Result<()> {
-    designs
+    let first = designs
         .par_iter()
         .enumerate()
-        .try_for_each(|(i, d)| validate_design(d, settings).map_err(|e| e.in_design(i)))
+        .find_map_first(|(i, d)| validate_design(d, settings).err().map(|e| (i, e)));
+    let Some((first, e)) = first else {
+        return Ok(());
+    };
+    let Error::UnstableDt { dt, max_stable } = e else {
+        return Err(e.in_design(first));
+    };
+    let end = designs.len().min(first + 1 + STABILITY_SCAN);
+    let later: Vec<(usize, f64)> = designs[first + 1..end]
+        .par_iter()
+        .enumerate()
+        .filter_map(|(k, d)| match validate_design(d, settings) {
+            Err(Error::UnstableDt { max_stable, .. }) => Some((first + 1 + k, max_stable)),
+            _ => None,
+        })
+        .collect();
+    if later.is_empty() {
+        return Err(Error::UnstableDt { dt, max_stable }.in_design(first));
+    }
+    // The least stable, the earliest of equals.
+    let (row, least) = later.iter().fold(
+        (first, max_stable),
+        |(i, m), &(j, n)| {
+            if n < m {
+                (j, n)
+            } else {
+                (i, m)
+            }
+        },
+    );
+    Err(Error::UnstableDesigns {
+        dt,
+        max_stable: least,
+        unstable: later.len() + 1,
+        checked: end,
+    }
+    .in_design(row))
 }
 
 /// One design's parameters and RK4 stability at `settings.dt`.
@@ -335,6 +380,46 @@ mod tests {
             .to_string();
         assert!(
             e.contains("2 scenarios") && e.contains("more than the limit of 5e7"),
+            "{e}"
+        );
+    }
+
+    /// Of designs unstable at dt, the first is found whichever thread checks it, and the
+    /// error is about the least stable one, with a step that suits every design.
+    #[test]
+    fn unstable_designs_are_refused_by_the_least_stable_with_a_step_for_all() {
+        use crate::model::p;
+        let settings = RunSettings::default();
+        let mut designs = vec![Params::default(); 20_000];
+        // Stiffer necks are less stable: row 9 002 is refused first, row 10 003 is the
+        // least stable.
+        designs[9_000].set(p::K_H, 3e8);
+        designs[10_001].set(p::K_H, 1e9);
+        let e = validate_designs(&designs, &settings).unwrap_err();
+        let Error::Design { row, inner } = e else {
+            panic!("{e}")
+        };
+        assert_eq!(row, 10_002);
+        let Error::UnstableDesigns {
+            max_stable,
+            unstable,
+            checked,
+            ..
+        } = *inner
+        else {
+            panic!("{inner}")
+        };
+        assert_eq!((unstable, checked), (2, 20_000));
+        let suggested = RunSettings {
+            dt: crate::error::suggested_dt(max_stable),
+            ..settings
+        };
+        validate_designs(&designs, &suggested).unwrap();
+        // One unstable design is named alone.
+        designs[10_001].set(p::K_H, 310_000.0);
+        let e = validate_designs(&designs, &settings).unwrap_err();
+        assert!(
+            matches!(&e, Error::Design { row: 9_001, inner } if matches!(**inner, Error::UnstableDt { .. })),
             "{e}"
         );
     }

@@ -191,7 +191,7 @@ impl SuspensionSpec {
                  (use --dt {:.1e} or smaller, or narrow the box)",
                 crate::error::number(settings.dt),
                 describe(x),
-                crate::model::suggested_dt(max_stable)
+                crate::error::suggested_dt(max_stable)
             ))),
             None => Ok(()),
         }
