@@ -223,7 +223,13 @@ fn negative_numbers_reach_the_checks_that_explain_them() {
     evaluate_fails(
         "k_s\n23500\n",
         &["--dt", "-0.001"],
-        &["simulation.dt", "-0.001", "expected > 0 s"],
+        &["--dt -0.001 is not valid", "expected > 0 s"],
+    );
+    // Named as the flag the user wrote, not as the config key it sets.
+    evaluate_fails(
+        "k_s\n23500\n",
+        &["--class", "Z"],
+        &["--class Z is not valid", "one letter A–H"],
     );
     evaluate_fails(
         "k_s\n23500\n",
@@ -235,7 +241,7 @@ fn negative_numbers_reach_the_checks_that_explain_them() {
         .assert()
         .failure()
         .stderr(
-            predicate::str::contains("simulation.duration")
+            predicate::str::contains("--duration -0.5 is not valid")
                 .and(predicate::str::contains("unexpected argument").not()),
         );
 }

@@ -480,8 +480,23 @@ pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
     if args.linear {
         cfg.simulation.linear = true;
     }
-    cfg.validate()
-        .map_err(|e| anyhow::anyhow!(e.to_string().replace("config key", "setting")))?;
+    // A bad value a flag set is named as the flag, as the user wrote it.
+    let flags = [
+        ("simulation.dt", "--dt", args.dt.is_some()),
+        ("simulation.duration", "--duration", args.duration.is_some()),
+        ("road.class", "--class", args.class.is_some()),
+    ];
+    cfg.validate().map_err(|e| match e {
+        Error::Config { key, value, valid } => {
+            match flags.iter().find(|&&(k, _, given)| given && k == key) {
+                Some((_, flag, _)) => {
+                    anyhow::anyhow!("{flag} {value} is not valid: expected {valid}")
+                }
+                None => anyhow::anyhow!("setting `{key}` = {value} is not valid: expected {valid}"),
+            }
+        }
+        other => anyhow::anyhow!(other.to_string().replace("config key", "setting")),
+    })?;
     Ok(cfg)
 }
 
