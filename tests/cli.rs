@@ -473,6 +473,40 @@ fn simulate_refuses_unknown_set() {
         .stderr(predicate::str::contains("k_q").and(predicate::str::contains("k_s")));
 }
 
+/// `--set` overrides that would be silently lost are refused: a parameter set twice (the
+/// last would win), two pairs in one flag, and a nonlinear stiffness on the linear model.
+#[test]
+fn set_overrides_that_would_be_lost_are_refused() {
+    for (args, needle) in [
+        (
+            &["simulate", "--set", "k_s=1e4", "--set", "k_s=2e4"][..],
+            "k_s is given twice",
+        ),
+        (
+            &["simulate", "--set", "k_s=1e4,c_s=700"][..],
+            "one NAME=VALUE per --set",
+        ),
+        (
+            &["simulate", "--linear", "--set", "k_tnl=5"][..],
+            "no effect on the linear model",
+        ),
+        (
+            &["response", "--linear", "--set", "k_snl=5"][..],
+            "no effect on the linear model",
+        ),
+        (
+            &["sweep", "--linear", "--set", "k_snl=5"][..],
+            "no effect on the linear model",
+        ),
+    ] {
+        ridepop()
+            .args(args)
+            .assert()
+            .code(1)
+            .stderr(predicate::str::contains(needle));
+    }
+}
+
 #[test]
 fn gpu_backend_without_a_usable_adapter_exits_2_and_suggests_cpu() {
     let dir = tempfile::tempdir().unwrap();

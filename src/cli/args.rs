@@ -500,8 +500,10 @@ pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
     Ok(cfg)
 }
 
-/// Applies `NAME=VALUE` overrides to a design.
-pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Error> {
+/// Applies `NAME=VALUE` overrides to a design. Refused: a parameter set twice (which would
+/// silently keep the last), several pairs in one `--set`, and a nonlinear stiffness on the
+/// linear model (`linear`), which sets it to 0 whatever it is given.
+pub fn apply_sets(design: &mut Params, sets: &[String], linear: bool) -> Result<Vec<usize>, Error> {
     let mut touched = Vec::new();
     for s in sets {
         let (name, value) = s.split_once('=').ok_or_else(|| {
@@ -512,6 +514,22 @@ pub fn apply_sets(design: &mut Params, sets: &[String]) -> Result<Vec<usize>, Er
         let name = name.trim();
         let i = param_index(name)
             .ok_or_else(|| crate::output::table::unknown_parameter(name.into(), name))?;
+        if value.contains('=') {
+            return Err(Error::Invalid(format!(
+                "--set `{s}`: one NAME=VALUE per --set, e.g. --set k_s=11750 --set c_s=700"
+            )));
+        }
+        if touched.contains(&i) {
+            return Err(Error::Invalid(format!(
+                "--set {name} is given twice: give each parameter once"
+            )));
+        }
+        if linear && (i == crate::model::p::K_TNL || i == crate::model::p::K_SNL) {
+            return Err(Error::Invalid(format!(
+                "--set {name}=… has no effect on the linear model (--linear, or `simulation.linear` \
+                 in the config), which sets k_tnl and k_snl to 0: drop one"
+            )));
+        }
         let v: f64 = value
             .trim()
             .parse()

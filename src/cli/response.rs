@@ -67,7 +67,7 @@ pub fn run(args: ResponseArgs) -> Result<()> {
     )?;
     let cfg = resolve_config(&scenario)?;
     let mut design = cfg.base_design();
-    apply_sets(&mut design, &args.set)?;
+    apply_sets(&mut design, &args.set, cfg.simulation.linear)?;
     if !(args.fmin > 0.0 && args.fmax > args.fmin && args.fmax.is_finite()) {
         bail!(
             "--fmin {} / --fmax {} are not valid: expected 0 < fmin < fmax (Hz)",

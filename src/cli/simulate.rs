@@ -78,7 +78,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     )?;
     let cfg = resolve_config(&args.scenario)?;
     let mut design = cfg.base_design();
-    apply_sets(&mut design, &args.set)?;
+    apply_sets(&mut design, &args.set, cfg.simulation.linear)?;
     if cfg.simulation.linear {
         design = design.linearised();
     }

@@ -80,7 +80,7 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     )?;
     let cfg = resolve_config(&scenario)?;
     let mut base = cfg.base_design();
-    let touched = apply_sets(&mut base, &args.set)?;
+    let touched = apply_sets(&mut base, &args.set, cfg.simulation.linear)?;
     let mut table = match &args.designs {
         Some(path) => DesignTable::read(path, &base)?,
         None => DesignTable::from_designs(&touched, vec![base]),
