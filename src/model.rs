@@ -199,6 +199,18 @@ impl Default for Params {
     }
 }
 
+/// The parameters the linear model sets to 0 whatever they are given ([`Params::linearised`]).
+pub const NONLINEAR_PARAMS: [usize; 2] = [p::K_TNL, p::K_SNL];
+
+/// The refusal of `what` (a `--set`, a designs column, a key) that gives one of
+/// [`NONLINEAR_PARAMS`] to the linear model, where it would be silently lost.
+pub fn lost_on_the_linear_model(what: &str) -> Error {
+    Error::Invalid(format!(
+        "{what} has no effect on the linear model (--linear, or `simulation.linear` in the \
+         config), which sets k_tnl and k_snl to 0: drop one"
+    ))
+}
+
 impl Params {
     pub fn get(&self, index: usize) -> f64 {
         self.values[index]
@@ -210,8 +222,9 @@ impl Params {
 
     /// The same design with the tyre and suspension nonlinearities switched off.
     pub fn linearised(mut self) -> Self {
-        self.values[p::K_TNL] = 0.0;
-        self.values[p::K_SNL] = 0.0;
+        for i in NONLINEAR_PARAMS {
+            self.values[i] = 0.0;
+        }
         self
     }
 

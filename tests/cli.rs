@@ -505,6 +505,12 @@ fn set_overrides_that_would_be_lost_are_refused() {
             .code(1)
             .stderr(predicate::str::contains(needle));
     }
+    // And a designs column of one.
+    evaluate_fails(
+        "k_s,k_tnl\n23500,1000\n",
+        &["--linear"],
+        &["column `k_tnl`", "no effect on the linear model"],
+    );
 }
 
 #[test]

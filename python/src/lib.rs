@@ -14,7 +14,7 @@ use ridepop::error::Error;
 use ridepop::eval::cpu::Precision;
 use ridepop::eval::{make_evaluator_on, simulate_reference, Backend, Batch, Evaluator, Scenario};
 use ridepop::metrics::{Metrics, METRIC_NAMES};
-use ridepop::model::{Params, PARAM_NAMES};
+use ridepop::model::{lost_on_the_linear_model, Params, NONLINEAR_PARAMS, PARAM_NAMES};
 use ridepop::optim::directions::Partitions;
 use ridepop::optim::mopso::MopsoSettings;
 use ridepop::optim::pareto::{hypervolume, igd};
@@ -276,7 +276,13 @@ fn evaluate_columns<'py>(
                 col.len()
             )));
         }
-        index.push(parameter(name, "designs column")?);
+        let i = parameter(name, "designs column")?;
+        if cfg.simulation.linear && NONLINEAR_PARAMS.contains(&i) {
+            return Err(py_err(lost_on_the_linear_model(&format!(
+                "designs column `{name}`"
+            ))));
+        }
+        index.push(i);
     }
     if rows == 0 {
         return Err(PyValueError::new_err(
@@ -745,7 +751,13 @@ fn simulate<'py>(
     )?;
     let mut d = cfg.base_design();
     for (name, v) in &design {
-        d.set(parameter(name, "design key")?, *v);
+        let i = parameter(name, "design key")?;
+        if cfg.simulation.linear && NONLINEAR_PARAMS.contains(&i) {
+            return Err(py_err(lost_on_the_linear_model(&format!(
+                "design key `{name}`"
+            ))));
+        }
+        d.set(i, *v);
     }
     if cfg.simulation.linear {
         d = d.linearised();

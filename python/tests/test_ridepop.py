@@ -186,6 +186,11 @@ def test_refused_values_raise_naming_the_column():
         ridepop.evaluate({"k_s": [20000.0]}, road="gravel", backend="cpu")
     with pytest.raises(OSError, match=r"no-such.toml"):
         ridepop.evaluate({"k_s": [20000.0]}, config="no-such.toml", backend="cpu")
+    # A nonlinear stiffness on the linear model would be set to 0 without a word.
+    with pytest.raises(ValueError, match=r"column `k_tnl` has no effect on the linear model \(`linear`"):
+        ridepop.evaluate({"k_tnl": [1000.0]}, linear=True, backend="cpu")
+    with pytest.raises(ValueError, match=r"key `k_snl` has no effect on the linear model"):
+        ridepop.simulate({"k_snl": 1000.0}, linear=True, duration=0.1)
 
 
 def test_pymoo_nsga2_drives_the_suspension_problem():

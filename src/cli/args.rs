@@ -524,10 +524,9 @@ pub fn apply_sets(design: &mut Params, sets: &[String], linear: bool) -> Result<
                 "--set {name} is given twice: give each parameter once"
             )));
         }
-        if linear && (i == crate::model::p::K_TNL || i == crate::model::p::K_SNL) {
-            return Err(Error::Invalid(format!(
-                "--set {name}=… has no effect on the linear model (--linear, or `simulation.linear` \
-                 in the config), which sets k_tnl and k_snl to 0: drop one"
+        if linear && crate::model::NONLINEAR_PARAMS.contains(&i) {
+            return Err(crate::model::lost_on_the_linear_model(&format!(
+                "--set {name}=…"
             )));
         }
         let v: f64 = value
@@ -548,6 +547,27 @@ pub fn apply_sets(design: &mut Params, sets: &[String], linear: bool) -> Result<
     }
     design.validate()?;
     Ok(touched)
+}
+
+/// Refuses a designs file (`path`, with `header`) that gives a nonlinear stiffness to the
+/// linear model, which would set it to 0 whatever the file says.
+pub fn check_linear_columns(path: &std::path::Path, header: &[String], linear: bool) -> Result<()> {
+    if !linear {
+        return Ok(());
+    }
+    let nonlinear = |h: &String| {
+        crate::model::param_index(h.trim())
+            .is_some_and(|i| crate::model::NONLINEAR_PARAMS.contains(&i))
+    };
+    match header.iter().find(|h| nonlinear(h)) {
+        Some(h) => Err(crate::model::lost_on_the_linear_model(&format!(
+            "{}: column `{}`",
+            path.display(),
+            h.trim()
+        ))
+        .into()),
+        None => Ok(()),
+    }
 }
 
 /// Where `evaluate` and `sweep` keep the rows that finished before a failure: beside `out`, with

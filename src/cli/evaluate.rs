@@ -53,6 +53,7 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     );
     let mut table = table?;
     let template = template?;
+    super::args::check_linear_columns(&args.designs, &table.header, cfg.simulation.linear)?;
     if cfg.simulation.linear {
         table.designs = table.designs.into_iter().map(Params::linearised).collect();
     }

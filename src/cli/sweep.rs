@@ -82,7 +82,11 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let mut base = cfg.base_design();
     let touched = apply_sets(&mut base, &args.set, cfg.simulation.linear)?;
     let mut table = match &args.designs {
-        Some(path) => DesignTable::read(path, &base)?,
+        Some(path) => {
+            let table = DesignTable::read(path, &base)?;
+            super::args::check_linear_columns(path, &table.header, cfg.simulation.linear)?;
+            table
+        }
         None => DesignTable::from_designs(&touched, vec![base]),
     };
     if cfg.simulation.linear {
