@@ -958,6 +958,11 @@ fn no_work_is_lost_to_a_bad_output_path() {
             "objectives = [\"a_wh\", \"vdv_h\", \"a_wh\"]\n",
             ["optimize.objectives", "a_wh is listed twice"],
         ),
+        // A variable the linear model sets to 0 would vary nothing.
+        (
+            "variables = [\"k_s\", \"k_snl\"]\nlower = [1e4, 1e5]\nupper = [3e4, 1e7]\n[simulation]\nlinear = true\n",
+            ["optimize.variables", "k_snl cannot vary"],
+        ),
     ] {
         fs::write(&cfg, format!("[optimize]\n{body}")).unwrap();
         refuses(

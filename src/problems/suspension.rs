@@ -89,6 +89,22 @@ impl SuspensionSpec {
                 ));
             }
         }
+        // On the linear model a nonlinear stiffness is 0 whatever the variable says: the
+        // front would report values that never acted.
+        if let Some(&i) = self
+            .variables
+            .iter()
+            .find(|&&i| self.linear && crate::model::NONLINEAR_PARAMS.contains(&i))
+        {
+            return Some((
+                "variables",
+                format!("{:?}", self.variables.iter().map(|&i| PARAM_NAMES[i]).collect::<Vec<_>>()),
+                format!(
+                    "parameters the linear model uses: it sets k_tnl and k_snl to 0, so {} cannot vary (drop it or the linear switch)",
+                    PARAM_NAMES[i]
+                ),
+            ));
+        }
         if self.lower.len() != n || self.upper.len() != n {
             return Some((
                 "lower/upper",
