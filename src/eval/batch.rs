@@ -391,8 +391,8 @@ mod tests {
         use crate::model::p;
         let settings = RunSettings::default();
         let mut designs = vec![Params::default(); 20_000];
-        // Stiffer necks are less stable: row 9 002 is refused first, row 10 003 is the
-        // least stable.
+        // Stiffer necks are less stable: design 9 001 (1-based) is refused first, design
+        // 10 002 is the least stable.
         designs[9_000].set(p::K_H, 3e8);
         designs[10_001].set(p::K_H, 1e9);
         let e = validate_designs(&designs, &settings).unwrap_err();
