@@ -302,10 +302,19 @@ fn bad_designs_are_refused_before_a_backend_opens() {
 fn outputs_that_would_overwrite_each_other_or_cannot_be_drawn_are_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let front = dir.path().join("front.csv");
-    let cases: [(&[&str], &[&str]); 3] = [
+    let cases: [(&[&str], &[&str]); 5] = [
         (
             &["--history", "front.csv"],
             &["--history and --out name the same file"],
+        ),
+        // A CSV output named as another format would only seem to be one.
+        (
+            &["--history", "history.json"],
+            &["history.json", "--history is written as CSV, not .json"],
+        ),
+        (
+            &["--history", "history.png"],
+            &["--history is written as CSV", "figures go to --plot"],
         ),
         (
             &["--checkpoint", "./front.csv"],

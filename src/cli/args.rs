@@ -294,6 +294,35 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
 /// Checks every output path before any work (its folder exists and is writable, it is no
 /// input file and no other output, and a `--plot` names a figure format), so a long run
 /// cannot fail at its end, or lose one output under another, for a bad path.
+/// Extensions of other formats, which a CSV output would only seem to be.
+const NOT_CSV: [&str; 11] = [
+    "json", "md", "markdown", "html", "toml", "xlsx", "xls", "parquet", "png", "svg", "pdf",
+];
+
+/// Refuses a name that promises another format for an output that is always CSV
+/// (`--out`, `--history`, `--series`): `--out res.json` would hold CSV.
+fn check_csv_name(flag: &str, path: &std::path::Path) -> Result<()> {
+    if !matches!(flag, "--out" | "--history" | "--series") {
+        return Ok(());
+    }
+    let Some(ext) = path.extension().and_then(|e| e.to_str()) else {
+        return Ok(());
+    };
+    let ext = ext.to_ascii_lowercase();
+    if NOT_CSV.contains(&ext.as_str()) {
+        let figures = if matches!(ext.as_str(), "png" | "svg" | "pdf") {
+            " (figures go to --plot)"
+        } else {
+            ""
+        };
+        anyhow::bail!(
+            "{}: {flag} is written as CSV, not .{ext}: give it a .csv name{figures}",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 pub fn check_outputs(
     outputs: &[(&str, Option<&PathBuf>)],
     inputs: &[Option<&PathBuf>],
@@ -321,6 +350,7 @@ pub fn check_outputs(
         if flag == "--plot" {
             crate::output::plot::check_path(flag, path)?;
         }
+        check_csv_name(flag, path)?;
         if let Some((other, _)) = given[..i]
             .iter()
             .find(|(_, p)| crate::atomic::same_file(p, path))
