@@ -296,9 +296,6 @@ fn evaluate_columns<'py>(
         for (k, &i) in index.iter().enumerate() {
             d.set(i, columns[k][r]);
         }
-        if cfg.simulation.linear {
-            d = d.linearised();
-        }
         if let Err(e) = d.validate() {
             let column = match &e {
                 Error::Param { name, .. } => name.clone(),
@@ -758,9 +755,6 @@ fn simulate<'py>(
             ))));
         }
         d.set(i, *v);
-    }
-    if cfg.simulation.linear {
-        d = d.linearised();
     }
     d.validate().map_err(py_err)?;
     let batch = cfg

@@ -4,7 +4,6 @@ use super::args::{partial_path, resolve_config, write_part_manifest, BackendArg,
 use super::progress::spinner;
 use crate::atomic::AtomicFile;
 use crate::error::Error;
-use crate::model::Params;
 use crate::output::shard::{items_for, Shard};
 use crate::output::table::{self, DesignTable};
 use anyhow::{Context, Result};
@@ -51,12 +50,9 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         || DesignTable::read(&args.designs, &cfg.base_design()),
         || cfg.batch(Vec::new(), scen.clone()),
     );
-    let mut table = table?;
+    let table = table?;
     let template = template?;
     super::args::check_linear_columns(&args.designs, &table.header, cfg.simulation.linear)?;
-    if cfg.simulation.linear {
-        table.designs = table.designs.into_iter().map(Params::linearised).collect();
-    }
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
     let total = table.designs.len() * scen.len();
     let rows_wanted = shard.map_or(0..total, |s| s.rows(total));

@@ -363,13 +363,8 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         );
     }
     // Every metric of the front and of the classical design, in one more backend call.
-    let classical = cfg.base_design();
     let mut designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
-    designs.push(if cfg.simulation.linear {
-        classical.linearised()
-    } else {
-        classical
-    });
+    designs.push(cfg.base_design());
     if front.failure.is_some() {
         eprintln!(
             "the front's metrics are computed on the CPU backend, since {} failed",

@@ -78,10 +78,9 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     )?;
     let cfg = resolve_config(&args.scenario)?;
     let mut design = cfg.base_design();
+    // On the linear model the base design is linear, and apply_sets refuses the nonlinear
+    // stiffnesses, so the design stays linear.
     apply_sets(&mut design, &args.set, cfg.simulation.linear)?;
-    if cfg.simulation.linear {
-        design = design.linearised();
-    }
     let scen = cfg.scenario_list();
     let batch = cfg
         .batch(vec![design], scen.clone())
@@ -181,11 +180,7 @@ fn plot_time_responses(
     sets: &[String],
     path: &std::path::Path,
 ) -> Result<()> {
-    let classical = if cfg.simulation.linear {
-        cfg.base_design().linearised()
-    } else {
-        cfg.base_design()
-    };
+    let classical = cfg.base_design();
     let mut designs = vec![(
         if sets.is_empty() {
             "design".to_string()

@@ -8,7 +8,6 @@ use super::emit;
 use super::progress::spinner;
 use crate::atomic::{AtomicFile, CsvOut};
 use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
-use crate::model::Params;
 use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
 use crate::output::shard::{items_for, Shard};
@@ -81,7 +80,7 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let cfg = resolve_config(&scenario)?;
     let mut base = cfg.base_design();
     let touched = apply_sets(&mut base, &args.set, cfg.simulation.linear)?;
-    let mut table = match &args.designs {
+    let table = match &args.designs {
         Some(path) => {
             let table = DesignTable::read(path, &base)?;
             super::args::check_linear_columns(path, &table.header, cfg.simulation.linear)?;
@@ -89,9 +88,6 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         }
         None => DesignTable::from_designs(&touched, vec![base]),
     };
-    if cfg.simulation.linear {
-        table.designs = table.designs.into_iter().map(Params::linearised).collect();
-    }
     let (speeds, seeds) = (&cfg.scenarios.speeds_kmh, &cfg.scenarios.road_seeds);
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
     let plain_out = args
