@@ -73,6 +73,17 @@ pub enum Error {
 }
 
 impl Error {
+    /// This config error in the caller's terms, where the caller set its key under another
+    /// name: `given` pairs a config key with that name as it leads the value, a CLI flag
+    /// (`"--dt "`) or a Python keyword (`"dt = "`). `None` for any other error or key.
+    pub fn as_given(&self, given: &[(&str, &str)]) -> Option<String> {
+        let Error::Config { key, value, valid } = self else {
+            return None;
+        };
+        let (_, name) = given.iter().find(|(k, _)| k == key)?;
+        Some(format!("{name}{value} is not valid: expected {valid}"))
+    }
+
     /// The inner error of a one-design batch, where "design 1" would only be noise.
     pub fn without_design(self) -> Self {
         match self {

@@ -109,12 +109,12 @@ fn config(
 ) -> PyResult<Config> {
     // The config keys the keywords given set, for errors in the caller's terms.
     let given: Vec<(&str, &str)> = [
-        ("road.kind", "road", road.is_some()),
-        ("road.class", "road_class", road_class.is_some()),
-        ("simulation.duration", "duration", duration.is_some()),
-        ("simulation.dt", "dt", dt.is_some()),
-        ("scenarios.speeds_kmh", "speeds_kmh", speeds.is_some()),
-        ("scenarios.road_seeds", "road_seeds", seeds.is_some()),
+        ("road.kind", "road = ", road.is_some()),
+        ("road.class", "road_class = ", road_class.is_some()),
+        ("simulation.duration", "duration = ", duration.is_some()),
+        ("simulation.dt", "dt = ", dt.is_some()),
+        ("scenarios.speeds_kmh", "speeds_kmh = ", speeds.is_some()),
+        ("scenarios.road_seeds", "road_seeds = ", seeds.is_some()),
     ]
     .into_iter()
     .filter(|&(_, _, set)| set)
@@ -148,12 +148,8 @@ fn config(
     cfg.validate().map_err(|e| {
         // A keyword's value is named as the keyword; a value from the config file, as its
         // key in that file.
-        if let Error::Config { key, value, valid } = &e {
-            if let Some((_, keyword)) = given.iter().find(|(k, _)| k == key) {
-                return PyValueError::new_err(format!(
-                    "{keyword} = {value} is not valid: expected {valid}"
-                ));
-            }
+        if let Some(message) = e.as_given(&given) {
+            return PyValueError::new_err(message);
         }
         match &path {
             Some(p) => PyValueError::new_err(format!("{}: {e}", p.display())),

@@ -511,21 +511,21 @@ pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
         cfg.simulation.linear = true;
     }
     // A bad value a flag set is named as the flag, as the user wrote it.
-    let flags = [
-        ("simulation.dt", "--dt", args.dt.is_some()),
-        ("simulation.duration", "--duration", args.duration.is_some()),
-        ("road.class", "--class", args.class.is_some()),
-    ];
-    cfg.validate().map_err(|e| match e {
-        Error::Config { key, value, valid } => {
-            match flags.iter().find(|&&(k, _, given)| given && k == key) {
-                Some((_, flag, _)) => {
-                    anyhow::anyhow!("{flag} {value} is not valid: expected {valid}")
-                }
-                None => anyhow::anyhow!("setting `{key}` = {value} is not valid: expected {valid}"),
-            }
-        }
-        other => anyhow::anyhow!(other.to_string().replace("config key", "setting")),
+    let given: Vec<(&str, &str)> = [
+        ("simulation.dt", "--dt ", args.dt.is_some()),
+        (
+            "simulation.duration",
+            "--duration ",
+            args.duration.is_some(),
+        ),
+        ("road.class", "--class ", args.class.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(key, flag, set)| set.then_some((key, flag)))
+    .collect();
+    cfg.validate().map_err(|e| match e.as_given(&given) {
+        Some(message) => anyhow::anyhow!(message),
+        None => anyhow::anyhow!(e.to_string().replace("config key", "setting")),
     })?;
     Ok(cfg)
 }
