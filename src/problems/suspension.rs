@@ -91,10 +91,12 @@ impl SuspensionSpec {
         }
         // On the linear model a nonlinear stiffness is 0 whatever the variable says: the
         // front would report values that never acted.
+        let nonlinear = |i: &&usize| crate::model::NONLINEAR_PARAMS.contains(i);
         if let Some(&i) = self
             .variables
             .iter()
-            .find(|&&i| self.linear && crate::model::NONLINEAR_PARAMS.contains(&i))
+            .find(nonlinear)
+            .filter(|_| self.linear)
         {
             return Some((
                 "variables",
