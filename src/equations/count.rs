@@ -1,7 +1,7 @@
 //! Counting the arithmetic of one RK4 step: [`Counted`] is an f64 [`Real`] whose every
 //! operation adds its flops to a per-thread counter (add, subtract, multiply: 1; multiply-add:
 //! 2; negation and the maxima's comparisons: 0) and its vector instructions to another (each
-//! arithmetic operation 1, a running maximum 3: absolute value, compare, blend; a negation 0,
+//! arithmetic operation 1, a running maximum 2: absolute value and maximum; a negation 0,
 //! since the kernels fold it into a multiply-add), so [`step_cost`] counts what the kernels
 //! execute from the same source, for `ridepop bench`'s share of peak.
 
@@ -66,7 +66,7 @@ impl<const F32: bool> Real for Counted<F32> {
         Self(self.0 * b.0 + c.0)
     }
     fn max_abs(self, acc: Self) -> Self {
-        OPS.with(|o| o.set(o.get() + 3));
+        OPS.with(|o| o.set(o.get() + 2));
         Self(self.0.max_abs(acc.0))
     }
     fn per_mass(self, _: Self, inv_m: Self) -> Self {
@@ -161,11 +161,11 @@ mod tests {
     #[test]
     fn one_step_is_about_290_vector_instructions() {
         // By hand, in f64: the RK4 step 224 (k1 49, k2 and k3 59 each, k4 and the update
-        // 57), W_k 40 (5 per section in direct form) and the reductions 22 (4 maxima of 3):
-        // 286. In f32: the RK4 step 228 (k1 45, the update 65), W_k 56 (7 per section in
-        // delta form): 306. (The flush into the f64 totals every 64 steps, 0.3 instructions
+        // 57), W_k 40 (5 per section in direct form) and the reductions 18 (4 maxima of 2):
+        // 282. In f32: the RK4 step 228 (k1 45, the update 65), W_k 56 (7 per section in
+        // delta form): 302. (The flush into the f64 totals every 64 steps, 0.3 instructions
         // a step, is not counted.)
-        assert_eq!(super::step_cost(false).ops, 286.0);
-        assert_eq!(super::step_cost(true).ops, 306.0);
+        assert_eq!(super::step_cost(false).ops, 282.0);
+        assert_eq!(super::step_cost(true).ops, 302.0);
     }
 }

@@ -26,7 +26,9 @@ pub trait Real:
     fn splat(v: f64) -> Self;
     /// `self·b + c`: one rounding in the FMA lane kernels, two in the scalar reference.
     fn mad(self, b: Self, c: Self) -> Self;
-    /// `max(acc, |self|)` lane by lane; a NaN in `self` or `acc` stays NaN.
+    /// `max(acc, |self|)` lane by lane; a NaN in `self` gives NaN. A NaN `acc` stays NaN in
+    /// the scalar and in [`Lanes`]; the x86 lane types let a finite `self` replace it (one
+    /// instruction fewer), which no kernel meets: a quantity that turned NaN stays NaN.
     fn max_abs(self, acc: Self) -> Self;
     /// A force over a mass: `self / m` in the reference, `self · inv_m` in the lane kernels
     /// (a SIMD division costs some 30 multiplies).

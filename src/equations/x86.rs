@@ -114,21 +114,20 @@ macro_rules! simd_type {
     };
 }
 
-/// `max(acc, |x|)` keeping NaN: take |x| where `!(|x| <= acc)` (true when x is NaN).
+/// `max(acc, |x|)` in two instructions: MAXPD/MAXPS returns its second operand when either
+/// is NaN, so a NaN x gives NaN (as in the scalar reference). A NaN `acc` is not kept
+/// against a finite x; no kernel meets one, since a quantity that turned NaN stays NaN
+/// and its sum of squares, NaN too, makes [`crate::metrics::Metrics::from_reductions`]
+/// refuse the run. (VRANGE would take one instruction, but it drops a NaN in either
+/// operand.)
 macro_rules! max_abs_avx512 {
-    ($abs:ident, $cmp:ident, $blend:ident) => {
-        |x, acc| {
-            let m = $abs(x);
-            $blend($cmp::<_CMP_NLE_UQ>(m, acc), acc, m)
-        }
+    ($abs:ident, $max:ident) => {
+        |x, acc| $max(acc, $abs(x))
     };
 }
 macro_rules! max_abs_avx2 {
-    ($andnot:ident, $set1:ident, $cmp:ident, $blend:ident) => {
-        |x, acc| {
-            let m = $andnot($set1(-0.0), x);
-            $blend(acc, m, $cmp::<_CMP_NLE_UQ>(m, acc))
-        }
+    ($andnot:ident, $set1:ident, $max:ident) => {
+        |x, acc| $max(acc, $andnot($set1(-0.0), x))
     };
 }
 
@@ -145,7 +144,7 @@ simd_type!(
     xor = _mm512_xor_pd,
     loadu = _mm512_loadu_pd,
     storeu = _mm512_storeu_pd,
-    max_abs = max_abs_avx512!(_mm512_abs_pd, _mm512_cmp_pd_mask, _mm512_mask_blend_pd)
+    max_abs = max_abs_avx512!(_mm512_abs_pd, _mm512_max_pd)
 );
 simd_type!(
     F32x16,
@@ -160,7 +159,7 @@ simd_type!(
     xor = _mm512_xor_ps,
     loadu = _mm512_loadu_ps,
     storeu = _mm512_storeu_ps,
-    max_abs = max_abs_avx512!(_mm512_abs_ps, _mm512_cmp_ps_mask, _mm512_mask_blend_ps)
+    max_abs = max_abs_avx512!(_mm512_abs_ps, _mm512_max_ps)
 );
 simd_type!(
     F64x4,
@@ -175,12 +174,7 @@ simd_type!(
     xor = _mm256_xor_pd,
     loadu = _mm256_loadu_pd,
     storeu = _mm256_storeu_pd,
-    max_abs = max_abs_avx2!(
-        _mm256_andnot_pd,
-        _mm256_set1_pd,
-        _mm256_cmp_pd,
-        _mm256_blendv_pd
-    )
+    max_abs = max_abs_avx2!(_mm256_andnot_pd, _mm256_set1_pd, _mm256_max_pd)
 );
 simd_type!(
     F32x8,
@@ -195,10 +189,67 @@ simd_type!(
     xor = _mm256_xor_ps,
     loadu = _mm256_loadu_ps,
     storeu = _mm256_storeu_ps,
-    max_abs = max_abs_avx2!(
-        _mm256_andnot_ps,
-        _mm256_set1_ps,
-        _mm256_cmp_ps,
-        _mm256_blendv_ps
-    )
+    max_abs = max_abs_avx2!(_mm256_andnot_ps, _mm256_set1_ps, _mm256_max_ps)
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const XS: [f64; 8] = [0.5, -3.0, f64::NAN, 2.0, -0.0, f64::INFINITY, -1e-300, 7.0];
+    const ACCS: [f64; 8] = [1.0, 1.0, 1.0, f64::NAN, 0.0, 2.0, 0.0, 7.0];
+
+    /// What every lane type's `max_abs` gives: the reference's maximum, except that a NaN
+    /// `acc` (lane 3) yields to a finite x (see `max_abs_avx512`).
+    fn expected(l: usize) -> f64 {
+        if ACCS[l].is_nan() {
+            XS[l].abs()
+        } else {
+            XS[l].max_abs(ACCS[l])
+        }
+    }
+
+    fn check(got: impl Fn(usize) -> f64, lanes: usize, name: &str) {
+        for l in 0..lanes {
+            let (g, e) = (got(l), expected(l % 8));
+            // f32 rounds -1e-300 to -0.0, whose maximum with 0 is 0 either way.
+            assert!(
+                g == e || (g.is_nan() && e.is_nan()) || (e.abs() < 1e-30 && g == 0.0),
+                "{name} lane {l}: {g} against {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn maxima_are_the_reference_s_and_a_nan_sample_gives_nan() {
+        assert!(XS[2].max_abs(ACCS[2]).is_nan());
+        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512dq") {
+            // SAFETY: the features were detected just above.
+            unsafe { avx512_maxima() };
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected just above.
+            unsafe { avx2_maxima() };
+        }
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq")]
+    unsafe fn avx512_maxima() {
+        let d = F64x8::from_lanes(|l| XS[l]).max_abs(F64x8::from_lanes(|l| ACCS[l]));
+        check(|l| d.lane(l), 8, "f64x8");
+        let s = F32x16::from_lanes(|l| XS[l % 8]).max_abs(F32x16::from_lanes(|l| ACCS[l % 8]));
+        check(|l| s.lane(l), 16, "f32x16");
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn avx2_maxima() {
+        let halves: Vec<F64x4> = (0..2)
+            .map(|h| {
+                F64x4::from_lanes(|l| XS[4 * h + l]).max_abs(F64x4::from_lanes(|l| ACCS[4 * h + l]))
+            })
+            .collect();
+        check(|l| halves[l / 4].lane(l % 4), 8, "f64x4");
+        let s = F32x8::from_lanes(|l| XS[l]).max_abs(F32x8::from_lanes(|l| ACCS[l]));
+        check(|l| s.lane(l), 8, "f32x8");
+    }
+}
