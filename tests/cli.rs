@@ -298,6 +298,47 @@ fn bad_designs_are_refused_before_a_backend_opens() {
     }
 }
 
+/// A population or archive the algorithm cannot run is refused before a backend opens (and
+/// so before the run's notes and banner), named as the flag or config key that set it.
+#[test]
+fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(&dir, "pop.toml", "[optimize]\npop = 5\n");
+    let cfg = cfg.to_str().unwrap();
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["--pop", "3"],
+            "--pop 3 is not valid: expected an even number from 4 to 2000000 for NSGA-II",
+        ),
+        (
+            &["--pop", "2", "--algorithm", "nsga3"],
+            "--pop 2 is not valid: expected a number from 4 to 2000000 for NSGA-III",
+        ),
+        (
+            &["--algorithm", "mopso-cd", "--archive", "0"],
+            "--archive 0 is not valid: expected 1 to 2000000",
+        ),
+        (
+            &["--config", cfg],
+            "pop.toml: config key `optimize.pop` = 5 is not valid: expected an even number",
+        ),
+    ];
+    for (flags, needle) in cases {
+        let mut args = vec!["optimize", "--quiet"];
+        args.extend(flags);
+        let (opened, text) = refusal_and_whether_a_backend_opened(&args);
+        assert!(!opened, "{args:?}: a backend was opened before the check");
+        assert!(text.contains(needle), "{args:?}: {text}");
+    }
+    // `problem` checks before its notes (which count NSGA-III's directions) and its run.
+    ridepop()
+        .args(["problem", "dtlz2", "--algorithm", "nsga3", "--pop", "2"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--pop 2 is not valid"))
+        .stderr(predicate::str::contains("note:").not());
+}
+
 #[test]
 fn outputs_that_would_overwrite_each_other_or_cannot_be_drawn_are_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();

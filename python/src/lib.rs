@@ -467,7 +467,7 @@ fn plan(
             "algorithm = {algorithm:?} is not valid: expected \"nsga2\", \"nsga3\" or \"mopso-cd\""
         )));
     };
-    Ok(optim::Plan {
+    let plan = optim::Plan {
         algorithm,
         pop,
         generations,
@@ -476,7 +476,18 @@ fn plan(
         encoding: Default::default(),
         constraints: MopsoSettings::default().constraints,
         partitions,
-    })
+    };
+    plan.check().map_err(|e| {
+        let given = [
+            ("optimize.pop", "pop = "),
+            ("optimize.archive", "archive = "),
+        ];
+        match e.as_given(&given) {
+            Some(message) => PyValueError::new_err(message),
+            None => py_err(e),
+        }
+    })?;
+    Ok(plan)
 }
 
 /// Runs `plan` on `problem`, stoppable by Ctrl-C; returns the front and every generation's
@@ -679,14 +690,12 @@ fn optimize<'py>(
     let partitions = parse_partitions(partitions)?;
     let template = cfg.batch(Vec::new(), cfg.scenario_list()).map_err(py_err)?;
     let spec = cfg.suspension_spec().map_err(py_err)?;
+    // Refused before a backend (a GPU) is opened: a population or box the run cannot take.
+    let plan = plan(algorithm, pop, generations, seed, archive, partitions)?;
     spec.check_bounds(template.settings()).map_err(py_err)?;
     let evaluator = evaluator_for(kind, precision)?;
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref()).map_err(py_err)?;
-    let (front, history) = run_optimiser(
-        py,
-        &mut problem,
-        &plan(algorithm, pop, generations, seed, archive, partitions)?,
-    )?;
+    let (front, history) = run_optimiser(py, &mut problem, &plan)?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     let rows = problem.front_metrics(&front, designs).map_err(py_err)?;
     let s = cfg.scenario_list().len();

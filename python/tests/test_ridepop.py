@@ -116,7 +116,7 @@ def test_wrong_values_are_refused_naming_the_keyword_not_cast():
     with pytest.raises(ValueError, match=r"^seed = 2.5 is not valid"):
         ridepop.road("iso8608", seed=2.5)
     # The library's messages name CLI flags; a Python caller reads the keyword.
-    with pytest.raises(ValueError, match=r"^pop = 1 is not valid for NSGA-II"):
+    with pytest.raises(ValueError, match=r"^pop = 1 is not valid: expected an even number from 4 to 2000000 for NSGA-II"):
         ridepop.optimize(pop=1)
     with pytest.raises(ValueError, match=r"\(use dt = 1.0e-3 or smaller\)$"):
         ridepop.evaluate({"k_s": [2e4]}, dt=0.1, duration=0.2, backend="cpu")
@@ -126,6 +126,13 @@ def test_wrong_values_are_refused_naming_the_keyword_not_cast():
     # An integral float is a count, a scalar is a one-item list, and None is the default.
     front = ridepop.problem("zdt1", algorithm="nsga3", partitions=4, pop=20.0, generations=2, seed=None)
     assert front["f"].shape[1] == 2
+
+
+def test_a_population_or_archive_the_algorithm_cannot_run_is_named_as_the_keyword():
+    with pytest.raises(ValueError, match=r"^pop = 2 is not valid: expected a number from 4 .* for NSGA-III"):
+        ridepop.problem("dtlz2", algorithm="nsga3", pop=2, generations=1)
+    with pytest.raises(ValueError, match=r"^archive = 0 is not valid: expected 1 to 2000000"):
+        ridepop.problem("zdt1", algorithm="mopso-cd", pop=10, archive=0, generations=1)
 
 
 def test_a_config_sets_what_the_keywords_leave_out(tmp_path):

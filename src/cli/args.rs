@@ -107,6 +107,28 @@ value_enum! {
 }
 
 impl OptimiserArgs {
+    /// [`crate::optim::Plan::check`], with a refused `--pop` or `--archive` named as the flag
+    /// where one set it, else as its key in the `config` file.
+    pub fn check_plan(
+        &self,
+        plan: &crate::optim::Plan,
+        config: Option<&PathBuf>,
+    ) -> anyhow::Result<()> {
+        let given: Vec<(&str, &str)> = [
+            ("optimize.pop", "--pop ", self.pop.is_some()),
+            ("optimize.archive", "--archive ", self.archive.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(key, flag, set)| set.then_some((key, flag)))
+        .collect();
+        plan.check()
+            .map_err(|e| match (e.as_given(&given), config) {
+                (Some(message), _) => anyhow::anyhow!(message),
+                (None, Some(path)) => anyhow::anyhow!("{}: {e}", path.display()),
+                (None, None) => anyhow::anyhow!(e),
+            })
+    }
+
     /// Notes for stderr on a run of `algorithm` with population `pop` on `objectives`
     /// objectives: each flag given that the algorithm has no use for (a note, not an
     /// error, so a script passing one set of flags to every algorithm still runs), and an

@@ -190,6 +190,19 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         opt.seed.unwrap_or(1),
     );
     let algorithm = opt.algorithm.map_or(Algorithm::Nsga2, Algorithm::from);
+    let plan = Plan {
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive: opt.archive.unwrap_or(100),
+        encoding: opt.encoding.map_or(Encoding::Real, Encoding::from),
+        constraints: opt
+            .constraints
+            .map_or(ConstraintHandling::Feasibility, Into::into),
+        partitions: opt.partitions,
+    };
+    opt.check_plan(&plan, None)?;
     for note in opt.notes(algorithm, m, pop) {
         eprintln!("{note}");
     }
@@ -200,18 +213,6 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let fixed = p;
     let (front, reference) = rayon::join(
         || {
-            let plan = Plan {
-                algorithm,
-                pop,
-                generations,
-                seed,
-                archive: opt.archive.unwrap_or(100),
-                encoding: opt.encoding.map_or(Encoding::Real, Encoding::from),
-                constraints: opt
-                    .constraints
-                    .map_or(ConstraintHandling::Feasibility, Into::into),
-                partitions: opt.partitions,
-            };
             let front = run_plan(&mut p, &plan, opt, &mut monitor);
             (front, start.elapsed().as_secs_f64())
         },
@@ -320,7 +321,19 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     let scen = cfg.scenario_list();
     let spec = cfg.suspension_spec()?;
     let template = cfg.batch(Vec::new(), scen.clone())?;
-    // A box the model cannot simulate is refused before a backend (a GPU) is opened.
+    let plan = Plan {
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive: opt.archive.unwrap_or(o.archive),
+        encoding,
+        constraints,
+        partitions: opt.partitions,
+    };
+    // A population the algorithm cannot run, or a box the model cannot simulate, is refused
+    // before a backend (a GPU) is opened.
+    opt.check_plan(&plan, args.scenario.inputs()[0])?;
     spec.check_bounds(template.settings())?;
     let evaluator = open(args.backend.into())?;
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
@@ -342,16 +355,6 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     );
     let mut monitor = Monitor::new(opt, generations, best_index)?;
     let start = Instant::now();
-    let plan = Plan {
-        algorithm,
-        pop,
-        generations,
-        seed,
-        archive: opt.archive.unwrap_or(o.archive),
-        encoding,
-        constraints,
-        partitions: opt.partitions,
-    };
     let front = run_plan(&mut problem, &plan, opt, &mut monitor)?;
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;

@@ -172,14 +172,22 @@ impl Control {
 /// variables, objectives and bookkeeping, and survival sorts twice as many).
 pub const MAX_POPULATION: usize = 2_000_000;
 
-/// Refuses a population, swarm or archive size of 0 or above [`MAX_POPULATION`].
-pub(crate) fn check_size(what: &str, n: usize) -> Result<()> {
+/// Refuses a population, swarm or archive size of 0 or above [`MAX_POPULATION`], as the
+/// config error of `key` (`optimize.pop`, `optimize.archive`), which callers name as their
+/// flag or keyword ([`crate::error::Error::as_given`]).
+pub(crate) fn check_size(key: &str, n: usize) -> Result<()> {
     if n == 0 || n > MAX_POPULATION {
-        return Err(crate::error::Error::Invalid(format!(
-            "{what} {n} is not valid: expected 1 to {MAX_POPULATION}"
-        )));
+        return Err(size_error(key, n, format!("1 to {MAX_POPULATION}")));
     }
     Ok(())
+}
+
+fn size_error(key: &str, n: usize, valid: String) -> crate::error::Error {
+    crate::error::Error::Config {
+        key: key.to_string(),
+        value: n.to_string(),
+        valid,
+    }
 }
 
 /// Per-generation statistics for progress bars and `--history`.
@@ -330,6 +338,22 @@ pub enum Algorithm {
 }
 
 impl Algorithm {
+    /// Refuses a population the algorithm cannot run (config key `optimize.pop`): NSGA-II
+    /// pairs its parents and needs an even number of at least 4, NSGA-III at least 4.
+    pub fn check_pop(self, pop: usize) -> Result<()> {
+        check_size("optimize.pop", pop)?;
+        let valid = match self {
+            Self::Nsga2 if pop < 4 || !pop.is_multiple_of(2) => "an even number",
+            Self::Nsga3 if pop < 4 => "a number",
+            _ => return Ok(()),
+        };
+        Err(size_error(
+            "optimize.pop",
+            pop,
+            format!("{valid} from 4 to {MAX_POPULATION} for {self}"),
+        ))
+    }
+
     /// Every algorithm, in the order the CLI lists them.
     pub const ALL: [Self; 3] = [Self::Nsga2, Self::MopsoCd, Self::Nsga3];
 
@@ -362,6 +386,16 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Refuses a population or archive the plan's algorithm cannot run, as each run would:
+    /// callers check before they open a backend (a GPU) or print a run's banner.
+    pub fn check(&self) -> Result<()> {
+        self.algorithm.check_pop(self.pop)?;
+        if self.algorithm == Algorithm::MopsoCd {
+            check_size("optimize.archive", self.archive)?;
+        }
+        Ok(())
+    }
+
     /// Runs the plan's algorithm on `problem`.
     pub fn run(
         &self,

@@ -208,8 +208,8 @@ pub fn run(
     control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
-    super::check_size("--pop", s.pop)?;
-    super::check_size("--archive", s.archive)?;
+    super::Algorithm::MopsoCd.check_pop(s.pop)?;
+    super::check_size("optimize.archive", s.archive)?;
     let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();

@@ -83,13 +83,7 @@ pub fn run(
     control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
-    super::check_size("--pop", s.pop)?;
-    if s.pop < 4 || !s.pop.is_multiple_of(2) {
-        return Err(Error::Invalid(format!(
-            "--pop {} is not valid for NSGA-II: expected an even number >= 4",
-            s.pop
-        )));
-    }
+    super::Algorithm::Nsga2.check_pop(s.pop)?;
     let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();

@@ -317,13 +317,7 @@ pub fn run(
     control: &Control,
     mut on_generation: impl FnMut(&GenerationStats),
 ) -> Result<Front> {
-    super::check_size("--pop", s.pop)?;
-    if s.pop < 4 {
-        return Err(Error::Invalid(format!(
-            "--pop {} is not valid for NSGA-III: expected at least 4",
-            s.pop
-        )));
-    }
+    super::Algorithm::Nsga3.check_pop(s.pop)?;
     let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();
