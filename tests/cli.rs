@@ -832,6 +832,12 @@ fn huge_sizes_are_refused_before_allocating() {
     );
     // It ran the whole default bench once.
     refuses(&["bench", "--repeat", "0"], &["--repeat 0", "at least 1"]);
+    // Named as `duration = -1 s`, a config's spelling, before.
+    refuses(
+        &["bench", "--duration", "-1"],
+        &["--duration -1 is not valid", "seconds > 0"],
+    );
+    refuses(&["bench", "--dt", "0"], &["--dt 0 is not valid"]);
     let cfg = write(&dir, "c.toml", "[road]\ndx = 1e-12\n");
     refuses(
         &["simulate", "--config", cfg.to_str().unwrap()],

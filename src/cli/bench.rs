@@ -68,6 +68,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if !args.survival.is_empty() {
         return bench_survival(&args);
     }
+    // Named as the flags here: the batch's own check says `duration = …`, as a config has it.
+    for (flag, seconds) in [("--dt", args.dt), ("--duration", args.duration)] {
+        if !(seconds > 0.0 && seconds.is_finite()) {
+            bail!("{flag} {seconds} is not valid: expected a number of seconds > 0");
+        }
+    }
     let road = RoadSpec::Iso8608 {
         gd_n0: 256e-6,
         n0: 0.1,
