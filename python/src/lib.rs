@@ -740,6 +740,13 @@ fn simulate<'py>(
     linear: bool,
     config: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    // Checked here, where it is one number: the config's check names the list it becomes.
+    if let Some(v) = speed_kmh.filter(|&v| !ridepop::eval::speed_is_valid(v)) {
+        return Err(PyValueError::new_err(format!(
+            "speed_kmh = {v} is not valid: expected a speed in (0, {}] km/h",
+            ridepop::eval::MAX_SPEED_KMH
+        )));
+    }
     let cfg = self::config(
         config,
         road,

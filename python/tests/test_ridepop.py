@@ -128,6 +128,13 @@ def test_wrong_values_are_refused_naming_the_keyword_not_cast():
     assert front["f"].shape[1] == 2
 
 
+def test_simulate_names_its_own_speed_keyword():
+    # It said "speeds_kmh = [-3.0]", evaluate's keyword, for simulate's speed_kmh.
+    for bad in (-3.0, 0.0, 2000.0, float("nan")):
+        with pytest.raises(ValueError, match=r"^speed_kmh = .* is not valid: expected a speed in \(0, 1000\] km/h$"):
+            ridepop.simulate({}, speed_kmh=bad, duration=0.1)
+
+
 def test_a_population_or_archive_the_algorithm_cannot_run_is_named_as_the_keyword():
     with pytest.raises(ValueError, match=r"^pop = 2 is not valid: expected a number from 4 .* for NSGA-III"):
         ridepop.problem("dtlz2", algorithm="nsga3", pop=2, generations=1)
