@@ -19,6 +19,7 @@ import subprocess
 import tempfile
 import time
 
+import host
 import numba
 import numpy as np
 
@@ -183,20 +184,6 @@ def metrics(red, steps, dt):
     }
 
 
-def host() -> str:
-    """The CPU this ran on, for the record: ratios moved by a third between two VM hosts."""
-    info = {}
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                info.setdefault(key.strip(), value.strip())
-    except OSError:
-        return "unknown CPU"
-    return (f"{info.get('model name', 'unknown CPU')}, family {info.get('cpu family', '?')} "
-            f"model {info.get('model', '?')}, {info.get('cpu MHz', '?')} MHz, {os.cpu_count()} CPUs")
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ridepop", default="target/release/ridepop")
@@ -252,7 +239,7 @@ def main():
     nt, rt = statistics.median(numba_t), statistics.median(ridepop_t)
     print(f"{a.designs} designs × {a.duration} s at dt {dt} (class C-like road, {speed} km/h), {a.precision}, "
           f"{numba.config.NUMBA_NUM_THREADS} numba threads, medians of {a.repeat}")
-    print(f"host: {host()}")
+    print(f"host: {host.describe()}")
     print("| what | s | designs/s |")
     print("|---|---|---|")
     print(f"| numba loop (parallel prange, {a.precision}) | {nt:.3f} | {a.designs / nt:.0f} |")

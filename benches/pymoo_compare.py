@@ -24,6 +24,7 @@ import sys
 import tempfile
 import time
 
+import host
 import numpy as np
 
 
@@ -291,6 +292,7 @@ def main():
     import pymoo
 
     print(f"pymoo {pymoo.__version__}, numpy {np.__version__}, {os.cpu_count()} cores, seeds {a.seeds}")
+    print(f"host: {host.describe()}")
     only = set(a.problems.split(",")) if a.problems else None
     for s in a.sections:
         if s == "zdt1":
