@@ -80,8 +80,8 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let bar = spinner(
         args.quiet,
         format!(
-            "evaluating {} runs on {}",
-            batch.len(),
+            "evaluating {} on {}",
+            crate::output::count(batch.len(), "run"),
             evaluator.describe()
         ),
     );
@@ -136,8 +136,8 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         }
         let feasible = mine.iter().filter(|m| m.feasible).count();
         eprintln!(
-            "wrote {} rows ({} feasible) to {}",
-            mine.len(),
+            "wrote {} ({} feasible) to {}",
+            crate::output::count(mine.len(), "row"),
             feasible,
             path.display()
         );

@@ -24,8 +24,9 @@ pub fn run(args: MergeArgs) -> Result<()> {
     let started = Instant::now();
     let rows = merge(&args.parts, &args.out)?;
     eprintln!(
-        "merged {} parts, {rows} rows, into {} in {:.2} s",
-        args.parts.len(),
+        "merged {}, {}, into {} in {:.2} s",
+        crate::output::count(args.parts.len(), "part"),
+        crate::output::count(rows, "row"),
         args.out.display(),
         started.elapsed().as_secs_f64()
     );

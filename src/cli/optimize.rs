@@ -361,8 +361,9 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     monitor.finish()?;
     if let Some(reason) = &problem.first_refusal {
         eprintln!(
-            "note: {} designs were refused during the run and scored infeasible; the first: {reason}",
-            problem.refused
+            "note: {} {} refused during the run and scored infeasible; the first: {reason}",
+            crate::output::count(problem.refused, "design"),
+            if problem.refused == 1 { "was" } else { "were" }
         );
     }
     // Every metric of the front and of the classical design, in one more backend call.
@@ -395,8 +396,8 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         }
         w.commit()?;
         eprintln!(
-            "wrote {} front members to {}",
-            front.x.len(),
+            "wrote {} to {}",
+            crate::output::count(front.x.len(), "front member"),
             path.display()
         );
     }
@@ -449,9 +450,9 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     if let Some(path) = &args.plot {
         let fig = FrontFigure {
             title: format!(
-                "{} front: {} designs, class {} road at {} km/h",
+                "{} front: {}, class {} road at {} km/h",
                 algorithm,
-                front.x.len(),
+                crate::output::count(front.x.len(), "design"),
                 cfg.road.class,
                 scen.iter()
                     .map(|s| s.speed_kmh.to_string())

@@ -132,10 +132,11 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let bar = spinner(
         args.quiet,
         format!(
-            "sweeping {runs} runs ({} designs × {} speeds × {} seeds) on {}",
-            table.designs.len(),
-            speeds.len(),
-            seeds.len(),
+            "sweeping {} ({} × {} × {}) on {}",
+            crate::output::count(runs, "run"),
+            crate::output::count(table.designs.len(), "design"),
+            crate::output::count(speeds.len(), "speed"),
+            crate::output::count(seeds.len(), "seed"),
             evaluator.describe()
         ),
     );
@@ -165,7 +166,8 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         Err(e) => Some(e),
     };
     eprintln!(
-        "{runs} runs in {:.2} s on {}",
+        "{} in {:.2} s on {}",
+        crate::output::count(runs, "run"),
         start.elapsed().as_secs_f64(),
         evaluator.describe()
     );
@@ -208,7 +210,11 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
                 args.backend.into(),
             )?;
         }
-        eprintln!("wrote {} rows to {}", rows.len(), path.display());
+        eprintln!(
+            "wrote {} to {}",
+            crate::output::count(rows.len(), "row"),
+            path.display()
+        );
     }
     let label = |d: usize| {
         let cells: Vec<String> = table
