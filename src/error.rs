@@ -249,11 +249,30 @@ pub fn suggested_dt(max_stable: f64) -> f64 {
     0.9 * max_stable
 }
 
+/// `n` and its noun, singular for one ("1 row", "2 rows"): the counts of messages.
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 pub fn number(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&a) {
         format!("{v}")
     } else {
         format!("{v:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_count_of_one_is_singular() {
+        assert_eq!(super::count(1, "row"), "1 row");
+        assert_eq!(super::count(0, "row"), "0 rows");
+        assert_eq!(super::count(3, "front member"), "3 front members");
     }
 }

@@ -286,8 +286,8 @@ impl RoadProfile {
         };
         if xs.len() < 2 {
             return Err(file_err(format!(
-                "{} data rows: a road file needs at least 2",
-                xs.len()
+                "{}: a road file needs at least 2",
+                crate::error::count(xs.len(), "data row")
             )));
         }
         if xs.len() > MAX_ROAD_SAMPLES {

@@ -121,7 +121,7 @@ def test_wrong_values_are_refused_naming_the_keyword_not_cast():
     with pytest.raises(ValueError, match=r"\(use dt = 1.0e-3 or smaller\)$"):
         ridepop.evaluate({"k_s": [2e4]}, dt=0.1, duration=0.2, backend="cpu")
     # Too few profile rows was an OSError naming the temporary file.
-    with pytest.raises(ValueError, match=r"^road_profile: 1 data rows"):
+    with pytest.raises(ValueError, match=r"^road_profile: 1 data row: a road file needs at least 2"):
         ridepop.evaluate({"k_s": [2e4]}, road_profile=([0.0], [0.0]), duration=0.1, backend="cpu")
     # An integral float is a count, a scalar is a one-item list, and None is the default.
     front = ridepop.problem("zdt1", algorithm="nsga3", partitions=4, pop=20.0, generations=2, seed=None)

@@ -81,7 +81,7 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         args.quiet,
         format!(
             "evaluating {} on {}",
-            crate::output::count(batch.len(), "run"),
+            crate::error::count(batch.len(), "run"),
             evaluator.describe()
         ),
     );
@@ -137,7 +137,7 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         let feasible = mine.iter().filter(|m| m.feasible).count();
         eprintln!(
             "wrote {} ({} feasible) to {}",
-            crate::output::count(mine.len(), "row"),
+            crate::error::count(mine.len(), "row"),
             feasible,
             path.display()
         );

@@ -25,8 +25,8 @@ pub fn run(args: MergeArgs) -> Result<()> {
     let rows = merge(&args.parts, &args.out)?;
     eprintln!(
         "merged {}, {}, into {} in {:.2} s",
-        crate::output::count(args.parts.len(), "part"),
-        crate::output::count(rows, "row"),
+        crate::error::count(args.parts.len(), "part"),
+        crate::error::count(rows, "row"),
         args.out.display(),
         started.elapsed().as_secs_f64()
     );

@@ -362,7 +362,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     if let Some(reason) = &problem.first_refusal {
         eprintln!(
             "note: {} {} refused during the run and scored infeasible; the first: {reason}",
-            crate::output::count(problem.refused, "design"),
+            crate::error::count(problem.refused, "design"),
             if problem.refused == 1 { "was" } else { "were" }
         );
     }
@@ -397,7 +397,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         w.commit()?;
         eprintln!(
             "wrote {} to {}",
-            crate::output::count(front.x.len(), "front member"),
+            crate::error::count(front.x.len(), "front member"),
             path.display()
         );
     }
@@ -452,7 +452,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
             title: format!(
                 "{} front: {}, class {} road at {} km/h",
                 algorithm,
-                crate::output::count(front.x.len(), "design"),
+                crate::error::count(front.x.len(), "design"),
                 cfg.road.class,
                 scen.iter()
                     .map(|s| s.speed_kmh.to_string())

@@ -133,10 +133,10 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         args.quiet,
         format!(
             "sweeping {} ({} × {} × {}) on {}",
-            crate::output::count(runs, "run"),
-            crate::output::count(table.designs.len(), "design"),
-            crate::output::count(speeds.len(), "speed"),
-            crate::output::count(seeds.len(), "seed"),
+            crate::error::count(runs, "run"),
+            crate::error::count(table.designs.len(), "design"),
+            crate::error::count(speeds.len(), "speed"),
+            crate::error::count(seeds.len(), "seed"),
             evaluator.describe()
         ),
     );
@@ -167,7 +167,7 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     };
     eprintln!(
         "{} in {:.2} s on {}",
-        crate::output::count(runs, "run"),
+        crate::error::count(runs, "run"),
         start.elapsed().as_secs_f64(),
         evaluator.describe()
     );
@@ -212,7 +212,7 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         }
         eprintln!(
             "wrote {} to {}",
-            crate::output::count(rows.len(), "row"),
+            crate::error::count(rows.len(), "row"),
             path.display()
         );
     }
