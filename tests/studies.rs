@@ -281,6 +281,28 @@ fn response_cli_reports_peaks_and_plots_svg() {
         .stderr(predicate::str::contains("--fmin"));
 }
 
+/// A road amplitude the nonlinear model cannot follow: its cells said nothing (blank), and no
+/// message said why.
+#[test]
+fn response_says_where_the_nonlinear_model_diverged() {
+    ridepop()
+        .args(["response", "--points", "5", "--amplitude", "5", "--quiet"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("| diverged at 5 frequencies |"))
+        .stderr(
+            predicate::str::contains("diverged at 5 of the 5 frequencies")
+                .and(predicate::str::contains("k_t/k_tnl = 0.667 m")),
+        );
+    // At the default amplitude every frequency gives its gains.
+    ridepop()
+        .args(["response", "--points", "5", "--quiet"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("diverged").not())
+        .stderr(predicate::str::contains("diverged").not());
+}
+
 #[test]
 fn simulate_and_optimize_plots_decode() {
     let dir = tempfile::tempdir().unwrap();

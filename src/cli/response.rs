@@ -131,6 +131,38 @@ pub fn run(args: ResponseArgs) -> Result<()> {
     } else {
         None
     };
+    // The frequencies whose nonlinear run diverged (a gain not finite): said, not left blank.
+    let diverged: Vec<f64> = estimate.as_ref().map_or_else(Vec::new, |e| {
+        f.iter()
+            .zip(e)
+            .filter(|(_, g)| g.iter().any(|v| !v.is_finite()))
+            .map(|(&x, _)| x)
+            .collect()
+    });
+    if let (Some(&first), Some(&last)) = (diverged.first(), diverged.last()) {
+        let (k_t, k_tnl) = (
+            design.get(crate::model::p::K_T),
+            design.get(crate::model::p::K_TNL),
+        );
+        let why = if k_tnl > 0.0 {
+            format!(
+                "; SPEC's quadratic tyre force stops pulling the wheel back once the tyre is \
+                 k_t/k_tnl = {:.3} m off the road, and the model has no lift-off, so a smaller \
+                 --amplitude keeps it in range",
+                k_t / k_tnl
+            )
+        } else {
+            "; a smaller --amplitude keeps the stiffening suspension in range".to_string()
+        };
+        eprintln!(
+            "note: the nonlinear model diverged at {} of the {} frequencies \
+             ({first:.2}–{last:.2} Hz) with a {} m road amplitude: their gains are NaN and give \
+             no peak{why}",
+            diverged.len(),
+            f.len(),
+            args.amplitude
+        );
+    }
     let method = if nonlinear {
         format!("nonlinear model: stepped sine in the time domain (RK4, dt = {dt} s), road amplitude {} m, fundamental by single-bin DFT; linearised model: exact", args.amplitude)
     } else {
@@ -177,7 +209,15 @@ pub fn run(args: ResponseArgs) -> Result<()> {
         let lin: Vec<f64> = exact.iter().map(|g| g[k]).collect();
         let non = estimate
             .as_ref()
-            .map(|e| fmt(&e.iter().map(|g| g[k]).collect::<Vec<_>>()))
+            .map(|e| {
+                let gains: Vec<f64> = e.iter().map(|g| g[k]).collect();
+                let lost = gains.iter().filter(|g| !g.is_finite()).count();
+                match (fmt(&gains), lost) {
+                    (found, 0) => found,
+                    (found, _) if found.is_empty() => format!("diverged at {lost} frequencies"),
+                    (found, _) => format!("{found} (diverged at {lost} frequencies)"),
+                }
+            })
             .unwrap_or_else(|| "–".into());
         t.push(vec![name.to_string(), unit.to_string(), fmt(&lin), non]);
     }
