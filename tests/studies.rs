@@ -281,6 +281,46 @@ fn response_cli_reports_peaks_and_plots_svg() {
         .stderr(predicate::str::contains("--fmin"));
 }
 
+/// A sweep whose runs diverge says so: its NaN means stood in the table with no word why.
+#[test]
+fn sweep_says_which_rows_hold_a_diverged_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("h.toml");
+    fs::write(&cfg, "[road]\nclass = \"H\"\n").unwrap();
+    ridepop()
+        .args([
+            "sweep",
+            "--speed",
+            "1000",
+            "--road-seed",
+            "0",
+            "--duration",
+            "1",
+        ])
+        .args(["--backend", "cpu", "--config"])
+        .arg(&cfg)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "note: 1 of 1 design × speed rows hold a run that diverged",
+        ))
+        .stdout(predicate::str::contains("1 seed × 1 s"));
+    ridepop()
+        .args([
+            "sweep",
+            "--speed",
+            "80",
+            "--road-seed",
+            "0",
+            "--duration",
+            "1",
+        ])
+        .args(["--backend", "cpu"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("diverged").not());
+}
+
 /// A road amplitude the nonlinear model cannot follow: its cells said nothing (blank), and no
 /// message said why.
 #[test]

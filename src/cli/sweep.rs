@@ -171,6 +171,17 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         start.elapsed().as_secs_f64(),
         evaluator.describe()
     );
+    let diverged = rows
+        .iter()
+        .filter(|r| r.mean.iter().any(|v| !v.is_finite()))
+        .count();
+    if diverged > 0 {
+        eprintln!(
+            "note: {diverged} of {} design × speed rows hold a run that diverged: their means \
+             are NaN (`ridepop simulate --set … --speed …` on one of them says why)",
+            rows.len()
+        );
+    }
     let out = match failure {
         Some(_) => args.out.as_deref().map(partial_path),
         None => args.out.clone(),
@@ -232,9 +243,9 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let duration = cfg.run_settings().steps_duration();
     let mut t = Table::new(
         format!(
-            "Speed sweep (Table 6 view): {} road, {} seeds × {duration} s; exposure zones from ISO 2631-1 eq. B.1 (NHR below {} m/s²·8 h^½, LHR above {})",
+            "Speed sweep (Table 6 view): {} road, {} × {duration} s; exposure zones from ISO 2631-1 eq. B.1 (NHR below {} m/s²·8 h^½, LHR above {})",
             cfg.road.kind,
-            seeds.len(),
+            crate::error::count(seeds.len(), "seed"),
             cfg.health.b1_lower,
             cfg.health.b1_upper
         ),
