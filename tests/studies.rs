@@ -321,6 +321,49 @@ fn sweep_says_which_rows_hold_a_diverged_run() {
         .stderr(predicate::str::contains("diverged").not());
 }
 
+/// An optimisation on a road the model cannot follow at any design said only "relax the
+/// constraint limits or widen the bounds", which would not have helped.
+#[test]
+fn optimize_says_when_every_run_diverged() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("h.toml");
+    fs::write(&cfg, "[road]\nclass = \"H\"\n").unwrap();
+    ridepop()
+        .args([
+            "optimize",
+            "--pop",
+            "8",
+            "--generations",
+            "1",
+            "--duration",
+            "0.5",
+        ])
+        .args(["--backend", "cpu", "--quiet", "--speed", "1000", "--config"])
+        .arg(&cfg)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains(
+            "no feasible design was found: every run diverged",
+        ))
+        .stderr(predicate::str::contains(
+            "note: 16 designs of the 16 evaluated had a run that diverged",
+        ));
+    ridepop()
+        .args([
+            "optimize",
+            "--pop",
+            "8",
+            "--generations",
+            "1",
+            "--duration",
+            "0.5",
+        ])
+        .args(["--backend", "cpu", "--quiet"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("diverged").not());
+}
+
 /// A road amplitude the nonlinear model cannot follow: its cells said nothing (blank), and no
 /// message said why.
 #[test]

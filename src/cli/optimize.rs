@@ -359,6 +359,14 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
+    if problem.diverged > 0 {
+        eprintln!(
+            "note: {} of the {} evaluated had a run that diverged (NaN metrics) and scored \
+             infeasible (`ridepop simulate --set … --speed …` on one of them says why)",
+            crate::error::count(problem.diverged, "design"),
+            front.evaluations_used
+        );
+    }
     if let Some(reason) = &problem.first_refusal {
         eprintln!(
             "note: {} {} refused during the run and scored infeasible; the first: {reason}",
@@ -413,7 +421,15 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         front.x.len()
     );
     if front.x.is_empty() {
-        emit(&format!("{summary}\nno feasible design was found: relax the constraint limits or widen the bounds\n"))?;
+        let advice = if problem.diverged == front.evaluations_used {
+            "every run diverged, so the model cannot follow this road at any design tried: \
+             use a smoother road class or a lower speed"
+        } else {
+            "relax the constraint limits or widen the bounds"
+        };
+        emit(&format!(
+            "{summary}\nno feasible design was found: {advice}\n"
+        ))?;
         return ended(&front, opt.checkpoint.as_deref());
     }
     let mut table4 = Table::new("Table 4 view: minimum of each objective over the front, and the constraint values (max over the front)", &["metric", "unit", "front", "classical"]);

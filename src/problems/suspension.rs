@@ -258,6 +258,8 @@ pub struct SuspensionProblem<'a> {
     /// Designs refused during the run (scored infeasible), and the first one's reason.
     pub refused: usize,
     pub first_refusal: Option<String>,
+    /// Evaluated designs with a run that diverged (NaN metrics, scored infeasible).
+    pub diverged: usize,
 }
 
 impl<'a> SuspensionProblem<'a> {
@@ -277,6 +279,7 @@ impl<'a> SuspensionProblem<'a> {
             eval_seconds: 0.0,
             refused: 0,
             first_refusal: None,
+            diverged: 0,
         })
     }
 
@@ -461,6 +464,11 @@ impl Problem for SuspensionProblem<'_> {
                 None => Evaluation::new(vec![f64::NAN; m], f64::INFINITY),
             })
             .collect();
+        self.diverged += per_design
+            .iter()
+            .flatten()
+            .filter(|rows| rows.iter().any(|r| r.values.iter().any(|v| !v.is_finite())))
+            .count();
         for reason in verdicts.into_iter().flatten() {
             self.refused += 1;
             self.first_refusal.get_or_insert_with(|| reason.to_string());
