@@ -168,7 +168,22 @@ def _checked(f: Any, kinds: "dict[str, Any]") -> Any:
     return call
 
 
-optimize = _checked(_optimize, {**_RUN, **_EVALUATE})
+def _warning_of_divergence(f: Any) -> Any:
+    """`f` with the extension's `diverged` message, if any, raised as a RuntimeWarning (the
+    CLI's note) instead of returned."""
+
+    @functools.wraps(f)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        out = f(*args, **kwargs)
+        diverged = out.pop("diverged", None)
+        if diverged:
+            warnings.warn(diverged, RuntimeWarning, stacklevel=2)
+        return out
+
+    return call
+
+
+optimize = _warning_of_divergence(_checked(_optimize, {**_RUN, **_EVALUATE}))
 problem = _checked(_problem, {**_RUN, "objectives": _count})
 _simulate_checked = _checked(_simulate, {**_SCENARIO, "speed_kmh": _real, "road_seed": _count})
 
@@ -297,6 +312,17 @@ def evaluate(
     finally:
         if tmp is not None:
             os.unlink(tmp.name)
+    # Runs whose state blew up have NaN metrics and are infeasible; say so, as the CLI does.
+    blown = np.zeros(len(out["feasible"]), dtype=bool)
+    for name in METRICS:
+        blown |= ~np.isfinite(out[name])
+    if blown.any():
+        warnings.warn(
+            f"{int(blown.sum())} of {blown.size} runs diverged: their metrics are NaN and they count "
+            "as infeasible (ridepop.simulate on one of them says why)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return _rows_result(cols, out, as_frame)
 
 

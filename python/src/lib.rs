@@ -720,6 +720,16 @@ fn optimize<'py>(
     )?;
     d.set_item("evaluations", front.evaluations_used)?;
     d.set_item("history", history_dict(py, &history)?)?;
+    // Designs whose runs diverged score infeasible; the wrapper warns, as the CLI notes.
+    let diverged = (problem.diverged > 0).then(|| {
+        format!(
+            "{} of the {} evaluated had a run that diverged (NaN metrics) and scored \
+             infeasible (ridepop.simulate on one of them says why)",
+            ridepop::error::count(problem.diverged, "design"),
+            front.evaluations_used
+        )
+    });
+    d.set_item("diverged", diverged)?;
     finished(py, d, &front)
 }
 

@@ -344,6 +344,22 @@ def test_ctrl_c_stops_an_optimisation_and_keeps_the_last_generation():
     np.testing.assert_array_equal(partial["f"], again["f"])
 
 
+def test_evaluate_and_optimize_warn_of_runs_that_diverged():
+    # Both returned NaN rows or an empty front without a word, where the CLI notes them.
+    with pytest.warns(RuntimeWarning, match=r"^2 of 4 runs diverged: their metrics are NaN"):
+        rows = ridepop.evaluate({"k_s": [2e4, 3e4]}, speeds_kmh=[80, 1000], road_class="H",
+                                duration=0.5, backend="cpu")
+    assert np.isnan(rows["a_wh"][1]) and not rows["feasible"][1]
+    with pytest.warns(RuntimeWarning, match=r"^16 designs of the 16 evaluated had a run that diverged"):
+        front = ridepop.optimize(pop=8, generations=1, duration=0.5, road_class="H",
+                                 speeds_kmh=[1000], backend="cpu")
+    assert front["x"].shape == (0, 4) and "diverged" not in front
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ridepop.evaluate({"k_s": [2e4]}, duration=0.5, backend="cpu")
+        ridepop.optimize(pop=8, generations=1, duration=0.5, backend="cpu")
+
+
 def test_a_run_that_diverges_warns_why():
     # Class H at 1000 km/h lifts the wheel past k_t/k_tnl, where the tyre law stops pulling.
     with pytest.warns(RuntimeWarning, match=r"the run diverged: .* past k_t/k_tnl = 0\.667 m"):
