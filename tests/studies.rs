@@ -281,12 +281,18 @@ fn response_cli_reports_peaks_and_plots_svg() {
         .stderr(predicate::str::contains("--fmin"));
 }
 
+/// A config of ISO 8608's roughest road, class H: at 1000 km/h no design's run stays finite.
+fn class_h_config(dir: &tempfile::TempDir) -> std::path::PathBuf {
+    let cfg = dir.path().join("h.toml");
+    fs::write(&cfg, "[road]\nclass = \"H\"\n").unwrap();
+    cfg
+}
+
 /// A sweep whose runs diverge says so: its NaN means stood in the table with no word why.
 #[test]
 fn sweep_says_which_rows_hold_a_diverged_run() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("h.toml");
-    fs::write(&cfg, "[road]\nclass = \"H\"\n").unwrap();
+    let cfg = class_h_config(&dir);
     ridepop()
         .args([
             "sweep",
@@ -326,18 +332,18 @@ fn sweep_says_which_rows_hold_a_diverged_run() {
 #[test]
 fn optimize_says_when_every_run_diverged() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("h.toml");
-    fs::write(&cfg, "[road]\nclass = \"H\"\n").unwrap();
+    let cfg = class_h_config(&dir);
+    let small = [
+        "optimize",
+        "--pop",
+        "8",
+        "--generations",
+        "1",
+        "--duration",
+        "0.5",
+    ];
     ridepop()
-        .args([
-            "optimize",
-            "--pop",
-            "8",
-            "--generations",
-            "1",
-            "--duration",
-            "0.5",
-        ])
+        .args(small)
         .args(["--backend", "cpu", "--quiet", "--speed", "1000", "--config"])
         .arg(&cfg)
         .assert()
@@ -349,15 +355,7 @@ fn optimize_says_when_every_run_diverged() {
             "note: 16 designs of the 16 evaluated had a run that diverged",
         ));
     ridepop()
-        .args([
-            "optimize",
-            "--pop",
-            "8",
-            "--generations",
-            "1",
-            "--duration",
-            "0.5",
-        ])
+        .args(small)
         .args(["--backend", "cpu", "--quiet"])
         .assert()
         .success()
