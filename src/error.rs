@@ -241,8 +241,6 @@ fn number_hint(cell: &str) -> &'static str {
     }
 }
 
-/// A number as a person reads it in a message: plain where that is short (`0.0005`,
-/// `23500`), in exponent form where plain would be long (`1e150`, `5e-324`).
 /// The step (s) to suggest where `max_stable` (s) is the largest stable one: 10 % below it,
 /// since at the bound itself the step no longer damps the fastest mode at all.
 pub fn suggested_dt(max_stable: f64) -> f64 {
@@ -258,6 +256,8 @@ pub fn count(n: usize, noun: &str) -> String {
     }
 }
 
+/// A number as a person reads it in a message: plain where that is short (`0.0005`,
+/// `23500`), in exponent form where plain would be long (`1e150`, `5e-324`).
 pub fn number(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&a) {

@@ -313,9 +313,6 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, Error> {
     Ok(speeds)
 }
 
-/// Checks every output path before any work (its folder exists and is writable, it is no
-/// input file and no other output, and a `--plot` names a figure format), so a long run
-/// cannot fail at its end, or lose one output under another, for a bad path.
 /// Extensions of other formats, which a CSV output would only seem to be.
 const NOT_CSV: [&str; 11] = [
     "json", "md", "markdown", "html", "toml", "xlsx", "xls", "parquet", "png", "svg", "pdf",
@@ -345,6 +342,10 @@ fn check_csv_name(flag: &str, path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// Checks every output path before any work (its folder exists and is writable, it is no
+/// input file and no other output, a `--plot` names a figure format, and a CSV output no
+/// other format), so a long run cannot fail at its end, or lose one output under another,
+/// for a bad path.
 pub fn check_outputs(
     outputs: &[(&str, Option<&PathBuf>)],
     inputs: &[Option<&PathBuf>],
