@@ -74,13 +74,14 @@ pub enum Error {
 
 impl Error {
     /// This config error in the caller's terms, where the caller set its key under another
-    /// name: `given` pairs a config key with that name as it leads the value, a CLI flag
-    /// (`"--dt "`) or a Python keyword (`"dt = "`). `None` for any other error or key.
-    pub fn as_given(&self, given: &[(&str, &str)]) -> Option<String> {
+    /// name: each entry of `given` is a config key, that name as it leads the value (a CLI
+    /// flag `"--dt "` or a Python keyword `"dt = "`), and whether the caller set it. `None`
+    /// for any other error, or a key the caller did not set.
+    pub fn as_given(&self, given: &[(&str, &str, bool)]) -> Option<String> {
         let Error::Config { key, value, valid } = self else {
             return None;
         };
-        let (_, name) = given.iter().find(|(k, _)| k == key)?;
+        let (_, name, _) = given.iter().find(|(k, _, set)| *set && k == key)?;
         Some(format!("{name}{value} is not valid: expected {valid}"))
     }
 

@@ -108,18 +108,14 @@ fn config(
     seeds: Option<Vec<u64>>,
 ) -> PyResult<Config> {
     // The config keys the keywords given set, for errors in the caller's terms.
-    let given: Vec<(&str, &str)> = [
+    let given = [
         ("road.kind", "road = ", road.is_some()),
         ("road.class", "road_class = ", road_class.is_some()),
         ("simulation.duration", "duration = ", duration.is_some()),
         ("simulation.dt", "dt = ", dt.is_some()),
         ("scenarios.speeds_kmh", "speeds_kmh = ", speeds.is_some()),
         ("scenarios.road_seeds", "road_seeds = ", seeds.is_some()),
-    ]
-    .into_iter()
-    .filter(|&(_, _, set)| set)
-    .map(|(key, keyword, _)| (key, keyword))
-    .collect();
+    ];
     let path = config.clone();
     let mut cfg = config_file(config.as_deref())?;
     if let Some(road) = road {
@@ -478,9 +474,10 @@ fn plan(
         partitions,
     };
     plan.check().map_err(|e| {
+        // Both are keywords of every call that runs a plan.
         let given = [
-            ("optimize.pop", "pop = "),
-            ("optimize.archive", "archive = "),
+            ("optimize.pop", "pop = ", true),
+            ("optimize.archive", "archive = ", true),
         ];
         match e.as_given(&given) {
             Some(message) => PyValueError::new_err(message),

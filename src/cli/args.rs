@@ -114,13 +114,10 @@ impl OptimiserArgs {
         plan: &crate::optim::Plan,
         config: Option<&PathBuf>,
     ) -> anyhow::Result<()> {
-        let given: Vec<(&str, &str)> = [
+        let given = [
             ("optimize.pop", "--pop ", self.pop.is_some()),
             ("optimize.archive", "--archive ", self.archive.is_some()),
-        ]
-        .into_iter()
-        .filter_map(|(key, flag, set)| set.then_some((key, flag)))
-        .collect();
+        ];
         plan.check()
             .map_err(|e| match (e.as_given(&given), config) {
                 (Some(message), _) => anyhow::anyhow!(message),
@@ -534,7 +531,7 @@ pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
         cfg.simulation.linear = true;
     }
     // A bad value a flag set is named as the flag, as the user wrote it.
-    let given: Vec<(&str, &str)> = [
+    let given = [
         ("simulation.dt", "--dt ", args.dt.is_some()),
         (
             "simulation.duration",
@@ -542,10 +539,7 @@ pub fn resolve_config(args: &ScenarioArgs) -> Result<Config> {
             args.duration.is_some(),
         ),
         ("road.class", "--class ", args.class.is_some()),
-    ]
-    .into_iter()
-    .filter_map(|(key, flag, set)| set.then_some((key, flag)))
-    .collect();
+    ];
     cfg.validate().map_err(|e| match e.as_given(&given) {
         Some(message) => anyhow::anyhow!(message),
         None => anyhow::anyhow!(e.to_string().replace("config key", "setting")),
