@@ -175,6 +175,11 @@ impl Metrics {
         metric_index(name).map(|i| self.values[i])
     }
 
+    /// Whether the run diverged: its metrics are not finite ([`Self::blown_up`]).
+    pub fn diverged(&self) -> bool {
+        self.values.iter().any(|v| !v.is_finite())
+    }
+
     /// A blown-up run: NaN everywhere, infeasible.
     pub fn blown_up() -> Self {
         Self {

@@ -718,14 +718,9 @@ fn optimize<'py>(
     d.set_item("evaluations", front.evaluations_used)?;
     d.set_item("history", history_dict(py, &history)?)?;
     // Designs whose runs diverged score infeasible; the wrapper warns, as the CLI notes.
-    let diverged = (problem.diverged > 0).then(|| {
-        format!(
-            "{} of the {} evaluated had a run that diverged (NaN metrics) and scored \
-             infeasible (ridepop.simulate on one of them says why)",
-            ridepop::error::count(problem.diverged, "design"),
-            front.evaluations_used
-        )
-    });
+    let diverged = problem
+        .divergence_summary(front.evaluations_used)
+        .map(|s| format!("{s} (ridepop.simulate on one of them says why)"));
     d.set_item("diverged", diverged)?;
     finished(py, d, &front)
 }
@@ -823,7 +818,7 @@ fn simulate<'py>(
     m.set_item("feasible", metrics.feasible)?;
     out.set_item("metrics", m)?;
     // A run that diverged says how, from the series it already has (the wrapper warns).
-    let diverged = metrics.values.iter().any(|v| !v.is_finite()).then(|| {
+    let diverged = metrics.diverged().then(|| {
         let mut seen = ridepop::eval::Divergence::watching(&d, cfg.simulation.dt);
         rows.iter().for_each(|r| seen.see(r));
         seen.to_string()

@@ -107,10 +107,7 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let part = output.write(args.out.as_deref(), rows_wanted.clone(), shard.is_some())?;
     let first = (rows_wanted.start - designs.start * scen.len()).min(rows.len());
     let mine = &rows[first..first + rows_wanted.len()];
-    let diverged = mine
-        .iter()
-        .filter(|m| m.values.iter().any(|v| !v.is_finite()))
-        .count();
+    let diverged = mine.iter().filter(|m| m.diverged()).count();
     if diverged > 0 {
         eprintln!(
             "note: {diverged} of {} runs diverged: their metrics are NaN and they count as \

@@ -359,13 +359,8 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
-    if problem.diverged > 0 {
-        eprintln!(
-            "note: {} of the {} evaluated had a run that diverged (NaN metrics) and scored \
-             infeasible (`ridepop simulate --set … --speed …` on one of them says why)",
-            crate::error::count(problem.diverged, "design"),
-            front.evaluations_used
-        );
+    if let Some(summary) = problem.divergence_summary(front.evaluations_used) {
+        eprintln!("note: {summary} (`ridepop simulate --set … --speed …` on one of them says why)");
     }
     if let Some(reason) = &problem.first_refusal {
         eprintln!(

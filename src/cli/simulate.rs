@@ -114,7 +114,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             None => emit(&format!("{title}:\n{}", aligned_text(&table)))?,
             Some(format) => emit(&table.render(Format::from(format)))?,
         }
-        if rows[s].values.iter().any(|v| !v.is_finite()) {
+        if rows[s].diverged() {
             eprintln!("note: {}", eval::divergence(&batch, 0, s));
         }
     }

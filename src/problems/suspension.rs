@@ -283,6 +283,18 @@ impl<'a> SuspensionProblem<'a> {
         })
     }
 
+    /// How many of the `evaluated` designs had a run that diverged, for the run's report;
+    /// `None` when none did.
+    pub fn divergence_summary(&self, evaluated: usize) -> Option<String> {
+        (self.diverged > 0).then(|| {
+            format!(
+                "{} of the {evaluated} evaluated had a run that diverged (NaN metrics) and \
+                 scored infeasible",
+                crate::error::count(self.diverged, "design")
+            )
+        })
+    }
+
     /// The problem's spec.
     pub fn spec(&self) -> &SuspensionSpec {
         &self.spec
@@ -467,7 +479,7 @@ impl Problem for SuspensionProblem<'_> {
         self.diverged += per_design
             .iter()
             .flatten()
-            .filter(|rows| rows.iter().any(|r| r.values.iter().any(|v| !v.is_finite())))
+            .filter(|rows| rows.iter().any(Metrics::diverged))
             .count();
         for reason in verdicts.into_iter().flatten() {
             self.refused += 1;
