@@ -293,17 +293,18 @@ fn class_h_config(dir: &tempfile::TempDir) -> std::path::PathBuf {
 fn sweep_says_which_rows_hold_a_diverged_run() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = class_h_config(&dir);
+    let one_run = [
+        "sweep",
+        "--road-seed",
+        "0",
+        "--duration",
+        "1",
+        "--backend",
+        "cpu",
+    ];
     ridepop()
-        .args([
-            "sweep",
-            "--speed",
-            "1000",
-            "--road-seed",
-            "0",
-            "--duration",
-            "1",
-        ])
-        .args(["--backend", "cpu", "--config"])
+        .args(one_run)
+        .args(["--speed", "1000", "--config"])
         .arg(&cfg)
         .assert()
         .success()
@@ -312,16 +313,8 @@ fn sweep_says_which_rows_hold_a_diverged_run() {
         ))
         .stdout(predicate::str::contains("1 seed × 1 s"));
     ridepop()
-        .args([
-            "sweep",
-            "--speed",
-            "80",
-            "--road-seed",
-            "0",
-            "--duration",
-            "1",
-        ])
-        .args(["--backend", "cpu"])
+        .args(one_run)
+        .args(["--speed", "80"])
         .assert()
         .success()
         .stderr(predicate::str::contains("diverged").not());
