@@ -408,6 +408,52 @@ fn resume_from_checkpoint_is_bit_identical() {
     resume_matches("nsga3", TestProblem::Constr);
 }
 
+/// A run stopped by a limit during its initial evaluation (here the evaluation budget; a
+/// signal or --max-seconds acts the same) wrote no checkpoint, though `optimize` then said
+/// "continue it with --resume FILE". It now checkpoints the initial population, which
+/// resumes to the uninterrupted run's front.
+#[test]
+fn a_run_stopped_after_its_initial_population_checkpoints_it() {
+    for (algorithm, p) in [
+        ("nsga2", TestProblem::Srn),
+        ("mopso-cd", TestProblem::Tnk),
+        ("nsga3", TestProblem::Dtlz2(3)),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("run.json");
+        let (whole, _) = run_counted(algorithm, p, &Control::default(), None);
+        let (first, calls) = run_counted(
+            algorithm,
+            p,
+            &Control {
+                max_evaluations: Some(20),
+                checkpoint: Some(ck.clone()),
+                ..Default::default()
+            },
+            None,
+        );
+        assert_eq!((first.evaluations_used, calls), (20, 1), "{algorithm}");
+        assert!(
+            ck.exists(),
+            "{algorithm}: the initial population's checkpoint"
+        );
+        let (resumed, calls) = run_counted(
+            algorithm,
+            p,
+            &Control {
+                resume: Some(ck),
+                ..Default::default()
+            },
+            None,
+        );
+        assert_eq!(
+            calls, 20,
+            "{algorithm}: the resumed run evaluates generations 1-20"
+        );
+        assert_eq!(bits(&resumed), bits(&whole), "{algorithm} on {p:?}");
+    }
+}
+
 fn nsga3_front(p: TestProblem, pop: usize, generations: usize, seed: u64) -> Front {
     nsga3::run(
         &mut p.clone(),

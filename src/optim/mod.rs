@@ -157,6 +157,14 @@ impl Control {
                 .is_some_and(|s| started.elapsed().as_secs_f64() >= s)
     }
 
+    /// Whether a fresh run that `stop`s before its first generation (a limit or a signal
+    /// reached during the initial evaluation, or no generations asked for) checkpoints its
+    /// initial population, so that `--resume` goes on from that evaluation instead of
+    /// naming a file that was never written.
+    pub fn checkpoint_initial(&self, stop: bool, generations: usize) -> bool {
+        self.checkpoint.is_some() && self.resume.is_none() && (stop || generations == 0)
+    }
+
     /// Whether to write a checkpoint after `generation`.
     pub fn checkpoint_due(&self, generation: usize, last: bool) -> bool {
         let every = if self.checkpoint_every == 0 {

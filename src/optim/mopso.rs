@@ -311,6 +311,15 @@ pub fn run(
         checkpoint::save(path, &snap)
     };
     let mut stop = control.should_stop(used, started);
+    if control.checkpoint_initial(stop, s.generations) {
+        let swarm = Swarm {
+            x: &x,
+            v: &v,
+            pbest_x: &pbest_x,
+            pbest: &pbest,
+        };
+        save(t, used, swarm, &archive, &best, &rng)?;
+    }
     while t < s.generations && !stop {
         t += 1;
         // The swarm and stream as the last finished iteration left them, for its checkpoint

@@ -205,6 +205,18 @@ pub fn run(
     };
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
     let mut stop = control.should_stop(used, started);
+    if control.checkpoint_initial(stop, s.generations) {
+        save(
+            generation,
+            used,
+            &xs,
+            &chroms,
+            &evals,
+            &best,
+            (&rank, &crowd),
+            &rng,
+        )?;
+    }
     while generation < s.generations && !stop {
         generation += 1;
         // The stream as the last finished generation left it, for its checkpoint should this

@@ -430,6 +430,9 @@ pub fn run(
         checkpoint::save(path, &snap)
     };
     let mut stop = control.should_stop(used, started);
+    if control.checkpoint_initial(stop, s.generations) {
+        save(generation, used, &xs, &evals, &best, &norm, &rng)?;
+    }
     while generation < s.generations && !stop {
         generation += 1;
         // The stream as the last finished generation left it, for its checkpoint should this
