@@ -355,6 +355,34 @@ fn optimize_says_when_every_run_diverged() {
         .stderr(predicate::str::contains("diverged").not());
 }
 
+/// After `--resume`, the divergence count (this process's designs) was set against the
+/// whole run's evaluations: the note said "8 designs of the 16 evaluated", and the advice
+/// fell back to "relax the constraint limits", though every run had diverged.
+#[test]
+fn a_resumed_optimisation_says_every_run_diverged() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = class_h_config(&dir);
+    let optimize = |extra: &[&str]| {
+        let mut c = ridepop();
+        c.current_dir(dir.path())
+            .args(["optimize", "--pop", "8", "--generations", "1"])
+            .args(["--duration", "0.5", "--backend", "cpu", "--quiet"])
+            .args(["--speed", "1000", "--config"])
+            .arg(&cfg)
+            .args(extra);
+        c.assert()
+    };
+    optimize(&["--max-evaluations", "8", "--checkpoint", "ck.json"]).success();
+    optimize(&["--resume", "ck.json"])
+        .success()
+        .stdout(predicate::str::contains(
+            "no feasible design was found: every run diverged",
+        ))
+        .stderr(predicate::str::contains(
+            "note: 8 designs of the 8 evaluated had a run that diverged",
+        ));
+}
+
 /// A road amplitude the nonlinear model cannot follow: its cells said nothing (blank), and no
 /// message said why.
 #[test]

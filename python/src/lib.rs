@@ -719,7 +719,7 @@ fn optimize<'py>(
     d.set_item("history", history_dict(py, &history)?)?;
     // Designs whose runs diverged score infeasible; the wrapper warns, as the CLI notes.
     let diverged = problem
-        .divergence_summary(front.evaluations_used)
+        .divergence_summary()
         .map(|s| format!("{s} (ridepop.simulate on one of them says why)"));
     d.set_item("diverged", diverged)?;
     finished(py, d, &front)

@@ -359,7 +359,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
-    if let Some(summary) = problem.divergence_summary(front.evaluations_used) {
+    if let Some(summary) = problem.divergence_summary() {
         eprintln!("note: {summary} (`ridepop simulate --set … --speed …` on one of them says why)");
     }
     if let Some(reason) = &problem.first_refusal {
@@ -416,7 +416,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         front.x.len()
     );
     if front.x.is_empty() {
-        let advice = if problem.diverged == front.evaluations_used {
+        let advice = if problem.every_run_diverged() {
             "every run diverged, so the model cannot follow this road at any design tried: \
              use a smoother road class or a lower speed"
         } else {

@@ -258,7 +258,10 @@ pub struct SuspensionProblem<'a> {
     /// Designs refused during the run (scored infeasible), and the first one's reason.
     pub refused: usize,
     pub first_refusal: Option<String>,
-    /// Evaluated designs with a run that diverged (NaN metrics, scored infeasible).
+    /// Designs passed to [`Problem::evaluate`] by this process (a resumed run's earlier
+    /// generations are not among them).
+    pub evaluated: usize,
+    /// Of those, the designs with a run that diverged (NaN metrics, scored infeasible).
     pub diverged: usize,
 }
 
@@ -279,20 +282,28 @@ impl<'a> SuspensionProblem<'a> {
             eval_seconds: 0.0,
             refused: 0,
             first_refusal: None,
+            evaluated: 0,
             diverged: 0,
         })
     }
 
-    /// How many of the `evaluated` designs had a run that diverged, for the run's report;
-    /// `None` when none did.
-    pub fn divergence_summary(&self, evaluated: usize) -> Option<String> {
+    /// How many of the designs this process evaluated had a run that diverged, for the
+    /// run's report; `None` when none did.
+    pub fn divergence_summary(&self) -> Option<String> {
         (self.diverged > 0).then(|| {
             format!(
-                "{} of the {evaluated} evaluated had a run that diverged (NaN metrics) and \
-                 scored infeasible",
-                crate::error::count(self.diverged, "design")
+                "{} of the {} evaluated had a run that diverged (NaN metrics) and scored \
+                 infeasible",
+                crate::error::count(self.diverged, "design"),
+                self.evaluated
             )
         })
+    }
+
+    /// Whether every design this process evaluated had a run that diverged (and at least
+    /// one was evaluated): then no bound or limit is to blame, but the road and speed.
+    pub fn every_run_diverged(&self) -> bool {
+        self.evaluated > 0 && self.diverged == self.evaluated
     }
 
     /// The problem's spec.
@@ -476,6 +487,7 @@ impl Problem for SuspensionProblem<'_> {
                 None => Evaluation::new(vec![f64::NAN; m], f64::INFINITY),
             })
             .collect();
+        self.evaluated += xs.len();
         self.diverged += per_design
             .iter()
             .flatten()
