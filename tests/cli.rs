@@ -1106,6 +1106,36 @@ fn a_checkpoint_resumes_only_on_the_problem_it_was_saved_on() {
     assert_eq!(resumed, fs::read(dir.path().join("front.csv")).unwrap());
 }
 
+/// A --resume file that does not exist was found missing only inside the optimiser, after
+/// the run banner and the backend's start; and `--out` naming the checkpoint resumed from
+/// would have overwritten it with the front's CSV.
+#[test]
+fn a_resume_file_is_checked_before_a_backend_opens() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("none.json");
+    let (opened, text) =
+        refusal_and_whether_a_backend_opened(&["optimize", "--resume", missing.to_str().unwrap()]);
+    assert!(!opened, "a backend was opened before the check");
+    assert!(
+        text.contains("none.json: --resume: cannot read checkpoint")
+            && text.contains("--checkpoint FILE"),
+        "{text}"
+    );
+    let ck = write(&dir, "ck.csv", "{}");
+    let ck = ck.to_str().unwrap();
+    let (opened, text) =
+        refusal_and_whether_a_backend_opened(&["optimize", "--resume", ck, "--out", ck]);
+    assert!(!opened);
+    assert!(
+        text.contains("--out and --resume name the same file"),
+        "{text}"
+    );
+    refuses(
+        &["problem", "bnh", "--resume", missing.to_str().unwrap()],
+        &["--resume: cannot read checkpoint"],
+    );
+}
+
 #[test]
 fn a_corrupt_checkpoint_names_its_field() {
     let dir = tempfile::tempdir().unwrap();

@@ -156,15 +156,38 @@ fn check_optimiser_outputs(
     if opt.checkpoint_every == 0 {
         anyhow::bail!("--checkpoint-every 0 is not valid: expected at least 1 generation");
     }
-    super::args::check_outputs(
-        &[
-            ("--out", opt.out.as_ref()),
-            ("--history", opt.history.as_ref()),
-            ("--plot", plot),
-            ("--checkpoint", opt.checkpoint.as_ref()),
-        ],
-        inputs,
-    )
+    let outputs = [
+        ("--out", opt.out.as_ref()),
+        ("--history", opt.history.as_ref()),
+        ("--plot", plot),
+        ("--checkpoint", opt.checkpoint.as_ref()),
+    ];
+    super::args::check_outputs(&outputs, inputs)?;
+    let Some(resume) = &opt.resume else {
+        return Ok(());
+    };
+    // Read before any backend opens; what it holds is checked against the problem later.
+    if let Err(e) = std::fs::File::open(resume) {
+        return Err(crate::error::Error::File {
+            path: resume.clone(),
+            message: format!(
+                "--resume: cannot read checkpoint: {e} (a run writes one with --checkpoint FILE)"
+            ),
+        }
+        .into());
+    }
+    // --checkpoint may name the same file, to go on saving the run where it was saved.
+    if let Some((flag, _)) = outputs[..3]
+        .iter()
+        .find(|(_, p)| p.is_some_and(|p| crate::atomic::same_file(p, resume)))
+    {
+        anyhow::bail!(
+            "{}: {flag} and --resume name the same file: the output would overwrite the \
+             checkpoint; give {flag} another name",
+            resume.display()
+        );
+    }
+    Ok(())
 }
 
 /// Prints the summary line and the tables: all on stdout as markdown; for CSV and JSON the
