@@ -275,9 +275,10 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         _ => String::new(),
     };
     let summary = format!(
-        "{} with {}{directions}, pop {pop} × {generations} generations, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
+        "{} with {}{directions}, pop {pop} × {}, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
         p.name(),
         algorithm,
+        crate::error::count(generations, "generation"),
         objs.len(),
         front.evaluations_used,
         elapsed
@@ -369,11 +370,12 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         .position(|n| *n == "a_wh")
         .map(|k| (k, "a_wh"));
     eprintln!(
-        "optimising {} over {} with {}: pop {pop} × {generations} generations, {} scenario(s), {} s each",
+        "optimising {} over {} with {}: pop {pop} × {}, {}, {} s each",
         problem.objective_names().join(", "),
         problem.variable_names().join(", "),
         algorithm,
-        scen.len(),
+        crate::error::count(generations, "generation"),
+        crate::error::count(scen.len(), "scenario"),
         cfg.simulation.duration
     );
     let mut monitor = Monitor::new(opt, generations, best_index)?;
