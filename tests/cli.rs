@@ -1099,8 +1099,13 @@ fn a_checkpoint_resumes_only_on_the_problem_it_was_saved_on() {
                     .and(predicate::str::contains("ck.json")),
             );
     }
-    // The same settings resume, to the uninterrupted run's front.
-    optimize(&["--resume", "ck.json"]).success();
+    // The same settings resume, to the uninterrupted run's front. Its designs/s are of the
+    // evaluations since the resume (they were of all 40, over this process's time).
+    optimize(&["--resume", "ck.json"])
+        .success()
+        .stdout(predicate::str::contains(
+            "40 evaluations (16 since the resume) in",
+        ));
     let resumed = fs::read(dir.path().join("front.csv")).unwrap();
     optimize(&[]).success();
     assert_eq!(resumed, fs::read(dir.path().join("front.csv")).unwrap());

@@ -429,13 +429,21 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
             path.display()
         );
     }
+    // A resumed run's count includes the checkpoint's evaluations; its rate is this process's.
+    let evaluations = if problem.evaluated == front.evaluations_used {
+        format!("{} evaluations", front.evaluations_used)
+    } else {
+        format!(
+            "{} evaluations ({} since the resume)",
+            front.evaluations_used, problem.evaluated
+        )
+    };
     let summary = format!(
-        "{} on {} ({}), {} evaluations in {elapsed:.2} s ({:.0} designs/s; evaluation {eval_seconds:.2} s, selection and variation {:.2} s), {} backend calls, front of {}",
+        "{} on {} ({}), {evaluations} in {elapsed:.2} s ({:.0} designs/s; evaluation {eval_seconds:.2} s, selection and variation {:.2} s), {} backend calls, front of {}",
         algorithm,
         evaluator.describe(),
         cfg.road.kind,
-        front.evaluations_used,
-        front.evaluations_used as f64 * s as f64 / elapsed,
+        problem.evaluated as f64 * s as f64 / elapsed,
         (elapsed - eval_seconds).max(0.0),
         problem.calls,
         front.x.len()
