@@ -1141,6 +1141,65 @@ fn a_resume_file_is_checked_before_a_backend_opens() {
     );
 }
 
+/// A resumed run's --history held only the generations after the resume, so naming the
+/// first run's history file again replaced generations 0 to g with g + 1 onwards. The
+/// checkpoint now keeps every generation's statistics, and the resumed history is the
+/// uninterrupted run's, byte for byte.
+#[test]
+fn a_resumed_run_writes_the_whole_history() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        ridepop()
+            .current_dir(dir.path())
+            .args(["problem", "bnh", "--pop", "8", "--generations", "4"])
+            .args(extra)
+            .assert()
+            .success();
+    };
+    let read = |name: &str| fs::read_to_string(dir.path().join(name)).unwrap();
+    run(&["--history", "whole.csv"]);
+    run(&[
+        "--max-evaluations",
+        "24",
+        "--checkpoint",
+        "ck.json",
+        "--history",
+        "h.csv",
+    ]);
+    assert_eq!(read("h.csv").lines().count(), 4, "generations 0-2");
+    run(&["--resume", "ck.json", "--history", "h.csv"]);
+    assert_eq!(read("h.csv"), read("whole.csv"));
+    // A checkpoint from before histories were kept still resumes; its history starts at
+    // the resume.
+    let mut old: serde_json::Value = serde_json::from_str(&read("ck.json")).unwrap();
+    let saved = old.as_object_mut().unwrap().remove("history").unwrap();
+    fs::write(dir.path().join("old.json"), old.to_string()).unwrap();
+    run(&["--resume", "old.json", "--history", "after.csv"]);
+    let after = read("after.csv");
+    let rows: Vec<_> = after.lines().skip(1).map(|l| l.split(',').next()).collect();
+    assert_eq!(rows, [Some("3"), Some("4")]);
+    // One whose history misses a generation is refused, naming the field.
+    let mut gap = old;
+    let mut rows = saved.as_array().unwrap().clone();
+    rows.remove(1);
+    gap["history"] = serde_json::Value::Array(rows);
+    fs::write(dir.path().join("gap.json"), gap.to_string()).unwrap();
+    let gap = dir.path().join("gap.json");
+    refuses(
+        &[
+            "problem",
+            "bnh",
+            "--pop",
+            "8",
+            "--generations",
+            "4",
+            "--resume",
+            gap.to_str().unwrap(),
+        ],
+        &["corrupt checkpoint", "`history`", "generations 0 to 2"],
+    );
+}
+
 #[test]
 fn a_corrupt_checkpoint_names_its_field() {
     let dir = tempfile::tempdir().unwrap();

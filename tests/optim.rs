@@ -4,7 +4,9 @@
 
 use ridepop::error::Result;
 use ridepop::optim::pareto::igd;
-use ridepop::optim::{mopso, nsga2, nsga3, Algorithm, Control, Evaluation, Front, Plan, Problem};
+use ridepop::optim::{
+    mopso, nsga2, nsga3, Algorithm, Control, Evaluation, Front, GenerationStats, Plan, Problem,
+};
 use ridepop::problems::TestProblem;
 
 fn nsga(p: &mut dyn Problem, pop: usize, generations: usize, seed: u64) -> Front {
@@ -254,6 +256,17 @@ fn run_counted(
     control: &Control,
     fail_at: Option<usize>,
 ) -> (Front, usize) {
+    let (front, calls, _) = run_recorded(algorithm, p, control, fail_at);
+    (front, calls)
+}
+
+/// [`run_counted`] with the statistics it reported, generation by generation.
+fn run_recorded(
+    algorithm: &str,
+    p: TestProblem,
+    control: &Control,
+    fail_at: Option<usize>,
+) -> (Front, usize, Vec<GenerationStats>) {
     let mut prob = Counting(p, 0, fail_at);
     let plan = Plan {
         algorithm: *Algorithm::ALL
@@ -268,8 +281,31 @@ fn run_counted(
         constraints: Default::default(),
         partitions: None,
     };
-    let front = plan.run(&mut prob, control, |_| {}).unwrap();
-    (front, prob.1)
+    let mut stats = Vec::new();
+    let front = plan
+        .run(&mut prob, control, |s| stats.push(s.clone()))
+        .unwrap();
+    (front, prob.1, stats)
+}
+
+/// A history's rows by bit pattern, and which were replayed from a checkpoint.
+fn history_bits(stats: &[GenerationStats]) -> Vec<(Vec<u64>, bool)> {
+    stats
+        .iter()
+        .map(|s| {
+            let mut row = vec![
+                s.generation as u64,
+                s.evaluations as u64,
+                s.feasible as u64,
+                s.non_dominated as u64,
+                s.min_violation.to_bits(),
+                s.mean_violation.to_bits(),
+                s.hypervolume.map_or(u64::MAX, f64::to_bits),
+            ];
+            row.extend(s.best.iter().map(|v| v.to_bits()));
+            (row, s.replayed)
+        })
+        .collect()
 }
 
 fn bits(f: &Front) -> Vec<Vec<u64>> {
@@ -348,26 +384,44 @@ fn resume_matches(algorithm: &str, p: TestProblem) {
     let ck = dir.path().join("run.json");
     let (pop, generations, seed) = (20, 20, 5);
     let run = |control: &Control| run_counted(algorithm, p, control, None);
-    let (whole, _) = run(&Control::default());
-    let (first, _) = run(&Control {
+    let tracked = |control: Control| Control {
+        track_hypervolume: true,
+        ..control
+    };
+    let (whole, _, whole_history) = run_recorded(algorithm, p, &tracked(Control::default()), None);
+    let (first, _) = run(&tracked(Control {
         max_evaluations: Some(pop * 11),
         checkpoint: Some(ck.clone()),
         checkpoint_every: 3,
         ..Default::default()
-    });
+    }));
     assert_eq!(
         first.evaluations_used,
         pop * 11,
         "stopped after generation 10"
     );
-    let (resumed, calls) = run(&Control {
-        resume: Some(ck.clone()),
-        ..Default::default()
-    });
+    let (resumed, calls, history) = run_recorded(
+        algorithm,
+        p,
+        &tracked(Control {
+            resume: Some(ck.clone()),
+            ..Default::default()
+        }),
+        None,
+    );
     assert_eq!(
         calls, 10,
         "the resumed run evaluates only generations 11-20"
     );
+    // Its history is the whole run's: generations 0-10 replayed from the checkpoint.
+    let expected: Vec<_> = history_bits(&whole_history)
+        .into_iter()
+        .map(|(row, _)| {
+            let replayed = row[0] <= 10;
+            (row, replayed)
+        })
+        .collect();
+    assert_eq!(history_bits(&history), expected, "{algorithm} on {p:?}");
     assert_eq!(resumed.evaluations_used, whole.evaluations_used);
     assert_eq!(bits(&resumed), bits(&whole), "{algorithm} on {p:?}");
     // A checkpoint of another run is refused with a reason.

@@ -32,6 +32,9 @@ struct Monitor {
     /// The first failed history write, reported when the run ends.
     history_error: Option<anyhow::Error>,
     start: Instant,
+    /// Evaluations of the generations replayed from a checkpoint, which this process did
+    /// not run (left out of its rate).
+    evaluations_before: usize,
     /// Which objective the bar reports as "best" (a_wh for the suspension).
     best_index: Option<(usize, &'static str)>,
 }
@@ -65,12 +68,17 @@ impl Monitor {
             history_path: opt.history.clone(),
             history_error: None,
             start: Instant::now(),
+            evaluations_before: 0,
             best_index,
         })
     }
 
     fn update(&mut self, s: &GenerationStats) {
-        let rate = s.evaluations as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+        if s.replayed {
+            self.evaluations_before = s.evaluations;
+        }
+        let rate = (s.evaluations - self.evaluations_before) as f64
+            / self.start.elapsed().as_secs_f64().max(1e-9);
         let best = match (self.best_index, s.best.is_empty()) {
             (Some((k, name)), false) => format!("best {name} {:.4}, ", s.best[k]),
             _ => String::new(),

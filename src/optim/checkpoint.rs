@@ -2,7 +2,7 @@
 //! bests, velocities, RNG position, counters) as JSON, with every float stored by its bit
 //! pattern so that a resumed run continues bit-identically to an uninterrupted one.
 
-use super::Evaluation;
+use super::{Evaluation, GenerationStats};
 use crate::error::{Error, Result};
 use rand_chacha::ChaCha8Rng;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -48,6 +48,78 @@ pub fn evals_from_bits(e: &[EvaluationBits]) -> Vec<Evaluation> {
             violation: f64::from_bits(e.violation),
         })
         .collect()
+}
+
+/// A generation's [`GenerationStats`] by bit pattern.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct StatsBits {
+    generation: usize,
+    evaluations: usize,
+    feasible: usize,
+    non_dominated: usize,
+    min_violation: u64,
+    mean_violation: u64,
+    best: Vec<u64>,
+    hypervolume: Option<u64>,
+}
+
+/// The statistics of every generation so far. A checkpoint keeps them, so that a resumed
+/// run reports the generations before the resume too: its `--history` is the uninterrupted
+/// run's, not the generations after the resume alone. Checkpoints from before they were
+/// kept hold none.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct History(Vec<StatsBits>);
+
+impl History {
+    /// Reports `stats` and keeps it.
+    pub fn record(
+        &mut self,
+        stats: GenerationStats,
+        on_generation: &mut impl FnMut(&GenerationStats),
+    ) {
+        on_generation(&stats);
+        self.0.push(StatsBits {
+            generation: stats.generation,
+            evaluations: stats.evaluations,
+            feasible: stats.feasible,
+            non_dominated: stats.non_dominated,
+            min_violation: stats.min_violation.to_bits(),
+            mean_violation: stats.mean_violation.to_bits(),
+            best: bits(&stats.best),
+            hypervolume: stats.hypervolume.map(f64::to_bits),
+        });
+    }
+
+    /// Reports the kept generations again, marked [`GenerationStats::replayed`].
+    pub fn replay(&self, on_generation: &mut impl FnMut(&GenerationStats)) {
+        for s in &self.0 {
+            on_generation(&GenerationStats {
+                generation: s.generation,
+                evaluations: s.evaluations,
+                feasible: s.feasible,
+                non_dominated: s.non_dominated,
+                min_violation: f64::from_bits(s.min_violation),
+                mean_violation: f64::from_bits(s.mean_violation),
+                best: from_bits(&s.best),
+                hypervolume: s.hypervolume.map(f64::from_bits),
+                replayed: true,
+            });
+        }
+    }
+
+    /// Refuses a history that is not generations 0 to `generation` in order (a hand-edited
+    /// file); an empty one is a checkpoint from before histories were kept.
+    pub fn check(&self, path: &Path, generation: usize) -> Result<()> {
+        let whole = self.0.len() == generation + 1
+            && self.0.iter().enumerate().all(|(g, s)| s.generation == g);
+        expect(
+            path,
+            "history",
+            self.0.is_empty() || whole,
+            format!("the statistics of generations 0 to {generation}"),
+        )
+    }
 }
 
 /// The exact position of a ChaCha stream.

@@ -212,6 +212,9 @@ pub struct GenerationStats {
     /// Hypervolume of the current feasible front, where the problem has a reference point
     /// and at most 3 objectives.
     pub hypervolume: Option<f64>,
+    /// A generation from before a resume, reported again from its checkpoint (so that the
+    /// history is whole) rather than run now.
+    pub replayed: bool,
 }
 
 impl GenerationStats {
@@ -255,6 +258,7 @@ impl GenerationStats {
             },
             best: best.clone(),
             hypervolume,
+            replayed: false,
         }
     }
 }

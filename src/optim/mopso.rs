@@ -198,6 +198,8 @@ struct Snapshot {
     archive_raw: Vec<EvaluationBits>,
     best: Vec<u64>,
     rng: RngState,
+    #[serde(default)]
+    history: checkpoint::History,
 }
 
 /// Runs MOPSO-CD for `s.generations` iterations (or until a limit of `control`);
@@ -215,6 +217,7 @@ pub fn run(
     let n = lo.len();
     let reference = control.hypervolume_reference(problem);
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
+    let mut history = checkpoint::History::default();
     let archive_stats = |archive: &Archive, t: usize, used: usize, best: &mut Vec<f64>| {
         let all: Vec<usize> = (0..archive.raw.len())
             .filter(|&i| archive.raw[i].is_feasible())
@@ -247,6 +250,9 @@ pub fn run(
                     (snap.used, s.pop),
                 )?;
                 let best = checkpoint::from_bits(&snap.best);
+                snap.history.check(path, snap.generation)?;
+                history = snap.history;
+                history.replay(&mut on_generation);
                 let archive = Archive {
                     x: checkpoint::matrix_from_bits(&snap.archive_x),
                     cmp: checkpoint::evals_from_bits(&snap.archive_cmp),
@@ -279,7 +285,7 @@ pub fn run(
                 let mut best = Vec::new();
                 let mut stats = archive_stats(&archive, 0, s.pop, &mut best);
                 stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
-                on_generation(&stats);
+                history.record(stats, &mut on_generation);
                 (rng, 0, s.pop, x.clone(), v, x, cur, archive, best)
             }
         };
@@ -289,7 +295,8 @@ pub fn run(
                 swarm: Swarm<'_>,
                 archive: &Archive,
                 best: &[f64],
-                rng: &ChaCha8Rng|
+                rng: &ChaCha8Rng,
+                history: &checkpoint::History|
      -> Result<()> {
         let Some(path) = &control.checkpoint else {
             return Ok(());
@@ -307,6 +314,7 @@ pub fn run(
             archive_raw: checkpoint::evals_bits(&archive.raw),
             best: checkpoint::bits(best),
             rng: RngState::save(rng),
+            history: history.clone(),
         };
         checkpoint::save(path, &snap)
     };
@@ -318,7 +326,7 @@ pub fn run(
             pbest_x: &pbest_x,
             pbest: &pbest,
         };
-        save(t, used, swarm, &archive, &best, &rng)?;
+        save(t, used, swarm, &archive, &best, &rng, &history)?;
     }
     while t < s.generations && !stop {
         t += 1;
@@ -370,7 +378,7 @@ pub fn run(
                         pbest_x: &pbest_x,
                         pbest: &pbest,
                     };
-                    save(t - 1, used, swarm, &archive, &best, rng)?;
+                    save(t - 1, used, swarm, &archive, &best, rng, &history)?;
                 }
                 return Ok(archive_front(&archive, used).failed_in(t, error));
             }
@@ -393,7 +401,7 @@ pub fn run(
         }
         let mut stats = archive_stats(&archive, t, used, &mut best);
         stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
-        on_generation(&stats);
+        history.record(stats, &mut on_generation);
         stop = control.should_stop(used, started);
         let last = t == s.generations || stop;
         if control.checkpoint_due(t, last) {
@@ -403,7 +411,7 @@ pub fn run(
                 pbest_x: &pbest_x,
                 pbest: &pbest,
             };
-            save(t, used, swarm, &archive, &best, &rng)?;
+            save(t, used, swarm, &archive, &best, &rng, &history)?;
         }
     }
     Ok(archive_front(&archive, used))

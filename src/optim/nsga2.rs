@@ -73,6 +73,8 @@ struct Snapshot {
     rank: Vec<usize>,
     crowd: Vec<u64>,
     rng: RngState,
+    #[serde(default)]
+    history: checkpoint::History,
 }
 
 /// Runs NSGA-II for `s.generations` generations (or until a limit of `control`);
@@ -105,6 +107,7 @@ pub fn run(
     };
     let total_bits: usize = bits.iter().sum();
     let mut best = Vec::new();
+    let mut history = checkpoint::History::default();
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
     // Genotypes: real vectors, or bit strings decoded to real vectors.
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
@@ -139,6 +142,9 @@ pub fn run(
                     )));
                 }
                 best = checkpoint::from_bits(&snap.best);
+                snap.history.check(path, snap.generation)?;
+                history = snap.history;
+                history.replay(&mut on_generation);
                 (
                     snap.rng.restore()?,
                     snap.generation,
@@ -165,14 +171,17 @@ pub fn run(
                 let evals = problem.evaluate(&xs)?;
                 let used = xs.len();
                 let (rank, crowd) = rank_and_crowding(&evals);
-                on_generation(&GenerationStats::of(
-                    0,
-                    used,
-                    &evals,
-                    &first_feasible(&rank, &evals),
-                    reference.as_deref(),
-                    &mut best,
-                ));
+                history.record(
+                    GenerationStats::of(
+                        0,
+                        used,
+                        &evals,
+                        &first_feasible(&rank, &evals),
+                        reference.as_deref(),
+                        &mut best,
+                    ),
+                    &mut on_generation,
+                );
                 (rng, 0, used, xs, chroms, evals, rank, crowd)
             }
         };
@@ -183,7 +192,8 @@ pub fn run(
                 evals: &[Evaluation],
                 best: &[f64],
                 (rank, crowd): (&[usize], &[f64]),
-                rng: &ChaCha8Rng|
+                rng: &ChaCha8Rng,
+                history: &checkpoint::History|
      -> Result<()> {
         let Some(path) = &control.checkpoint else {
             return Ok(());
@@ -200,6 +210,7 @@ pub fn run(
             rank: rank.to_vec(),
             crowd: checkpoint::bits(crowd),
             rng: RngState::save(rng),
+            history: history.clone(),
         };
         checkpoint::save(path, &snap)
     };
@@ -215,6 +226,7 @@ pub fn run(
             &best,
             (&rank, &crowd),
             &rng,
+            &history,
         )?;
     }
     while generation < s.generations && !stop {
@@ -297,6 +309,7 @@ pub fn run(
                     &best,
                     (&rank, &crowd),
                     &rng_before,
+                    &history,
                 )?;
                 let front = first_feasible(&rank, &evals);
                 return Ok(Front::of(&xs, &evals, &front, used).failed_in(generation, error));
@@ -330,14 +343,17 @@ pub fn run(
         }
         (rank, crowd) = (next_rank, next_crowd);
         let front = first_feasible(&rank, &evals);
-        on_generation(&GenerationStats::of(
-            generation,
-            used,
-            &evals,
-            &front,
-            reference.as_deref(),
-            &mut best,
-        ));
+        history.record(
+            GenerationStats::of(
+                generation,
+                used,
+                &evals,
+                &front,
+                reference.as_deref(),
+                &mut best,
+            ),
+            &mut on_generation,
+        );
         stop = control.should_stop(used, started);
         let last = generation == s.generations || stop;
         if control.checkpoint_due(generation, last) {
@@ -350,6 +366,7 @@ pub fn run(
                 &best,
                 (&rank, &crowd),
                 &rng,
+                &history,
             )?;
         }
     }

@@ -301,6 +301,8 @@ struct Snapshot {
     worst: Vec<u64>,
     extremes: Option<Vec<Vec<u64>>>,
     rng: RngState,
+    #[serde(default)]
+    history: checkpoint::History,
 }
 
 /// The partitions a run uses in `objectives` objectives with population `pop`: the ones
@@ -327,6 +329,7 @@ pub fn run(
     let reference = control.hypervolume_reference(problem);
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
     let mut best = Vec::new();
+    let mut history = checkpoint::History::default();
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
             let snap: Snapshot = checkpoint::load(path, "nsga3", &run)?;
@@ -356,6 +359,9 @@ pub fn run(
                 )));
             }
             best = checkpoint::from_bits(&snap.best);
+            snap.history.check(path, snap.generation)?;
+            history = snap.history;
+            history.replay(&mut on_generation);
             let norm = Normalisation {
                 ideal: checkpoint::from_bits(&snap.ideal),
                 worst: checkpoint::from_bits(&snap.worst),
@@ -387,14 +393,10 @@ pub fn run(
             // Its first `non_dominated` are the feasible front (no second sort for it).
             let mut first = keep[..non_dominated].to_vec();
             first.sort_unstable();
-            on_generation(&GenerationStats::of(
-                0,
-                xs.len(),
-                &evals,
-                &first,
-                reference.as_deref(),
-                &mut best,
-            ));
+            history.record(
+                GenerationStats::of(0, xs.len(), &evals, &first, reference.as_deref(), &mut best),
+                &mut on_generation,
+            );
             let xs = keep.iter().map(|&i| xs[i].clone()).collect();
             let evals = keep.iter().map(|&i| evals[i].clone()).collect();
             (rng, 0, s.pop, xs, evals, norm)
@@ -409,7 +411,8 @@ pub fn run(
                 evals: &[Evaluation],
                 best: &[f64],
                 norm: &Normalisation,
-                rng: &ChaCha8Rng|
+                rng: &ChaCha8Rng,
+                history: &checkpoint::History|
      -> Result<()> {
         let Some(path) = &control.checkpoint else {
             return Ok(());
@@ -426,12 +429,13 @@ pub fn run(
             worst: checkpoint::bits(&norm.worst),
             extremes: norm.extremes.as_deref().map(checkpoint::matrix_bits),
             rng: RngState::save(rng),
+            history: history.clone(),
         };
         checkpoint::save(path, &snap)
     };
     let mut stop = control.should_stop(used, started);
     if control.checkpoint_initial(stop, s.generations) {
-        save(generation, used, &xs, &evals, &best, &norm, &rng)?;
+        save(generation, used, &xs, &evals, &best, &norm, &rng, &history)?;
     }
     while generation < s.generations && !stop {
         generation += 1;
@@ -494,7 +498,16 @@ pub fn run(
             Ok(e) => e,
             Err(error) => {
                 // Keep the last finished generation: its checkpoint and front.
-                save(generation - 1, used, &xs, &evals, &best, &norm, &rng_before)?;
+                save(
+                    generation - 1,
+                    used,
+                    &xs,
+                    &evals,
+                    &best,
+                    &norm,
+                    &rng_before,
+                    &history,
+                )?;
                 let front = front.unwrap_or_else(|| feasible_front(&evals));
                 return Ok(Front::of(&xs, &evals, &front, used).failed_in(generation, error));
             }
@@ -511,19 +524,22 @@ pub fn run(
             .collect();
         evals = keep.iter().map(|&i| all_e[i].take()).collect();
         let first: Vec<usize> = (0..non_dominated).collect();
-        on_generation(&GenerationStats::of(
-            generation,
-            used,
-            &evals,
-            &first,
-            reference.as_deref(),
-            &mut best,
-        ));
+        history.record(
+            GenerationStats::of(
+                generation,
+                used,
+                &evals,
+                &first,
+                reference.as_deref(),
+                &mut best,
+            ),
+            &mut on_generation,
+        );
         front = Some(first);
         stop = control.should_stop(used, started);
         let last = generation == s.generations || stop;
         if control.checkpoint_due(generation, last) {
-            save(generation, used, &xs, &evals, &best, &norm, &rng)?;
+            save(generation, used, &xs, &evals, &best, &norm, &rng, &history)?;
         }
     }
     let front = front.unwrap_or_else(|| feasible_front(&evals));
