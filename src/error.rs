@@ -70,6 +70,10 @@ pub enum Error {
 
     #[error("no usable GPU adapter: {0}")]
     NoGpu(String),
+
+    /// A stop was asked for (a signal) before the batch's remaining runs started.
+    #[error("stopped before the batch's remaining runs")]
+    Stopped,
 }
 
 impl Error {

@@ -4,6 +4,7 @@ use super::args::{partial_path, resolve_config, write_part_manifest, BackendArg,
 use super::progress::spinner;
 use crate::atomic::AtomicFile;
 use crate::error::Error;
+use crate::eval::{Evaluator, Stoppable};
 use crate::output::shard::{items_for, Shard};
 use crate::output::table::{self, DesignTable};
 use anyhow::{Context, Result};
@@ -85,8 +86,10 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
             evaluator.describe()
         ),
     );
+    // A signal stops the batch between parts, and the finished rows are kept as below.
+    let stop = super::interrupt::install_for_batches();
     let mut rows = Vec::new();
-    let evaluated = evaluator.evaluate_into(&batch, &mut rows);
+    let evaluated = Stoppable::new(&*evaluator, stop).evaluate_into(&batch, &mut rows);
     bar.finish_and_clear();
     let output = Output {
         table: &table,
@@ -95,7 +98,16 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         first_design: designs.start,
     };
     if let Err(e) = evaluated {
-        let Some(kept) = output.keep_finished(args.out.as_deref(), rows_wanted.clone())? else {
+        let kept = output.keep_finished(args.out.as_deref(), rows_wanted.clone())?;
+        if matches!(e, Error::Stopped) {
+            let kept = kept.unwrap_or_else(|| "none of this part's rows had finished".into());
+            return Err(super::interrupt::batch_stopped(&format!(
+                "after {} of {} runs; {kept}",
+                rows.len(),
+                batch.len()
+            )));
+        }
+        let Some(kept) = kept else {
             return Err(e.into());
         };
         return Err(anyhow::anyhow!(e).context(format!(

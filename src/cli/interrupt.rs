@@ -1,7 +1,9 @@
-//! Ctrl-C (SIGINT) or SIGTERM (Slurm at a job's time limit, `kill`) during `optimize` and
-//! `problem`: the first asks the run to stop after the generation in progress, so that its
-//! front, history, figure and checkpoint are written as at any other end and nothing
-//! evaluated so far is lost; a second ends the process at once. A signal the process was
+//! Ctrl-C (SIGINT) or SIGTERM (Slurm at a job's time limit, `kill`): the first asks the
+//! command to stop after the work in progress, so that nothing evaluated so far is lost.
+//! `optimize` and `problem` stop after the generation in progress and write its front,
+//! history, figure and checkpoint as at any other end; `evaluate` and `sweep` stop after the
+//! part of the batch in progress ([`crate::eval::Stoppable`]) and write the finished rows
+//! beside `--out`. A second signal ends the process at once. A signal the process was
 //! started with ignored (SIGINT in a background job, `nohup`) stays ignored.
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
@@ -10,6 +12,9 @@ use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 static REQUESTED: AtomicBool = AtomicBool::new(false);
 /// That signal's number.
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// Whether the work stops between parts of a batch ([`install_for_batches`]) rather than
+/// between generations: which note the first signal prints.
+static BATCHES: AtomicBool = AtomicBool::new(false);
 
 /// The error a run that a signal stopped ends with, after its outputs are written: `main`
 /// prints it as a note and exits with [`Interrupted::status`].
@@ -43,7 +48,11 @@ extern "C" fn on_signal(signal: libc::c_int) {
         // The number first, so that whoever sees the flag sees which signal set it.
         SIGNAL.store(signal, Ordering::SeqCst);
         REQUESTED.store(true, Ordering::SeqCst);
-        let note = b"\nstopping after this generation and writing what it has (the same signal again quits at once)\n";
+        let note: &[u8] = if BATCHES.load(Ordering::SeqCst) {
+            b"\nstopping after the part of the batch in progress and writing the rows that finished (the same signal again quits at once)\n"
+        } else {
+            b"\nstopping after this generation and writing what it has (the same signal again quits at once)\n"
+        };
         // SAFETY: write(2) is async-signal-safe; a failed write only loses the note.
         unsafe {
             libc::write(2, note.as_ptr().cast(), note.len());
@@ -73,6 +82,33 @@ pub fn install() -> &'static AtomicBool {
     &REQUESTED
 }
 
+/// [`install`] for `evaluate` and `sweep`, whose work stops between parts of a batch.
+pub fn install_for_batches() -> &'static AtomicBool {
+    BATCHES.store(true, Ordering::SeqCst);
+    install()
+}
+
+/// The [`Interrupted`] error of a batch that a signal stopped, after its finished rows were
+/// kept: "interrupted (SIGTERM) " and `what` (how far it got, where the rows are).
+pub fn batch_stopped(what: &str) -> anyhow::Error {
+    Interrupted(format!("interrupted ({}) {what}", signal_name())).into()
+}
+
+fn signal_name() -> &'static str {
+    match SIGNAL.load(Ordering::SeqCst) {
+        #[cfg(unix)]
+        libc::SIGTERM => "SIGTERM",
+        _ => "Ctrl-C",
+    }
+}
+
+/// Forgets a signal that was handled, so that the next command of a process that runs
+/// several in turn (the tests do) starts unstopped, and its first signal stops it again
+/// instead of ending the process.
+pub fn forget_request() {
+    REQUESTED.store(false, Ordering::SeqCst);
+}
+
 /// Whether a signal asked the run to stop.
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::SeqCst)
@@ -88,11 +124,7 @@ pub fn check(evaluations: usize, checkpoint: Option<&std::path::Path>) -> anyhow
         Some(p) => format!("; continue it with --resume {}", p.display()),
         None => String::new(),
     };
-    let by = match SIGNAL.load(Ordering::SeqCst) {
-        #[cfg(unix)]
-        libc::SIGTERM => "SIGTERM",
-        _ => "Ctrl-C",
-    };
+    let by = signal_name();
     Err(Interrupted(format!(
         "interrupted ({by}) after {evaluations} evaluations: the outputs above hold the run so far{resume}"
     ))

@@ -7,6 +7,7 @@ use super::args::{
 use super::emit;
 use super::progress::spinner;
 use crate::atomic::{AtomicFile, CsvOut};
+use crate::eval::Stoppable;
 use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
 use crate::output::plot::{self, SweepFigure, SweepSeries};
 use crate::output::report::{Format, Table};
@@ -142,9 +143,11 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     );
     let start = Instant::now();
     let mut rows = Vec::new();
-    let swept = prepared
-        .run_into(evaluator.as_ref(), &mut rows)
-        .map_err(refusal);
+    // A signal stops the batch between parts; the whole rows are kept as after a failure.
+    let stop = super::interrupt::install_for_batches();
+    let swept = prepared.run_into(&Stoppable::new(evaluator.as_ref(), stop), &mut rows);
+    let stopped = matches!(swept, Err(crate::error::Error::Stopped));
+    let swept = swept.map_err(refusal);
     // Rows of the designs swept, in design × speed order: keep this shard's, with design
     // indices into the whole table.
     let first = designs.start * speeds.len();
@@ -162,12 +165,21 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     // every seed finished: they go beside --out, and the figure is not drawn.
     let failure = match swept {
         Ok(()) => None,
+        Err(_) if rows.is_empty() && stopped => {
+            return Err(super::interrupt::batch_stopped(
+                "before any design × speed row had every seed finished; nothing was written",
+            ))
+        }
         Err(e) if rows.is_empty() => return Err(e),
         Err(e) => Some(e),
     };
+    // A sweep cut short did not run all its runs.
+    let ran = match failure {
+        None => crate::error::count(runs, "run"),
+        Some(_) => format!("part of the {runs} runs"),
+    };
     eprintln!(
-        "{} in {:.2} s on {}",
-        crate::error::count(runs, "run"),
+        "{ran} in {:.2} s on {}",
         start.elapsed().as_secs_f64(),
         evaluator.describe()
     );
@@ -285,6 +297,13 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     emit(&text)?;
     if let Some(e) = failure {
         let kept = out.map_or("the table above".to_string(), |p| p.display().to_string());
+        if stopped {
+            return Err(super::interrupt::batch_stopped(&format!(
+                "partway; the {} design × speed rows whose every seed finished are in {kept} \
+                 (no figure was drawn)",
+                rows.len()
+            )));
+        }
         return Err(e.context(format!(
             "the sweep failed partway; the {} design × speed rows whose every seed finished are in {kept} (no figure was drawn), and `--shard` or `--backend cpu` can run the rest",
             rows.len()

@@ -6,11 +6,13 @@ mod batch;
 pub mod cpu;
 pub mod gpu;
 mod reference;
+mod stoppable;
 
 pub use batch::{
     validate_design, Batch, MAX_BATCH_ROAD_SAMPLES, MAX_BATCH_RUNS, MAX_STEPS_PER_RUN,
 };
 pub use reference::{divergence, simulate_reference, Divergence, SeriesRow};
+pub use stoppable::Stoppable;
 
 use crate::error::Result;
 use crate::metrics::{Limits, Metrics};

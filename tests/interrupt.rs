@@ -1,0 +1,137 @@
+//! Ctrl-C or SIGTERM (Slurm at a job's time limit) during `evaluate` and `sweep`, run
+//! in-process: the signal is raised by the backend during its first part of the batch. It
+//! ended the process and lost every finished run; the command now stops before the next
+//! part, keeps the finished rows beside `--out` as a whole run writes them, and ends with the
+//! signal's status. The oracle is the same command run to its end. (A file of its own: the
+//! handled signal is process-wide.)
+#![cfg(unix)]
+
+use clap::Parser;
+use ridepop::cli::{interrupt, run_with, Cli};
+use ridepop::eval::cpu::CpuEvaluator;
+use ridepop::eval::{Backend, Batch, Evaluator};
+use ridepop::metrics::Metrics;
+use std::fs;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The CPU backend, raising SIGTERM at this process during its first call.
+struct SignalledDuringFirstCall(AtomicBool);
+
+impl Evaluator for SignalledDuringFirstCall {
+    fn describe(&self) -> String {
+        "cpu, signalled".into()
+    }
+    fn evaluate(&self, batch: &Batch) -> ridepop::error::Result<Vec<Metrics>> {
+        if !self.0.swap(true, Ordering::SeqCst) {
+            // SAFETY: raising a signal whose handler the command installed before evaluating.
+            unsafe {
+                libc::raise(libc::SIGTERM);
+            }
+        }
+        CpuEvaluator::new().evaluate(batch)
+    }
+}
+
+fn run(
+    args: &[&str],
+    out: &Path,
+    evaluator: impl Fn() -> Box<dyn Evaluator>,
+) -> anyhow::Result<()> {
+    let out = out.display().to_string();
+    let words = std::iter::once("ridepop")
+        .chain(args.iter().copied())
+        .chain(["--quiet", "--out", &out]);
+    run_with(Cli::try_parse_from(words).unwrap(), &|_: Backend| {
+        Ok(evaluator())
+    })
+}
+
+fn lines(path: &Path) -> Vec<String> {
+    fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+fn signalled() -> Box<dyn Evaluator> {
+    Box::new(SignalledDuringFirstCall(AtomicBool::new(false)))
+}
+
+/// The status and note the interrupted command ended with.
+fn interruption(result: anyhow::Result<()>) -> (i32, String) {
+    let err = result.unwrap_err();
+    let note = err
+        .downcast_ref::<interrupt::Interrupted>()
+        .unwrap_or_else(|| panic!("not an interruption: {err:#}"));
+    (note.status(), note.to_string())
+}
+
+#[test]
+fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    // 2 000 designs × 2 speeds × 10 s (20 000 steps): more than the first part's 2^26 steps
+    // (1 677 designs), so the batch has a second part, which the signal keeps from starting.
+    let mut text = String::from("k_s\n");
+    for i in 0..2000 {
+        text.push_str(&format!("{}\n", 15_000 + 7 * i));
+    }
+    let designs = dir.path().join("d.csv");
+    fs::write(&designs, text).unwrap();
+    let designs = designs.to_str().unwrap();
+    let args = [
+        "evaluate",
+        "--designs",
+        designs,
+        "--speed",
+        "60,90",
+        "--backend",
+        "cpu",
+    ];
+    let (whole, out) = (dir.path().join("whole.csv"), dir.path().join("res.csv"));
+    run(&args, &whole, || Box::new(CpuEvaluator::new())).unwrap();
+    let (status, note) = interruption(run(&args, &out, signalled));
+    assert_eq!(status, 143, "SIGTERM's status");
+    assert!(
+        note.starts_with("interrupted (SIGTERM) after 3354 of 4000 runs")
+            && note.contains("rows 1–3354 of the output")
+            && note.contains("res.partial.csv"),
+        "{note}"
+    );
+    assert!(!out.exists(), "nothing at --out looks complete");
+    assert_eq!(
+        lines(&dir.path().join("res.partial.csv")),
+        lines(&whole)[..3355]
+    );
+
+    interrupt::forget_request();
+    let args = [
+        "sweep",
+        "--designs",
+        designs,
+        "--speed",
+        "60,90",
+        "--road-seed",
+        "0",
+        "--backend",
+        "cpu",
+    ];
+    let (whole, out) = (
+        dir.path().join("whole-sweep.csv"),
+        dir.path().join("sweep.csv"),
+    );
+    run(&args, &whole, || Box::new(CpuEvaluator::new())).unwrap();
+    let (status, note) = interruption(run(&args, &out, signalled));
+    assert_eq!(status, 143);
+    assert!(
+        note.contains("the 3354 design × speed rows whose every seed finished are in")
+            && note.contains("sweep.partial.csv"),
+        "{note}"
+    );
+    assert!(!out.exists());
+    assert_eq!(
+        lines(&dir.path().join("sweep.partial.csv")),
+        lines(&whole)[..3355]
+    );
+}
