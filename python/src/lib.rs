@@ -12,7 +12,9 @@ use pyo3::types::PyDict;
 use ridepop::config::Config;
 use ridepop::error::Error;
 use ridepop::eval::cpu::Precision;
-use ridepop::eval::{make_evaluator_on, simulate_reference, Backend, Batch, Evaluator, Scenario};
+use ridepop::eval::{
+    make_evaluator_on, simulate_reference, Backend, Batch, Evaluator, Scenario, Stoppable,
+};
 use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::model::{lost_on_the_linear_model, Params, NONLINEAR_PARAMS, PARAM_NAMES};
 use ridepop::optim::directions::Partitions;
@@ -309,31 +311,30 @@ fn evaluate_columns<'py>(
     let kind = backend(backend_name)?;
     let evaluator = py.detach(|| evaluator_for(kind, precision))?;
     // The simulation runs without the GIL, so other Python threads go on meanwhile, in
-    // chunks of designs with a check for Ctrl-C between them. A failure or Ctrl-C keeps the
-    // rows that finished: the exception carries them as `partial`.
-    const CHUNK: usize = 4096;
+    // parts of about a second (`Stoppable`) with a check for Ctrl-C between them. A failure
+    // or Ctrl-C keeps the rows that finished: the exception carries them as `partial`.
     let (metrics, failure) = py.detach(|| -> (Vec<Metrics>, Option<PyErr>) {
-        let n = batch.designs().len();
+        let interrupt = std::sync::Mutex::new(None);
+        let stop = || match Python::attach(|py| py.check_signals()) {
+            Ok(()) => false,
+            Err(e) => {
+                *interrupt.lock().expect("not poisoned") = Some(e);
+                true
+            }
+        };
         let mut rows = Vec::with_capacity(batch.len());
-        for start in (0..n).step_by(CHUNK) {
-            let part = batch.design_range(start..(start + CHUNK).min(n));
-            let mut done = Vec::new();
-            let evaluated = evaluator.evaluate_into(&part, &mut done);
-            rows.extend(done);
-            if let Err(e) = evaluated {
-                let why = format!(
-                    "the evaluation failed after {} of its {} runs: {e}; the finished rows are in \
-                     this exception's `partial`",
-                    rows.len(),
-                    batch.len()
-                );
-                return (rows, Some(EvaluationError::new_err(why)));
-            }
-            if let Err(interrupt) = Python::attach(|py| py.check_signals()) {
-                return (rows, Some(interrupt));
-            }
-        }
-        (rows, None)
+        let evaluated = Stoppable::new(&*evaluator, &stop).evaluate_into(&batch, &mut rows);
+        let failure = match evaluated {
+            Ok(()) => None,
+            Err(Error::Stopped) => interrupt.lock().expect("not poisoned").take(),
+            Err(e) => Some(EvaluationError::new_err(format!(
+                "the evaluation failed after {} of its {} runs: {e}; the finished rows are in \
+                 this exception's `partial`",
+                rows.len(),
+                batch.len()
+            ))),
+        };
+        (rows, failure)
     });
     let out = rows_dict(py, &metrics, &scenarios)?;
     match failure {

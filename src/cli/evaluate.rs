@@ -10,6 +10,7 @@ use crate::output::table::{self, DesignTable};
 use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
+use std::sync::atomic::Ordering::SeqCst;
 
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
@@ -89,7 +90,8 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     // A signal stops the batch between parts, and the finished rows are kept as below.
     let stop = super::interrupt::install_for_batches();
     let mut rows = Vec::new();
-    let evaluated = Stoppable::new(&*evaluator, stop).evaluate_into(&batch, &mut rows);
+    let evaluated =
+        Stoppable::new(&*evaluator, &|| stop.load(SeqCst)).evaluate_into(&batch, &mut rows);
     bar.finish_and_clear();
     let output = Output {
         table: &table,

@@ -17,6 +17,7 @@ use crate::studies::sweep::{sweep_cells, sweep_header, SweepSpec};
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
+use std::sync::atomic::Ordering::SeqCst;
 use std::time::Instant;
 
 #[derive(Args, Debug)]
@@ -145,7 +146,10 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let mut rows = Vec::new();
     // A signal stops the batch between parts; the whole rows are kept as after a failure.
     let stop = super::interrupt::install_for_batches();
-    let swept = prepared.run_into(&Stoppable::new(evaluator.as_ref(), stop), &mut rows);
+    let swept = prepared.run_into(
+        &Stoppable::new(evaluator.as_ref(), &|| stop.load(SeqCst)),
+        &mut rows,
+    );
     let stopped = matches!(swept, Err(crate::error::Error::Stopped));
     let swept = swept.map_err(refusal);
     // Rows of the designs swept, in design × speed order: keep this shard's, with design

@@ -1,13 +1,14 @@
 //! A backend that a stop request ends between parts of a batch: the batch runs as
-//! consecutive ranges of designs, and once the stop flag is set no further range starts. The
+//! consecutive ranges of designs, and once the caller's `stop` says so no further range
+//! starts. The
 //! runs that finished are then a prefix of the batch, as a backend that fails partway keeps
 //! them, so a long `evaluate` or `sweep` cut short by Ctrl-C or Slurm's SIGTERM writes them
-//! instead of losing them.
+//! instead of losing them, and the Python module's `evaluate` returns them with its
+//! KeyboardInterrupt.
 
 use super::{Batch, Evaluator};
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// RK4 steps (runs × steps per run) in the first part: about 0.3 s on a 2-core CPU. Later
@@ -16,13 +17,13 @@ pub const FIRST_PART_STEPS: usize = 1 << 26;
 
 /// Wall time a part after the first aims at (s): a stop waits at most about this long,
 /// and a GPU's parts grow large enough that the calls' overhead does not count.
-pub const PART_SECONDS: f64 = 2.0;
+pub const PART_SECONDS: f64 = 1.0;
 
 /// `inner`, with the batch split into parts (whole designs, every scenario of each) and
-/// `stop` read before each part.
+/// `stop` asked before each part.
 pub struct Stoppable<'a> {
     inner: &'a dyn Evaluator,
-    stop: &'a AtomicBool,
+    stop: &'a (dyn Fn() -> bool + Sync),
     /// Steps of the first part.
     part_steps: usize,
     /// Wall time later parts aim at; `None`: every part has `part_steps`.
@@ -32,7 +33,7 @@ pub struct Stoppable<'a> {
 impl<'a> Stoppable<'a> {
     /// Parts timed to take about [`PART_SECONDS`] each, after a first of
     /// [`FIRST_PART_STEPS`].
-    pub fn new(inner: &'a dyn Evaluator, stop: &'a AtomicBool) -> Self {
+    pub fn new(inner: &'a dyn Evaluator, stop: &'a (dyn Fn() -> bool + Sync)) -> Self {
         Self {
             inner,
             stop,
@@ -44,7 +45,7 @@ impl<'a> Stoppable<'a> {
     /// Parts of `part_steps` steps each (rounded down to whole designs, at least one).
     pub fn with_part_steps(
         inner: &'a dyn Evaluator,
-        stop: &'a AtomicBool,
+        stop: &'a (dyn Fn() -> bool + Sync),
         part_steps: usize,
     ) -> Self {
         Self {
@@ -77,7 +78,7 @@ impl Evaluator for Stoppable<'_> {
         let mut part_steps = self.part_steps;
         let mut start = 0;
         while start < n {
-            if self.stop.load(Ordering::SeqCst) {
+            if (self.stop)() {
                 return Err(Error::Stopped);
             }
             let count = (part_steps / steps_per_design).clamp(1, n - start);
@@ -113,6 +114,7 @@ mod tests {
     use crate::eval::{RunSettings, Scenario};
     use crate::model::{p, Params};
     use crate::road::RoadSpec;
+    use std::sync::atomic::{AtomicBool, Ordering};
 
     fn batch(designs: usize) -> Batch {
         let designs = (0..designs)
@@ -152,7 +154,7 @@ mod tests {
                 .map(|m| m.values.iter().map(|v| v.to_bits()).collect())
                 .collect()
         };
-        let go = AtomicBool::new(false);
+        let go = || false;
         let per_design = 2 * batch.steps();
         for designs in [1, 2, 3, 100] {
             let parts = Stoppable::with_part_steps(&cpu, &go, designs * per_design);
@@ -177,7 +179,8 @@ mod tests {
         }
         let stop = AtomicBool::new(false);
         let inner = StopOnSecond(&stop, Default::default());
-        let parts = Stoppable::with_part_steps(&inner, &stop, 3 * per_design);
+        let asked = || stop.load(Ordering::SeqCst);
+        let parts = Stoppable::with_part_steps(&inner, &asked, 3 * per_design);
         let mut done = Vec::new();
         let err = parts.evaluate_into(&batch, &mut done).unwrap_err();
         assert!(matches!(err, Error::Stopped), "{err}");
