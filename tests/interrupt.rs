@@ -71,10 +71,10 @@ fn interruption(result: anyhow::Result<()>) -> (i32, String) {
 #[test]
 fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows() {
     let dir = tempfile::tempdir().unwrap();
-    // 2 000 designs × 2 speeds × 10 s (20 000 steps): more than the first part's 2^26 steps
-    // (1 677 designs), so the batch has a second part, which the signal keeps from starting.
+    // 300 designs × 2 speeds × 10 s (20 000 steps): more than the first part's 2^22 steps
+    // (104 designs), so the batch has a second part, which the signal keeps from starting.
     let mut text = String::from("k_s\n");
-    for i in 0..2000 {
+    for i in 0..300 {
         text.push_str(&format!("{}\n", 15_000 + 7 * i));
     }
     let designs = dir.path().join("d.csv");
@@ -94,15 +94,15 @@ fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows()
     let (status, note) = interruption(run(&args, &out, signalled));
     assert_eq!(status, 143, "SIGTERM's status");
     assert!(
-        note.starts_with("interrupted (SIGTERM) after 3354 of 4000 runs")
-            && note.contains("rows 1–3354 of the output")
+        note.starts_with("interrupted (SIGTERM) after 208 of 600 runs")
+            && note.contains("rows 1–208 of the output")
             && note.contains("res.partial.csv"),
         "{note}"
     );
     assert!(!out.exists(), "nothing at --out looks complete");
     assert_eq!(
         lines(&dir.path().join("res.partial.csv")),
-        lines(&whole)[..3355]
+        lines(&whole)[..209]
     );
 
     interrupt::forget_request();
@@ -125,13 +125,40 @@ fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows()
     let (status, note) = interruption(run(&args, &out, signalled));
     assert_eq!(status, 143);
     assert!(
-        note.contains("the 3354 design × speed rows whose every seed finished are in")
+        note.contains("the 208 design × speed rows whose every seed finished are in")
             && note.contains("sweep.partial.csv"),
         "{note}"
     );
     assert!(!out.exists());
     assert_eq!(
         lines(&dir.path().join("sweep.partial.csv")),
-        lines(&whole)[..3355]
+        lines(&whole)[..209]
     );
+
+    // optimize: 8 designs of 300 s (600 000 steps) are more than the first part (6
+    // designs), so the signal ends the initial population's evaluation, and no generation
+    // finished to keep.
+    interrupt::forget_request();
+    let front = dir.path().join("front.csv");
+    let history = dir.path().join("history.csv");
+    let history = history.to_str().unwrap();
+    let args = [
+        "optimize",
+        "--pop",
+        "8",
+        "--generations",
+        "2",
+        "--duration",
+        "300",
+        "--history",
+        history,
+    ];
+    let (status, note) = interruption(run(&args, &front, signalled));
+    assert_eq!(status, 143);
+    assert!(
+        note.contains("during the initial population's evaluation")
+            && note.contains("nothing was written"),
+        "{note}"
+    );
+    assert!(!front.exists() && !Path::new(history).exists());
 }

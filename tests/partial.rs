@@ -177,3 +177,79 @@ fn optimize_keeps_the_last_finished_generation_and_resumes_from_it() {
         lines(Path::new(&file("whole.csv")))
     );
 }
+
+/// A stop request (a signal, in `optimize`) during a generation whose batch runs in parts
+/// ends it between two parts: the run returns the generation before it with the stop as
+/// its failure, checkpointed, and that checkpoint resumes to the uninterrupted run's front.
+/// The final front's metrics still come from the backend, which did not fail.
+#[test]
+fn a_stop_between_parts_of_a_generation_keeps_the_generation_before_it() {
+    use ridepop::optim::{Algorithm, Control, Plan};
+    use ridepop::problems::suspension::SuspensionProblem;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("run.json");
+    let mut cfg = ridepop::config::Config::default();
+    cfg.simulation.duration = 0.2;
+    let plan = Plan {
+        algorithm: Algorithm::Nsga2,
+        pop: 8,
+        generations: 4,
+        seed: 3,
+        archive: 100,
+        encoding: Default::default(),
+        constraints: Default::default(),
+        partitions: None,
+    };
+    let cpu = CpuEvaluator::new();
+    let problem = || {
+        let template = cfg.batch(Vec::new(), cfg.scenario_list()).unwrap();
+        SuspensionProblem::new(cfg.suspension_spec().unwrap(), template, &cpu).unwrap()
+    };
+    let whole = plan
+        .run(&mut problem(), &Control::default(), |_| {})
+        .unwrap();
+    // Parts of three designs (three per generation); the stop is asked for once the
+    // seventh part has run: the first of generation 2, which then ends there.
+    let parts = AtomicUsize::new(0);
+    let counting = Counting(&cpu, &parts);
+    let asked = || parts.load(Ordering::SeqCst) >= 7;
+    let per_design = 400;
+    let stoppable = ridepop::eval::Stoppable::with_part_steps(&counting, &asked, 3 * per_design);
+    let mut cut_problem = problem();
+    cut_problem.stop_generations_with(&stoppable);
+    let control = Control {
+        checkpoint: Some(ck.clone()),
+        checkpoint_every: 100,
+        ..Default::default()
+    };
+    let cut = plan.run(&mut cut_problem, &control, |_| {}).unwrap();
+    let failure = cut.failure.as_ref().expect("the stop ends the run");
+    assert!(matches!(*failure.error, ridepop::error::Error::Stopped));
+    assert_eq!((failure.generation, cut.evaluations_used), (2, 16));
+    assert!(!cut.backend_failed(), "a stop is no failure of the backend");
+    let resumed = plan
+        .run(
+            &mut problem(),
+            &Control {
+                resume: Some(ck),
+                ..Default::default()
+            },
+            |_| {},
+        )
+        .unwrap();
+    assert_eq!(resumed.x, whole.x);
+}
+
+/// An evaluator that counts its calls.
+struct Counting<'a>(&'a dyn Evaluator, &'a std::sync::atomic::AtomicUsize);
+
+impl Evaluator for Counting<'_> {
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+    fn evaluate(&self, batch: &Batch) -> ridepop::error::Result<Vec<Metrics>> {
+        self.1.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        self.0.evaluate(batch)
+    }
+}

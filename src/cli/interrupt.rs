@@ -1,9 +1,10 @@
 //! Ctrl-C (SIGINT) or SIGTERM (Slurm at a job's time limit, `kill`): the first asks the
 //! command to stop after the work in progress, so that nothing evaluated so far is lost.
 //! `optimize` and `problem` stop after the generation in progress and write its front,
-//! history, figure and checkpoint as at any other end; `evaluate` and `sweep` stop after the
-//! part of the batch in progress ([`crate::eval::Stoppable`]) and write the finished rows
-//! beside `--out`. A second signal ends the process at once. A signal the process was
+//! history, figure and checkpoint as at any other end (a generation of `optimize` long
+//! enough to run in parts ends at the next part and is dropped, so the run ends with the
+//! one before); `evaluate` and `sweep` stop after the part of the batch in progress
+//! ([`crate::eval::Stoppable`]) and write the finished rows beside `--out`. A second signal ends the process at once. A signal the process was
 //! started with ignored (SIGINT in a background job, `nohup`) stays ignored.
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
@@ -51,7 +52,7 @@ extern "C" fn on_signal(signal: libc::c_int) {
         let note: &[u8] = if BATCHES.load(Ordering::SeqCst) {
             b"\nstopping after the part of the batch in progress and writing the rows that finished (the same signal again quits at once)\n"
         } else {
-            b"\nstopping after this generation and writing what it has (the same signal again quits at once)\n"
+            b"\nstopping: the run ends with its last finished generation and writes its outputs (the same signal again quits at once)\n"
         };
         // SAFETY: write(2) is async-signal-safe; a failed write only loses the note.
         unsafe {

@@ -5,6 +5,7 @@
 use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
 use super::emit;
 use crate::atomic::CsvOut;
+use crate::eval::Stoppable;
 use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
 use crate::optim::nsga2::Encoding;
 use crate::optim::pareto::{hypervolume, igd};
@@ -112,6 +113,11 @@ impl Monitor {
                 self.history_error = Some(anyhow::anyhow!("cannot write {}: {e}", path.display()));
             }
         }
+    }
+
+    /// Clears the bar and leaves the history unwritten (a run that kept nothing).
+    fn abandon(self) {
+        self.bar.finish_and_clear();
     }
 
     fn finish(mut self) -> Result<()> {
@@ -313,6 +319,16 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     ended(&front, opt.checkpoint.as_deref())
 }
 
+/// Whether `e` is a stop request's end of an evaluation ([`crate::error::Error::Stopped`]).
+fn is_stopped(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<crate::error::Error>(),
+            Some(crate::error::Error::Stopped)
+        )
+    })
+}
+
 /// After a run's outputs are written: a run that an evaluation failure or a signal cut short
 /// is an error that says what the outputs hold and how to go on.
 fn ended(front: &Front, checkpoint: Option<&std::path::Path>) -> Result<()> {
@@ -320,6 +336,19 @@ fn ended(front: &Front, checkpoint: Option<&std::path::Path>) -> Result<()> {
         return super::interrupt::check(front.evaluations_used, checkpoint);
     };
     let g = failure.generation;
+    if matches!(*failure.error, crate::error::Error::Stopped) {
+        // A signal ended generation g between its parts: the run is generation g − 1's.
+        let resume = match checkpoint {
+            Some(p) => format!("; continue it with --resume {}", p.display()),
+            None => String::new(),
+        };
+        return Err(super::interrupt::batch_stopped(&format!(
+            "during generation {g}, which is dropped: the outputs above hold the run up to \
+             generation {} ({} evaluations){resume}",
+            g - 1,
+            front.evaluations_used
+        )));
+    }
     let resume = match checkpoint {
         Some(p) => format!(
             "; its checkpoint is {}: --resume {} continues the run on a working backend",
@@ -368,7 +397,14 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     opt.check_plan(&plan, args.scenario.inputs()[0])?;
     spec.check_bounds(template.settings())?;
     let evaluator = open(args.backend.into())?;
+    // A signal ends a long generation between parts of its batch (the run then keeps the
+    // generation before it), not only after it: at pop 10^6 a generation can outlast the
+    // grace Slurm gives between SIGTERM and SIGKILL.
+    let stop = super::interrupt::install();
+    let asked = || stop.load(std::sync::atomic::Ordering::SeqCst);
+    let stoppable = Stoppable::new(evaluator.as_ref(), &asked);
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
+    problem.stop_generations_with(&stoppable);
     for note in opt.notes(algorithm, problem.objective_count(), pop) {
         eprintln!("{note}");
     }
@@ -388,7 +424,16 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     );
     let mut monitor = Monitor::new(opt, generations, best_index)?;
     let start = Instant::now();
-    let front = run_plan(&mut problem, &plan, opt, &mut monitor)?;
+    let front = match run_plan(&mut problem, &plan, opt, &mut monitor) {
+        Err(e) if is_stopped(&e) => {
+            monitor.abandon();
+            return Err(super::interrupt::batch_stopped(
+                "during the initial population's evaluation: no generation had finished, so \
+                 nothing was written",
+            ));
+        }
+        front => front?,
+    };
     let elapsed = start.elapsed().as_secs_f64();
     let eval_seconds = problem.eval_seconds;
     monitor.finish()?;
@@ -405,7 +450,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     // Every metric of the front and of the classical design, in one more backend call.
     let mut designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     designs.push(cfg.base_design());
-    if front.failure.is_some() {
+    if front.backend_failed() {
         eprintln!(
             "the front's metrics are computed on the CPU backend, since {} failed",
             evaluator.describe()

@@ -1,19 +1,21 @@
 //! A backend that a stop request ends between parts of a batch: the batch runs as
 //! consecutive ranges of designs, and once the caller's `stop` says so no further range
-//! starts. The
-//! runs that finished are then a prefix of the batch, as a backend that fails partway keeps
-//! them, so a long `evaluate` or `sweep` cut short by Ctrl-C or Slurm's SIGTERM writes them
-//! instead of losing them, and the Python module's `evaluate` returns them with its
-//! KeyboardInterrupt.
+//! starts. The runs that finished are then a prefix of the batch, as a backend that fails
+//! partway keeps them, so a long `evaluate` or `sweep` cut short by Ctrl-C or Slurm's
+//! SIGTERM writes them instead of losing them, the Python module's `evaluate` returns them
+//! with its KeyboardInterrupt, and `optimize` ends a long generation within a part's time.
 
 use super::{Batch, Evaluator};
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 use std::time::Instant;
 
-/// RK4 steps (runs × steps per run) in the first part: about 0.3 s on a 2-core CPU. Later
-/// parts are sized from the rate measured so far to take about [`PART_SECONDS`].
-pub const FIRST_PART_STEPS: usize = 1 << 26;
+/// RK4 steps (runs × steps per run) in the first part: about 20 ms on a 2-core CPU. Later
+/// parts are sized from the rate measured so far to take about [`PART_SECONDS`], growing
+/// at most 8× a part, and the size learnt carries over to the next call (an optimiser's
+/// next generation).
+pub const FIRST_PART_STEPS: usize = 1 << 22;
 
 /// Wall time a part after the first aims at (s): a stop waits at most about this long,
 /// and a GPU's parts grow large enough that the calls' overhead does not count.
@@ -24,8 +26,8 @@ pub const PART_SECONDS: f64 = 1.0;
 pub struct Stoppable<'a> {
     inner: &'a dyn Evaluator,
     stop: &'a (dyn Fn() -> bool + Sync),
-    /// Steps of the first part.
-    part_steps: usize,
+    /// Steps of the next part: the first part's, then as learnt from the rate.
+    part_steps: AtomicUsize,
     /// Wall time later parts aim at; `None`: every part has `part_steps`.
     part_seconds: Option<f64>,
 }
@@ -37,7 +39,7 @@ impl<'a> Stoppable<'a> {
         Self {
             inner,
             stop,
-            part_steps: FIRST_PART_STEPS,
+            part_steps: AtomicUsize::new(FIRST_PART_STEPS),
             part_seconds: Some(PART_SECONDS),
         }
     }
@@ -51,7 +53,7 @@ impl<'a> Stoppable<'a> {
         Self {
             inner,
             stop,
-            part_steps,
+            part_steps: AtomicUsize::new(part_steps),
             part_seconds: None,
         }
     }
@@ -75,7 +77,7 @@ impl Evaluator for Stoppable<'_> {
         done.clear();
         let n = batch.designs().len();
         let steps_per_design = (batch.scenarios().len() * batch.steps()).max(1);
-        let mut part_steps = self.part_steps;
+        let mut part_steps = self.part_steps.load(Relaxed);
         let mut start = 0;
         while start < n {
             if (self.stop)() {
@@ -96,6 +98,7 @@ impl Evaluator for Stoppable<'_> {
                     (count * steps_per_design) as f64 / began.elapsed().as_secs_f64().max(1e-6);
                 part_steps = ((rate * seconds) as usize)
                     .clamp(part_steps / 8 + 1, part_steps.saturating_mul(8));
+                self.part_steps.store(part_steps, Relaxed);
             }
             start += count;
         }

@@ -309,6 +309,14 @@ impl Front {
         }
     }
 
+    /// Whether the run ended on its backend's failure: a failed generation other than one a
+    /// stop request ended ([`crate::error::Error::Stopped`]).
+    pub fn backend_failed(&self) -> bool {
+        self.failure
+            .as_ref()
+            .is_some_and(|f| !matches!(*f.error, crate::error::Error::Stopped))
+    }
+
     pub fn objectives(&self) -> Vec<Vec<f64>> {
         self.evaluations
             .iter()

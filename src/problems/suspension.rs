@@ -248,6 +248,9 @@ pub fn random_designs(n: usize, seed: u64) -> Vec<Params> {
 
 pub struct SuspensionProblem<'a> {
     evaluator: &'a dyn Evaluator,
+    /// The evaluator of the generations' populations, where it is not `evaluator`: the same
+    /// backend in a [`crate::eval::Stoppable`] ([`Self::stop_generations_with`]).
+    generations: Option<&'a dyn Evaluator>,
     spec: SuspensionSpec,
     /// Scenarios, roads and settings, built once; each population is put into it.
     template: Batch,
@@ -276,6 +279,7 @@ impl<'a> SuspensionProblem<'a> {
         spec.checked()?;
         Ok(Self {
             evaluator,
+            generations: None,
             spec,
             template,
             calls: 0,
@@ -285,6 +289,15 @@ impl<'a> SuspensionProblem<'a> {
             evaluated: 0,
             diverged: 0,
         })
+    }
+
+    /// Evaluates the generations' populations through `stoppable` (this problem's backend
+    /// in a [`crate::eval::Stoppable`]), so that a stop request ends a long generation
+    /// between its parts with [`crate::error::Error::Stopped`], which the optimiser treats as
+    /// a failed generation: the run keeps the last finished one. The final front's metrics
+    /// still go to the plain backend, never stopped.
+    pub fn stop_generations_with(&mut self, stoppable: &'a dyn Evaluator) {
+        self.generations = Some(stoppable);
     }
 
     /// How many of the designs this process evaluated had a run that diverged, for the
@@ -341,10 +354,10 @@ impl<'a> SuspensionProblem<'a> {
     }
 
     /// [`Self::metrics`] of the designs of `front` after the run that ended with it. A run
-    /// whose evaluation failed ([`Front::failure`]) does not ask its backend again: the CPU
+    /// whose backend failed ([`Front::backend_failed`]) does not ask it again: the CPU
     /// backend computes the same metrics (not counted in `calls`).
     pub fn front_metrics(&mut self, front: &Front, designs: Vec<Params>) -> Result<Vec<Metrics>> {
-        if front.failure.is_none() {
+        if !front.backend_failed() {
             return self.metrics(designs);
         }
         let batch = self.template.with_designs(designs)?;
@@ -455,7 +468,8 @@ impl Problem for SuspensionProblem<'_> {
         };
         let (rows, verdicts) = self.backend_call(|p| {
             let (batch, verdicts) = p.template.with_accepted_designs(designs);
-            (p.evaluator.evaluate(&batch), verdicts)
+            let evaluator = p.generations.unwrap_or(p.evaluator);
+            (evaluator.evaluate(&batch), verdicts)
         });
         let rows = rows?;
         let s = self.template.scenarios().len();
