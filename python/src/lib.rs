@@ -531,15 +531,21 @@ impl Problem for Interruptible<'_> {
         self.0.reference_point()
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>, Error> {
-        if Python::attach(|py| py.check_signals()).is_err() {
-            return Err(Error::Invalid(INTERRUPTED.into()));
+        if ctrl_c() {
+            return Err(Error::Stopped);
         }
         self.0.evaluate(xs)
     }
 }
 
+/// Whether Python, asked to handle its signals, raised (Ctrl-C: KeyboardInterrupt, which
+/// the caller raises again as the run's end).
+fn ctrl_c() -> bool {
+    Python::attach(|py| py.check_signals()).is_err()
+}
+
 fn optimiser_error(e: Error) -> PyErr {
-    if e.to_string() == INTERRUPTED {
+    if matches!(e, Error::Stopped) {
         PyKeyboardInterrupt::new_err(INTERRUPTED)
     } else {
         py_err(e)
@@ -556,7 +562,7 @@ fn finished<'py>(
     let Some(failure) = &front.failure else {
         return Ok(d);
     };
-    let err = if failure.error.to_string() == INTERRUPTED {
+    let err = if matches!(*failure.error, Error::Stopped) {
         PyKeyboardInterrupt::new_err(INTERRUPTED)
     } else {
         EvaluationError::new_err(format!(
@@ -693,6 +699,10 @@ fn optimize<'py>(
     spec.check_bounds(template.settings()).map_err(py_err)?;
     let evaluator = evaluator_for(kind, precision)?;
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref()).map_err(py_err)?;
+    // Ctrl-C also ends a long generation between parts of its batch, as in the CLI.
+    let asked = ctrl_c;
+    let stoppable = Stoppable::new(evaluator.as_ref(), &asked);
+    problem.stop_generations_with(&stoppable);
     let (front, history) = run_optimiser(py, &mut problem, &plan)?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     let rows = problem.front_metrics(&front, designs).map_err(py_err)?;
