@@ -6,14 +6,16 @@
 //! handled signal is process-wide.)
 #![cfg(unix)]
 
-use clap::Parser;
-use ridepop::cli::{interrupt, run_with, Cli};
+use ridepop::cli::interrupt;
 use ridepop::eval::cpu::CpuEvaluator;
-use ridepop::eval::{Backend, Batch, Evaluator};
+use ridepop::eval::{Batch, Evaluator};
 use ridepop::metrics::Metrics;
 use std::fs;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
+
+mod in_process;
+use in_process::{lines, run};
 
 /// The CPU backend, raising SIGTERM at this process during its first call.
 struct SignalledDuringFirstCall(AtomicBool);
@@ -31,28 +33,6 @@ impl Evaluator for SignalledDuringFirstCall {
         }
         CpuEvaluator::new().evaluate(batch)
     }
-}
-
-fn run(
-    args: &[&str],
-    out: &Path,
-    evaluator: impl Fn() -> Box<dyn Evaluator>,
-) -> anyhow::Result<()> {
-    let out = out.display().to_string();
-    let words = std::iter::once("ridepop")
-        .chain(args.iter().copied())
-        .chain(["--quiet", "--out", &out]);
-    run_with(Cli::try_parse_from(words).unwrap(), &|_: Backend| {
-        Ok(evaluator())
-    })
-}
-
-fn lines(path: &Path) -> Vec<String> {
-    fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .lines()
-        .map(str::to_string)
-        .collect()
 }
 
 fn signalled() -> Box<dyn Evaluator> {

@@ -2,39 +2,16 @@
 //! lost in a later chunk does: the runs that finished are kept, beside `--out`, and the error
 //! says what was kept. The oracle is the same command on a backend that does not fail.
 
-use clap::Parser;
-use ridepop::cli::{run_with, Cli};
 use ridepop::eval::cpu::CpuEvaluator;
-use ridepop::eval::{Backend, Batch, Evaluator};
+use ridepop::eval::{Batch, Evaluator};
 use ridepop::metrics::Metrics;
 use std::fs;
 use std::path::Path;
 
 mod doubles;
+mod in_process;
 use doubles::LostAfter;
-
-/// Runs `args` (after `ridepop`) and then `--out out`, with every backend replaced by
-/// `evaluator`.
-fn run(
-    args: &[&str],
-    out: &Path,
-    evaluator: impl Fn() -> Box<dyn Evaluator>,
-) -> anyhow::Result<()> {
-    let out = out.display().to_string();
-    let words = std::iter::once("ridepop")
-        .chain(args.iter().copied())
-        .chain(["--quiet", "--out", &out]);
-    let cli = Cli::try_parse_from(words).expect("a valid command line");
-    run_with(cli, &|_: Backend| Ok(evaluator()))
-}
-
-fn lines(path: &Path) -> Vec<String> {
-    fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .lines()
-        .map(str::to_string)
-        .collect()
-}
+use in_process::{lines, run};
 
 fn designs(dir: &Path) -> String {
     let path = dir.join("d.csv");
