@@ -51,10 +51,11 @@ fn interruption(result: anyhow::Result<()>) -> (i32, String) {
 #[test]
 fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows() {
     let dir = tempfile::tempdir().unwrap();
-    // 300 designs × 2 speeds × 10 s (20 000 steps): more than the first part's 2^22 steps
-    // (104 designs), so the batch has a second part, which the signal keeps from starting.
+    // 3 400 designs × 2 speeds × 10 s (20 000 steps): more than a batch run in one part
+    // (2^27 steps), so it runs in parts, the first of 2^22 steps (104 designs); the signal
+    // keeps the second from starting.
     let mut text = String::from("k_s\n");
-    for i in 0..300 {
+    for i in 0..3400 {
         text.push_str(&format!("{}\n", 15_000 + 7 * i));
     }
     let designs = dir.path().join("d.csv");
@@ -74,7 +75,7 @@ fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows()
     let (status, note) = interruption(run(&args, &out, signalled));
     assert_eq!(status, 143, "SIGTERM's status");
     assert!(
-        note.starts_with("interrupted (SIGTERM) after 208 of 600 runs")
+        note.starts_with("interrupted (SIGTERM) after 208 of 6800 runs")
             && note.contains("rows 1–208 of the output")
             && note.contains("res.partial.csv"),
         "{note}"
@@ -115,9 +116,9 @@ fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows()
         lines(&whole)[..209]
     );
 
-    // optimize: 8 designs of 300 s (600 000 steps) are more than the first part (6
-    // designs), so the signal ends the initial population's evaluation, and no generation
-    // finished to keep.
+    // optimize: 240 designs of 300 s (600 000 steps) run in parts, the first of 6 designs,
+    // so the signal ends the initial population's evaluation, and no generation finished
+    // to keep.
     interrupt::forget_request();
     let front = dir.path().join("front.csv");
     let history = dir.path().join("history.csv");
@@ -125,7 +126,7 @@ fn a_signal_stops_evaluate_and_sweep_between_parts_and_keeps_the_finished_rows()
     let args = [
         "optimize",
         "--pop",
-        "8",
+        "240",
         "--generations",
         "2",
         "--duration",

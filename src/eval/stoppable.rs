@@ -17,6 +17,10 @@ use std::time::Instant;
 /// next generation).
 pub const FIRST_PART_STEPS: usize = 1 << 22;
 
+/// A timed batch of at most this many steps (about 0.6 s on a 2-core CPU) runs as one
+/// part: splitting it would cost more than the wait for a stop it saves.
+pub const ONE_PART_STEPS: usize = 1 << 27;
+
 /// Wall time a part after the first aims at (s): a stop waits at most about this long,
 /// and a GPU's parts grow large enough that the calls' overhead does not count.
 pub const PART_SECONDS: f64 = 1.0;
@@ -78,6 +82,9 @@ impl Evaluator for Stoppable<'_> {
         let n = batch.designs().len();
         let steps_per_design = (batch.scenarios().len() * batch.steps()).max(1);
         let mut part_steps = self.part_steps.load(Relaxed);
+        if self.part_seconds.is_some() && n * steps_per_design <= ONE_PART_STEPS {
+            part_steps = ONE_PART_STEPS;
+        }
         let mut start = 0;
         while start < n {
             if (self.stop)() {
