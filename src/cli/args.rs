@@ -209,7 +209,7 @@ pub struct OptimiserArgs {
     #[arg(long, default_value_t = 10, value_name = "N")]
     pub checkpoint_every: usize,
     /// Continue a run from its checkpoint (same problem, algorithm, --pop and --seed); the
-    /// result is bit-identical to an uninterrupted run.
+    /// result, and the --history, are those of an uninterrupted run.
     #[arg(long, value_name = "FILE")]
     pub resume: Option<PathBuf>,
     /// Write per-generation statistics (evaluations, feasible, non-dominated, violation, hypervolume).
