@@ -37,8 +37,8 @@ pub struct Stoppable<'a> {
 }
 
 impl<'a> Stoppable<'a> {
-    /// Parts timed to take about [`PART_SECONDS`] each, after a first of
-    /// [`FIRST_PART_STEPS`].
+    /// Parts timed to take about `PART_SECONDS` (1 s) each, after a first of
+    /// `FIRST_PART_STEPS` (2^22); a batch of up to `ONE_PART_STEPS` (2^27) in one.
     pub fn new(inner: &'a dyn Evaluator, stop: &'a (dyn Fn() -> bool + Sync)) -> Self {
         Self {
             inner,
