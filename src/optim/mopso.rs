@@ -319,16 +319,21 @@ pub fn run(
         checkpoint::save(path, &snap)
     };
     let mut stop = control.should_stop(used, started);
-    if control.checkpoint_initial(stop, s.generations) {
-        let swarm = Swarm {
-            x: &x,
-            v: &v,
-            pbest_x: &pbest_x,
-            pbest: &pbest,
-        };
-        save(t, used, swarm, &archive, &best, &rng, &history)?;
-    }
-    while t < s.generations && !stop {
+    // Whether the iteration just finished (or the initial swarm) is to be saved.
+    let mut save_due = control.checkpoint_initial(stop, s.generations);
+    loop {
+        if save_due {
+            let swarm = Swarm {
+                x: &x,
+                v: &v,
+                pbest_x: &pbest_x,
+                pbest: &pbest,
+            };
+            save(t, used, swarm, &archive, &best, &rng, &history)?;
+        }
+        if t >= s.generations || stop {
+            break;
+        }
         t += 1;
         // The swarm and stream as the last finished iteration left them, for its checkpoint
         // should this iteration's evaluation fail (the moves below change them in place).
@@ -403,16 +408,7 @@ pub fn run(
         stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
         history.record(stats, &mut on_generation);
         stop = control.should_stop(used, started);
-        let last = t == s.generations || stop;
-        if control.checkpoint_due(t, last) {
-            let swarm = Swarm {
-                x: &x,
-                v: &v,
-                pbest_x: &pbest_x,
-                pbest: &pbest,
-            };
-            save(t, used, swarm, &archive, &best, &rng, &history)?;
-        }
+        save_due = control.checkpoint_due(t, t == s.generations || stop);
     }
     Ok(archive_front(&archive, used))
 }

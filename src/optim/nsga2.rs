@@ -216,20 +216,25 @@ pub fn run(
     };
     let pm = s.mutation_prob.unwrap_or(1.0 / n as f64);
     let mut stop = control.should_stop(used, started);
-    if control.checkpoint_initial(stop, s.generations) {
-        save(
-            generation,
-            used,
-            &xs,
-            &chroms,
-            &evals,
-            &best,
-            (&rank, &crowd),
-            &rng,
-            &history,
-        )?;
-    }
-    while generation < s.generations && !stop {
+    // Whether the generation just finished (or the initial population) is to be saved.
+    let mut save_due = control.checkpoint_initial(stop, s.generations);
+    loop {
+        if save_due {
+            save(
+                generation,
+                used,
+                &xs,
+                &chroms,
+                &evals,
+                &best,
+                (&rank, &crowd),
+                &rng,
+                &history,
+            )?;
+        }
+        if generation >= s.generations || stop {
+            break;
+        }
         generation += 1;
         // The stream as the last finished generation left it, for its checkpoint should this
         // generation's evaluation fail.
@@ -355,20 +360,7 @@ pub fn run(
             &mut on_generation,
         );
         stop = control.should_stop(used, started);
-        let last = generation == s.generations || stop;
-        if control.checkpoint_due(generation, last) {
-            save(
-                generation,
-                used,
-                &xs,
-                &chroms,
-                &evals,
-                &best,
-                (&rank, &crowd),
-                &rng,
-                &history,
-            )?;
-        }
+        save_due = control.checkpoint_due(generation, generation == s.generations || stop);
     }
     let front = first_feasible(&rank, &evals);
     Ok(Front::of(&xs, &evals, &front, used))

@@ -434,10 +434,15 @@ pub fn run(
         checkpoint::save(path, &snap)
     };
     let mut stop = control.should_stop(used, started);
-    if control.checkpoint_initial(stop, s.generations) {
-        save(generation, used, &xs, &evals, &best, &norm, &rng, &history)?;
-    }
-    while generation < s.generations && !stop {
+    // Whether the generation just finished (or the initial population) is to be saved.
+    let mut save_due = control.checkpoint_initial(stop, s.generations);
+    loop {
+        if save_due {
+            save(generation, used, &xs, &evals, &best, &norm, &rng, &history)?;
+        }
+        if generation >= s.generations || stop {
+            break;
+        }
         generation += 1;
         // The stream as the last finished generation left it, for its checkpoint should this
         // generation's evaluation fail.
@@ -537,10 +542,7 @@ pub fn run(
         );
         front = Some(first);
         stop = control.should_stop(used, started);
-        let last = generation == s.generations || stop;
-        if control.checkpoint_due(generation, last) {
-            save(generation, used, &xs, &evals, &best, &norm, &rng, &history)?;
-        }
+        save_due = control.checkpoint_due(generation, generation == s.generations || stop);
     }
     let front = front.unwrap_or_else(|| feasible_front(&evals));
     Ok(Front::of(&xs, &evals, &front, used))
