@@ -613,3 +613,44 @@ pub struct OptimizeArgs {
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optim::Evaluation;
+
+    /// A run a stop ended during generation g says it is interrupted, that generation g is
+    /// dropped, what the outputs hold, and how to resume; a backend's failure says it failed.
+    #[test]
+    fn a_stopped_generation_ends_as_interrupted_and_a_failed_one_as_failed() {
+        let xs = vec![vec![0.5]];
+        let evals = vec![Evaluation::new(vec![1.0, 2.0], 0.0)];
+        let front = || Front::of(&xs, &evals, &[0], 24);
+        let ck = std::path::Path::new("ck.json");
+        let stopped = ended(
+            &front().failed_in(3, crate::error::Error::Stopped),
+            Some(ck),
+        );
+        let err = stopped.unwrap_err();
+        let note = err
+            .downcast_ref::<super::super::interrupt::Interrupted>()
+            .expect("an interruption, with the signal's status");
+        assert!(
+            note.0.contains("during generation 3, which is dropped")
+                && note.0.contains("up to generation 2 (24 evaluations)")
+                && note.0.contains("--resume ck.json"),
+            "{}",
+            note.0
+        );
+        let lost = crate::error::Error::Gpu("device lost".into());
+        let failed = format!(
+            "{:#}",
+            ended(&front().failed_in(3, lost), Some(ck)).unwrap_err()
+        );
+        assert!(
+            failed.contains("the evaluation failed in generation 3")
+                && failed.contains("device lost"),
+            "{failed}"
+        );
+    }
+}
