@@ -10,7 +10,6 @@ use crate::output::table::{self, DesignTable};
 use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering::SeqCst;
 
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
@@ -88,10 +87,10 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         ),
     );
     // A signal stops the batch between parts, and the finished rows are kept as below.
-    let stop = super::interrupt::install_for_batches();
+    super::interrupt::install_for_batches();
     let mut rows = Vec::new();
     let evaluated =
-        Stoppable::new(&*evaluator, &|| stop.load(SeqCst)).evaluate_into(&batch, &mut rows);
+        Stoppable::new(&*evaluator, &super::interrupt::requested).evaluate_into(&batch, &mut rows);
     bar.finish_and_clear();
     let output = Output {
         table: &table,
@@ -102,7 +101,8 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     if let Err(e) = evaluated {
         let kept = output.keep_finished(args.out.as_deref(), rows_wanted.clone())?;
         if matches!(e, Error::Stopped) {
-            let kept = kept.unwrap_or_else(|| "none of this part's rows had finished".into());
+            let kept = kept
+                .unwrap_or_else(|| "none of the rows had finished, so nothing was written".into());
             return Err(super::interrupt::batch_stopped(&format!(
                 "after {} of {} runs; {kept}",
                 rows.len(),

@@ -4,8 +4,9 @@
 //! history, figure and checkpoint as at any other end (a generation of `optimize` long
 //! enough to run in parts ends at the next part and is dropped, so the run ends with the
 //! one before); `evaluate` and `sweep` stop after the part of the batch in progress
-//! ([`crate::eval::Stoppable`]) and write the finished rows beside `--out`. A second signal ends the process at once. A signal the process was
-//! started with ignored (SIGINT in a background job, `nohup`) stays ignored.
+//! ([`crate::eval::Stoppable`], which asks [`requested`]) and write the finished rows beside
+//! `--out`. A second signal ends the process at once. A signal the process was started with
+//! ignored (SIGINT in a background job, `nohup`) stays ignored.
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
@@ -84,9 +85,9 @@ pub fn install() -> &'static AtomicBool {
 }
 
 /// [`install`] for `evaluate` and `sweep`, whose work stops between parts of a batch.
-pub fn install_for_batches() -> &'static AtomicBool {
+pub fn install_for_batches() {
     BATCHES.store(true, Ordering::SeqCst);
-    install()
+    install();
 }
 
 /// The [`Interrupted`] error of a batch that a signal stopped, after its finished rows were

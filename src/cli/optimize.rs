@@ -139,7 +139,7 @@ fn run_plan(
     plan: &Plan,
     opt: &OptimiserArgs,
     monitor: &mut Monitor,
-) -> Result<Front> {
+) -> crate::error::Result<Front> {
     let control = Control {
         max_evaluations: opt.max_evaluations,
         max_seconds: opt.max_seconds,
@@ -149,7 +149,7 @@ fn run_plan(
         track_hypervolume: opt.history.is_some(),
         interrupt: Some(super::interrupt::install()),
     };
-    Ok(plan.run(problem, &control, |s| monitor.update(s))?)
+    plan.run(problem, &control, |s| monitor.update(s))
 }
 
 /// `--out`, `--history`, `--plot` and `--checkpoint` are checked before generation 0
@@ -319,16 +319,6 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     ended(&front, opt.checkpoint.as_deref())
 }
 
-/// Whether `e` is a stop request's end of an evaluation ([`crate::error::Error::Stopped`]).
-fn is_stopped(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        matches!(
-            c.downcast_ref::<crate::error::Error>(),
-            Some(crate::error::Error::Stopped)
-        )
-    })
-}
-
 /// After a run's outputs are written: a run that an evaluation failure or a signal cut short
 /// is an error that says what the outputs hold and how to go on.
 fn ended(front: &Front, checkpoint: Option<&std::path::Path>) -> Result<()> {
@@ -399,10 +389,8 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     let evaluator = open(args.backend.into())?;
     // A signal ends a long generation between parts of its batch (the run then keeps the
     // generation before it), not only after it: at pop 10^6 a generation can outlast the
-    // grace Slurm gives between SIGTERM and SIGKILL.
-    let stop = super::interrupt::install();
-    let asked = || stop.load(std::sync::atomic::Ordering::SeqCst);
-    let stoppable = Stoppable::new(evaluator.as_ref(), &asked);
+    // grace Slurm gives between SIGTERM and SIGKILL (`run_plan` installs the handler).
+    let stoppable = Stoppable::new(evaluator.as_ref(), &super::interrupt::requested);
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
     problem.stop_generations_with(&stoppable);
     for note in opt.notes(algorithm, problem.objective_count(), pop) {
@@ -425,7 +413,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     let mut monitor = Monitor::new(opt, generations, best_index)?;
     let start = Instant::now();
     let front = match run_plan(&mut problem, &plan, opt, &mut monitor) {
-        Err(e) if is_stopped(&e) => {
+        Err(crate::error::Error::Stopped) => {
             monitor.abandon();
             return Err(super::interrupt::batch_stopped(
                 "during the initial population's evaluation: no generation had finished, so \
@@ -483,7 +471,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         );
     }
     // A resumed run's count includes the checkpoint's evaluations; its rate is this process's.
-    let evaluations = if problem.evaluated == front.evaluations_used {
+    let evaluations = if opt.resume.is_none() {
         format!("{} evaluations", front.evaluations_used)
     } else {
         format!(

@@ -17,7 +17,6 @@ use crate::studies::sweep::{sweep_cells, sweep_header, SweepSpec};
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering::SeqCst;
 use std::time::Instant;
 
 #[derive(Args, Debug)]
@@ -145,9 +144,9 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let start = Instant::now();
     let mut rows = Vec::new();
     // A signal stops the batch between parts; the whole rows are kept as after a failure.
-    let stop = super::interrupt::install_for_batches();
+    super::interrupt::install_for_batches();
     let swept = prepared.run_into(
-        &Stoppable::new(evaluator.as_ref(), &|| stop.load(SeqCst)),
+        &Stoppable::new(evaluator.as_ref(), &super::interrupt::requested),
         &mut rows,
     );
     let stopped = matches!(swept, Err(crate::error::Error::Stopped));
