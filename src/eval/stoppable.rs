@@ -32,8 +32,9 @@ pub struct Stoppable<'a> {
     stop: &'a (dyn Fn() -> bool + Sync),
     /// Steps of the next part: the first part's, then as learnt from the rate.
     part_steps: AtomicUsize,
-    /// Wall time later parts aim at; `None`: every part has `part_steps`.
-    part_seconds: Option<f64>,
+    /// Whether later parts are sized to take [`PART_SECONDS`]; if not, every part has
+    /// `part_steps`.
+    timed: bool,
 }
 
 impl<'a> Stoppable<'a> {
@@ -44,7 +45,7 @@ impl<'a> Stoppable<'a> {
             inner,
             stop,
             part_steps: AtomicUsize::new(FIRST_PART_STEPS),
-            part_seconds: Some(PART_SECONDS),
+            timed: true,
         }
     }
 
@@ -58,7 +59,7 @@ impl<'a> Stoppable<'a> {
             inner,
             stop,
             part_steps: AtomicUsize::new(part_steps),
-            part_seconds: None,
+            timed: false,
         }
     }
 }
@@ -82,7 +83,7 @@ impl Evaluator for Stoppable<'_> {
         let n = batch.designs().len();
         let steps_per_design = (batch.scenarios().len() * batch.steps()).max(1);
         let mut part_steps = self.part_steps.load(Relaxed);
-        if self.part_seconds.is_some() && n * steps_per_design <= ONE_PART_STEPS {
+        if self.timed && n * steps_per_design <= ONE_PART_STEPS {
             part_steps = ONE_PART_STEPS;
         }
         let mut start = 0;
@@ -99,11 +100,11 @@ impl Evaluator for Stoppable<'_> {
                 .evaluate_into(part.as_ref().unwrap_or(batch), &mut rows);
             done.append(&mut rows);
             evaluated?;
-            if let Some(seconds) = self.part_seconds {
+            if self.timed {
                 // The measured rate, times the aim; at most 8× more or less than this part.
                 let rate =
                     (count * steps_per_design) as f64 / began.elapsed().as_secs_f64().max(1e-6);
-                part_steps = ((rate * seconds) as usize)
+                part_steps = ((rate * PART_SECONDS) as usize)
                     .clamp(part_steps / 8 + 1, part_steps.saturating_mul(8));
                 self.part_steps.store(part_steps, Relaxed);
             }
