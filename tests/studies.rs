@@ -320,26 +320,24 @@ fn sweep_says_which_rows_hold_a_diverged_run() {
         .stderr(predicate::str::contains("diverged").not());
 }
 
+/// `optimize` (pop 8, one generation of 0.5 s runs, CPU) in `dir` with `extra`.
+fn small_optimize(dir: &tempfile::TempDir, extra: &[&str]) -> assert_cmd::assert::Assert {
+    ridepop()
+        .current_dir(dir.path())
+        .args(["optimize", "--pop", "8", "--generations", "1"])
+        .args(["--duration", "0.5", "--backend", "cpu", "--quiet"])
+        .args(extra)
+        .assert()
+}
+
 /// An optimisation on a road the model cannot follow at any design said only "relax the
 /// constraint limits or widen the bounds", which would not have helped.
 #[test]
 fn optimize_says_when_every_run_diverged() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = class_h_config(&dir);
-    let small = [
-        "optimize",
-        "--pop",
-        "8",
-        "--generations",
-        "1",
-        "--duration",
-        "0.5",
-    ];
-    ridepop()
-        .args(small)
-        .args(["--backend", "cpu", "--quiet", "--speed", "1000", "--config"])
-        .arg(&cfg)
-        .assert()
+    let cfg = cfg.to_str().unwrap();
+    small_optimize(&dir, &["--speed", "1000", "--config", cfg])
         .success()
         .stdout(predicate::str::contains(
             "no feasible design was found: every run diverged",
@@ -347,10 +345,7 @@ fn optimize_says_when_every_run_diverged() {
         .stderr(predicate::str::contains(
             "note: 16 designs of the 16 evaluated had a run that diverged",
         ));
-    ridepop()
-        .args(small)
-        .args(["--backend", "cpu", "--quiet"])
-        .assert()
+    small_optimize(&dir, &[])
         .success()
         .stderr(predicate::str::contains("diverged").not());
 }
@@ -362,18 +357,16 @@ fn optimize_says_when_every_run_diverged() {
 fn a_resumed_optimisation_says_every_run_diverged() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = class_h_config(&dir);
-    let optimize = |extra: &[&str]| {
-        let mut c = ridepop();
-        c.current_dir(dir.path())
-            .args(["optimize", "--pop", "8", "--generations", "1"])
-            .args(["--duration", "0.5", "--backend", "cpu", "--quiet"])
-            .args(["--speed", "1000", "--config"])
-            .arg(&cfg)
-            .args(extra);
-        c.assert()
+    let on_class_h = |extra: &[&str]| {
+        let args = [
+            &["--speed", "1000", "--config", cfg.to_str().unwrap()],
+            extra,
+        ]
+        .concat();
+        small_optimize(&dir, &args)
     };
-    optimize(&["--max-evaluations", "8", "--checkpoint", "ck.json"]).success();
-    optimize(&["--resume", "ck.json"])
+    on_class_h(&["--max-evaluations", "8", "--checkpoint", "ck.json"]).success();
+    on_class_h(&["--resume", "ck.json"])
         .success()
         .stdout(predicate::str::contains(
             "no feasible design was found: every run diverged",
