@@ -144,6 +144,8 @@ pub struct OptimizeConfig {
     pub encoding: Encoding,
     /// Archive size of MOPSO-CD. Paper: 100.
     pub archive: usize,
+    /// MOPSO-CD's inertia weight w, from 0 to below 1. Raquel & Naval: 0.4.
+    pub inertia: f64,
     /// MOPSO-CD constraint handling: `feasibility` (feasible first) or `penalty` (the paper's).
     pub constraint_handling: ConstraintHandling,
 }
@@ -170,6 +172,7 @@ impl Default for OptimizeConfig {
                 .collect(),
             encoding: Encoding::Real,
             archive: 100,
+            inertia: 0.4,
             constraint_handling: ConstraintHandling::Feasibility,
         }
     }

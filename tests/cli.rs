@@ -298,14 +298,26 @@ fn bad_designs_are_refused_before_a_backend_opens() {
     }
 }
 
-/// A population or archive the algorithm cannot run is refused before a backend opens (and
-/// so before the run's notes and banner), named as the flag or config key that set it.
+/// A population, archive or inertia the algorithm cannot run is refused before a backend
+/// opens (and so before the run's notes and banner), named as the flag or config key that
+/// set it.
 #[test]
 fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write(&dir, "pop.toml", "[optimize]\npop = 5\n");
     let cfg = cfg.to_str().unwrap();
-    let cases: [(&[&str], &str); 4] = [
+    let swarm = write(
+        &dir,
+        "swarm.toml",
+        "[optimize]\nalgorithm = \"mopso-cd\"\ninertia = -0.25\n",
+    );
+    let swarm = swarm.to_str().unwrap();
+    let inertia = "expected a number from 0 to below 1 (Raquel & Naval's MOPSO-CD: 0.4)";
+    let inertia_1 = format!("--inertia 1 is not valid: {inertia}");
+    let inertia_nan = format!("--inertia NaN is not valid: {inertia}");
+    let inertia_key =
+        format!("swarm.toml: config key `optimize.inertia` = -0.25 is not valid: {inertia}");
+    let cases: [(&[&str], &str); 7] = [
         (
             &["--pop", "3"],
             "--pop 3 is not valid: expected an even number from 4 to 2000000 for NSGA-II",
@@ -322,6 +334,12 @@ fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
             &["--config", cfg],
             "pop.toml: config key `optimize.pop` = 5 is not valid: expected an even number",
         ),
+        (&["--algorithm", "mopso-cd", "--inertia", "1"], &inertia_1),
+        (
+            &["--algorithm", "mopso-cd", "--inertia", "nan"],
+            &inertia_nan,
+        ),
+        (&["--config", swarm], &inertia_key),
     ];
     for (flags, needle) in cases {
         let mut args = vec!["optimize", "--quiet"];
@@ -1034,17 +1052,28 @@ fn no_work_is_lost_to_a_bad_output_path() {
 fn flags_the_algorithm_ignores_are_noted() {
     ridepop()
         .args(["problem", "zdt1", "--pop", "8", "--generations", "2"])
-        .args(["--partitions", "4", "--archive", "50"])
+        .args(["--partitions", "4", "--archive", "50", "--inertia", "0.3"])
         .assert()
         .success()
         .stderr(
-            predicate::str::contains("note: --partitions applies to NSGA-III only").and(
-                predicate::str::contains("note: --archive applies to MOPSO-CD only"),
-            ),
+            predicate::str::contains("note: --partitions applies to NSGA-III only")
+                .and(predicate::str::contains(
+                    "note: --archive applies to MOPSO-CD only",
+                ))
+                .and(predicate::str::contains(
+                    "note: --inertia applies to MOPSO-CD only",
+                )),
         );
     ridepop()
         .args(["problem", "zdt1", "--pop", "8", "--generations", "2"])
-        .args(["--algorithm", "mopso-cd", "--archive", "50"])
+        .args([
+            "--algorithm",
+            "mopso-cd",
+            "--archive",
+            "50",
+            "--inertia",
+            "0.3",
+        ])
         .assert()
         .success()
         .stderr(predicate::str::contains("note:").not());
@@ -1063,6 +1092,44 @@ fn flags_the_algorithm_ignores_are_noted() {
         .stderr(predicate::str::contains(
             "note: --pop 8 is smaller than the 91 reference directions",
         ));
+}
+
+/// `--inertia` and the config's `optimize.inertia` reach the swarm: the published 0.4 is the
+/// default, bit for bit, and another weight moves the particles differently.
+#[test]
+fn the_inertia_weight_reaches_the_swarm_from_the_flag_and_the_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let front = |args: &[&str]| {
+        let out = dir.path().join("front.csv");
+        ridepop()
+            .args(args)
+            .args(["--algorithm", "mopso-cd", "--seed", "7", "--quiet"])
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .success();
+        fs::read_to_string(&out).unwrap()
+    };
+    let tnk = ["problem", "tnk", "--pop", "20", "--generations", "10"];
+    let default = front(&tnk);
+    assert_eq!(front(&[&tnk[..], &["--inertia", "0.4"]].concat()), default);
+    assert_ne!(front(&[&tnk[..], &["--inertia", "0.3"]].concat()), default);
+    let cfg = write(&dir, "w.toml", "[optimize]\ninertia = 0.3\n");
+    let optimize = [
+        "optimize",
+        "--backend",
+        "cpu",
+        "--pop",
+        "4",
+        "--generations",
+        "2",
+        "--duration",
+        "0.1",
+    ];
+    let from_flag = front(&[&optimize[..], &["--inertia", "0.3"]].concat());
+    let from_config = front(&[&optimize[..], &["--config", cfg.to_str().unwrap()]].concat());
+    assert_eq!(from_config, from_flag);
+    assert_ne!(front(&optimize), from_flag);
 }
 
 #[test]

@@ -277,6 +277,7 @@ fn run_recorded(
         generations: 20,
         seed: 5,
         archive: 100,
+        inertia: ridepop::optim::mopso::MopsoSettings::default().inertia,
         encoding: Default::default(),
         constraints: Default::default(),
         partitions: None,

@@ -174,6 +174,7 @@ fn a_stop_between_parts_of_a_generation_keeps_the_generation_before_it() {
         generations: 4,
         seed: 3,
         archive: 100,
+        inertia: ridepop::optim::mopso::MopsoSettings::default().inertia,
         encoding: Default::default(),
         constraints: Default::default(),
         partitions: None,

@@ -133,7 +133,7 @@ def _reals(name: str, value: Any) -> "list[float]":
 # What each keyword of the wrapped extension functions must be.
 _SCENARIO = {"road": _text, "road_class": _text, "duration": _real, "dt": _real, "linear": _flag}
 _RUN = {"algorithm": _text, "pop": _count, "generations": _count, "seed": _count, "archive": _count,
-        "partitions": _counts}
+        "inertia": _real, "partitions": _counts}
 _EVALUATE = {**_SCENARIO, "speeds_kmh": _reals, "road_seeds": _counts, "backend": _text, "precision": _text}
 
 

@@ -67,6 +67,7 @@ def optimize(
     config: Optional[str] = ...,
     partitions: Optional[Union[int, Sequence[int]]] = ...,
     archive: int = ...,
+    inertia: float = ...,
     precision: Optional[str] = ...,
 ) -> dict[str, Any]: ...
 def problem(
@@ -79,4 +80,5 @@ def problem(
     objectives: Optional[int] = ...,
     partitions: Optional[Union[int, Sequence[int]]] = ...,
     archive: int = ...,
+    inertia: float = ...,
 ) -> dict[str, Any]: ...

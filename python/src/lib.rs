@@ -457,6 +457,7 @@ fn plan(
     generations: usize,
     seed: u64,
     archive: usize,
+    inertia: f64,
     partitions: Option<Partitions>,
 ) -> PyResult<optim::Plan> {
     let Some(algorithm) = Algorithm::ALL.into_iter().find(|a| a.key() == algorithm) else {
@@ -470,15 +471,17 @@ fn plan(
         generations,
         seed,
         archive,
+        inertia,
         encoding: Default::default(),
         constraints: MopsoSettings::default().constraints,
         partitions,
     };
     plan.check().map_err(|e| {
-        // Both are keywords of every call that runs a plan.
+        // All are keywords of every call that runs a plan.
         let given = [
             ("optimize.pop", "pop = ", true),
             ("optimize.archive", "archive = ", true),
+            ("optimize.inertia", "inertia = ", true),
         ];
         match e.as_given(&given) {
             Some(message) => PyValueError::new_err(message),
@@ -629,7 +632,7 @@ fn parse_partitions(p: Option<Vec<usize>>) -> PyResult<Option<Partitions>> {
 /// `ridepop problem NAME`: the final front (`x`, `f`), hypervolume (up to 3 objectives),
 /// IGD against the reference front, evaluations spent and the per-generation history.
 #[pyfunction]
-#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100))]
+#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100, inertia=0.4))]
 #[allow(clippy::too_many_arguments)]
 fn problem<'py>(
     py: Python<'py>,
@@ -641,13 +644,22 @@ fn problem<'py>(
     objectives: Option<usize>,
     partitions: Option<Vec<usize>>,
     archive: usize,
+    inertia: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
     let partitions = parse_partitions(partitions)?;
     let (front, history) = run_optimiser(
         py,
         &mut p,
-        &plan(algorithm, pop, generations, seed, archive, partitions)?,
+        &plan(
+            algorithm,
+            pop,
+            generations,
+            seed,
+            archive,
+            inertia,
+            partitions,
+        )?,
     )?;
     let objs = front.objectives();
     let d = PyDict::new(py);
@@ -666,7 +678,7 @@ fn problem<'py>(
 /// columns), every metric over the front (mean over scenarios, `max_*` the worst),
 /// violation, feasible, evaluations and history.
 #[pyfunction]
-#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, precision=None))]
+#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, inertia=0.4, precision=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize<'py>(
     py: Python<'py>,
@@ -685,6 +697,7 @@ fn optimize<'py>(
     config: Option<PathBuf>,
     partitions: Option<Vec<usize>>,
     archive: usize,
+    inertia: f64,
     precision: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = self::config(
@@ -695,7 +708,15 @@ fn optimize<'py>(
     let template = cfg.batch(Vec::new(), cfg.scenario_list()).map_err(py_err)?;
     let spec = cfg.suspension_spec().map_err(py_err)?;
     // Refused before a backend (a GPU) is opened: a population or box the run cannot take.
-    let plan = plan(algorithm, pop, generations, seed, archive, partitions)?;
+    let plan = plan(
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        inertia,
+        partitions,
+    )?;
     spec.check_bounds(template.settings()).map_err(py_err)?;
     let evaluator = evaluator_for(kind, precision)?;
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref()).map_err(py_err)?;

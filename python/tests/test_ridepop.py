@@ -140,6 +140,17 @@ def test_a_population_or_archive_the_algorithm_cannot_run_is_named_as_the_keywor
         ridepop.problem("dtlz2", algorithm="nsga3", pop=2, generations=1)
     with pytest.raises(ValueError, match=r"^archive = 0 is not valid: expected 1 to 2000000"):
         ridepop.problem("zdt1", algorithm="mopso-cd", pop=10, archive=0, generations=1)
+    for bad in (1.0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match=r"^inertia = .* is not valid: expected a number from 0 to below 1"):
+            ridepop.problem("tnk", algorithm="mopso-cd", pop=10, inertia=bad, generations=1)
+    with pytest.raises(ValueError, match=r"^inertia = '0.3' is not valid: expected a number"):
+        ridepop.problem("tnk", algorithm="mopso-cd", pop=10, inertia="0.3", generations=1)
+
+
+def test_the_inertia_keyword_is_the_clis_flag():
+    run = lambda **kw: ridepop.problem("tnk", algorithm="mopso-cd", pop=20, generations=10, seed=7, **kw)["f"]
+    np.testing.assert_array_equal(run(inertia=0.4), run())
+    assert not np.array_equal(run(inertia=0.3), run())
 
 
 def test_a_config_sets_what_the_keywords_leave_out(tmp_path):

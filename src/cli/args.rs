@@ -117,6 +117,7 @@ impl OptimiserArgs {
         let given = [
             ("optimize.pop", "--pop ", self.pop.is_some()),
             ("optimize.archive", "--archive ", self.archive.is_some()),
+            ("optimize.inertia", "--inertia ", self.inertia.is_some()),
         ];
         plan.check()
             .map_err(|e| match (e.as_given(&given), config) {
@@ -154,6 +155,7 @@ impl OptimiserArgs {
         [
             only("--partitions", self.partitions.is_some(), Algorithm::Nsga3),
             only("--archive", self.archive.is_some(), Algorithm::MopsoCd),
+            only("--inertia", self.inertia.is_some(), Algorithm::MopsoCd),
             only("--encoding", self.encoding.is_some(), Algorithm::Nsga2),
             only(
                 "--constraints",
@@ -189,6 +191,10 @@ pub struct OptimiserArgs {
     /// MOPSO-CD archive capacity (default: the config's, 100).
     #[arg(long, value_name = "N")]
     pub archive: Option<usize>,
+    /// MOPSO-CD inertia weight w, from 0 to below 1 (default: the config's, Raquel &
+    /// Naval's 0.4).
+    #[arg(long, value_name = "W")]
+    pub inertia: Option<f64>,
     /// NSGA-II encoding: real (SBX + polynomial mutation) or binary (the paper's 51 bits).
     #[arg(long, value_enum)]
     pub encoding: Option<EncodingArg>,

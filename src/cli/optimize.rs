@@ -233,6 +233,9 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         generations,
         seed,
         archive: opt.archive.unwrap_or(100),
+        inertia: opt
+            .inertia
+            .unwrap_or(crate::optim::mopso::MopsoSettings::default().inertia),
         encoding: opt.encoding.map_or(Encoding::Real, Encoding::from),
         constraints: opt
             .constraints
@@ -378,6 +381,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         generations,
         seed,
         archive: opt.archive.unwrap_or(o.archive),
+        inertia: opt.inertia.unwrap_or(o.inertia),
         encoding,
         constraints,
         partitions: opt.partitions,

@@ -190,6 +190,20 @@ pub(crate) fn check_size(key: &str, n: usize) -> Result<()> {
     Ok(())
 }
 
+/// Refuses an inertia weight outside [0, 1) or not a number, as the config error of
+/// `optimize.inertia`: at w >= 1 a particle's velocity never decays, and a negative w
+/// reverses it every iteration.
+pub(crate) fn check_inertia(w: f64) -> Result<()> {
+    if !(0.0..1.0).contains(&w) {
+        return Err(crate::error::Error::Config {
+            key: "optimize.inertia".to_string(),
+            value: w.to_string(),
+            valid: "a number from 0 to below 1 (Raquel & Naval's MOPSO-CD: 0.4)".to_string(),
+        });
+    }
+    Ok(())
+}
+
 fn size_error(key: &str, n: usize, valid: String) -> crate::error::Error {
     crate::error::Error::Config {
         key: key.to_string(),
@@ -397,6 +411,8 @@ pub struct Plan {
     pub seed: u64,
     /// MOPSO-CD's archive capacity.
     pub archive: usize,
+    /// MOPSO-CD's inertia weight w (Raquel & Naval: 0.4).
+    pub inertia: f64,
     /// NSGA-II's chromosome.
     pub encoding: nsga2::Encoding,
     /// MOPSO-CD's constraint handling.
@@ -412,6 +428,7 @@ impl Plan {
         self.algorithm.check_pop(self.pop)?;
         if self.algorithm == Algorithm::MopsoCd {
             check_size("optimize.archive", self.archive)?;
+            check_inertia(self.inertia)?;
         }
         Ok(())
     }
@@ -444,6 +461,7 @@ impl Plan {
                     generations,
                     seed,
                     archive: self.archive,
+                    inertia: self.inertia,
                     constraints: self.constraints,
                     ..Default::default()
                 },

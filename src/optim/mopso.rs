@@ -212,6 +212,7 @@ pub fn run(
 ) -> Result<Front> {
     super::Algorithm::MopsoCd.check_pop(s.pop)?;
     super::check_size("optimize.archive", s.archive)?;
+    super::check_inertia(s.inertia)?;
     let started = std::time::Instant::now();
     let (lo, hi) = problem.bounds();
     let n = lo.len();
