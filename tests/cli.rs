@@ -1115,17 +1115,9 @@ fn the_inertia_weight_reaches_the_swarm_from_the_flag_and_the_config() {
     assert_eq!(front(&[&tnk[..], &["--inertia", "0.4"]].concat()), default);
     assert_ne!(front(&[&tnk[..], &["--inertia", "0.3"]].concat()), default);
     let cfg = write(&dir, "w.toml", "[optimize]\ninertia = 0.3\n");
-    let optimize = [
-        "optimize",
-        "--backend",
-        "cpu",
-        "--pop",
-        "4",
-        "--generations",
-        "2",
-        "--duration",
-        "0.1",
-    ];
+    let optimize: Vec<&str> = "optimize --backend cpu --pop 4 --generations 2 --duration 0.1"
+        .split(' ')
+        .collect();
     let from_flag = front(&[&optimize[..], &["--inertia", "0.3"]].concat());
     let from_config = front(&[&optimize[..], &["--config", cfg.to_str().unwrap()]].concat());
     assert_eq!(from_config, from_flag);

@@ -449,15 +449,14 @@ fn _ridepop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// The optimiser run a call asks for: `algorithm` by the name the CLI uses, everything the
-/// call does not set at its default.
+/// The optimiser run a call asks for: `algorithm` by the name the CLI uses, MOPSO-CD's
+/// archive capacity and inertia weight, everything the call does not set at its default.
 fn plan(
     algorithm: &str,
     pop: usize,
     generations: usize,
     seed: u64,
-    archive: usize,
-    inertia: f64,
+    (archive, inertia): (usize, f64),
     partitions: Option<Partitions>,
 ) -> PyResult<optim::Plan> {
     let Some(algorithm) = Algorithm::ALL.into_iter().find(|a| a.key() == algorithm) else {
@@ -656,8 +655,7 @@ fn problem<'py>(
             pop,
             generations,
             seed,
-            archive,
-            inertia,
+            (archive, inertia),
             partitions,
         )?,
     )?;
@@ -713,8 +711,7 @@ fn optimize<'py>(
         pop,
         generations,
         seed,
-        archive,
-        inertia,
+        (archive, inertia),
         partitions,
     )?;
     spec.check_bounds(template.settings()).map_err(py_err)?;
