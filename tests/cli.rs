@@ -1122,6 +1122,30 @@ fn the_inertia_weight_reaches_the_swarm_from_the_flag_and_the_config() {
     let from_config = front(&[&optimize[..], &["--config", cfg.to_str().unwrap()]].concat());
     assert_eq!(from_config, from_flag);
     assert_ne!(front(&optimize), from_flag);
+    // The run says which weight it used: `problem` in its summary, `optimize` in its banner.
+    ridepop()
+        .args(tnk)
+        .args([
+            "--algorithm",
+            "mopso-cd",
+            "--inertia",
+            "0.3",
+            "--archive",
+            "50",
+        ])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains(
+            "TNK with MOPSO-CD, archive 50, inertia 0.3, pop 20",
+        ));
+    ridepop()
+        .args(&optimize)
+        .args(["--algorithm", "mopso-cd", "--config", cfg.to_str().unwrap()])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "with MOPSO-CD, archive 100, inertia 0.3: pop 4",
+        ));
 }
 
 #[test]

@@ -132,6 +132,15 @@ impl Monitor {
     }
 }
 
+/// What a MOPSO-CD run's summary and banner add: its archive capacity and inertia weight
+/// (nothing for the other algorithms, whose settings here are their defaults).
+fn swarm_settings(plan: &Plan) -> String {
+    match plan.algorithm {
+        Algorithm::MopsoCd => format!(", archive {}, inertia {}", plan.archive, plan.inertia),
+        _ => String::new(),
+    }
+}
+
 /// Runs `plan` on `problem` under the limits, checkpointing and history of `opt`, with the
 /// first SIGINT or SIGTERM stopping it after the generation in progress.
 fn run_plan(
@@ -292,9 +301,10 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         _ => String::new(),
     };
     let summary = format!(
-        "{} with {}{directions}, pop {pop} × {}, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
+        "{} with {}{directions}{}, pop {pop} × {}, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
         p.name(),
         algorithm,
+        swarm_settings(&plan),
         crate::error::count(generations, "generation"),
         objs.len(),
         front.evaluations_used,
@@ -406,10 +416,11 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         .position(|n| *n == "a_wh")
         .map(|k| (k, "a_wh"));
     eprintln!(
-        "optimising {} over {} with {}: pop {pop} × {}, {}, {} s each",
+        "optimising {} over {} with {}{}: pop {pop} × {}, {}, {} s each",
         problem.objective_names().join(", "),
         problem.variable_names().join(", "),
         algorithm,
+        swarm_settings(&plan),
         crate::error::count(generations, "generation"),
         crate::error::count(scen.len(), "scenario"),
         cfg.simulation.duration
