@@ -172,7 +172,7 @@ impl Default for OptimizeConfig {
                 .collect(),
             encoding: Encoding::Real,
             archive: 100,
-            inertia: 0.4,
+            inertia: crate::optim::mopso::MopsoSettings::default().inertia,
             constraint_handling: ConstraintHandling::Feasibility,
         }
     }

@@ -456,7 +456,8 @@ fn plan(
     pop: usize,
     generations: usize,
     seed: u64,
-    (archive, inertia): (usize, f64),
+    archive: usize,
+    inertia: f64,
     partitions: Option<Partitions>,
 ) -> PyResult<optim::Plan> {
     let Some(algorithm) = Algorithm::ALL.into_iter().find(|a| a.key() == algorithm) else {
@@ -655,7 +656,8 @@ fn problem<'py>(
             pop,
             generations,
             seed,
-            (archive, inertia),
+            archive,
+            inertia,
             partitions,
         )?,
     )?;
@@ -711,7 +713,8 @@ fn optimize<'py>(
         pop,
         generations,
         seed,
-        (archive, inertia),
+        archive,
+        inertia,
         partitions,
     )?;
     spec.check_bounds(template.settings()).map_err(py_err)?;

@@ -1,13 +1,13 @@
-//! MOPSO-CD (Raquel & Naval 2005): particle swarm with a bounded external archive of
-//! feasible non-dominated solutions, pruned and searched by crowding distance. Defaults follow
-//! the authors' algorithm: velocity 0 at start; `v = w·v + c1·r1·(pbest − x) + c2·r2·(gbest − x)`
-//! with w = 0.4 (a setting: `--inertia`, `optimize.inertia`), c1 = c2 = 1 and r drawn per
-//! dimension; gbest drawn uniformly from the top 10 % of the archive by crowding distance
-//! (the first ⌊(n − 1)/10⌋ + 1 of n members, as the authors' code counts them); a particle leaving the box is put on the bound and its
-//! velocity reversed; Coello's mutation only during the first `pm = 0.5` share of the run
-//! (one variable of a particle, with probability s = (1 − t/(pm·T))^1.5, redrawn uniformly
-//! within ± s/2 of its range, as in the authors' code); pbest replaced when dominated, kept
-//! when dominating, else a coin flip.
+//! MOPSO-CD (Raquel & Naval 2005): particle swarm with a bounded external archive of feasible
+//! non-dominated solutions, pruned and searched by crowding distance. Defaults follow the authors'
+//! algorithm: velocity 0 at start; `v = w·v + c1·r1·(pbest − x) + c2·r2·(gbest − x)` with w = 0.4
+//! (a setting: `--inertia`, `optimize.inertia`), c1 = c2 = 1 and r drawn per dimension; gbest drawn
+//! uniformly from the top 10 % of the archive by crowding distance (the first ⌊(n − 1)/10⌋ + 1 of n
+//! members, as the authors' code counts them); a particle leaving the box is put on the bound and
+//! its velocity reversed; Coello's mutation only during the first `pm = 0.5` share of the run (one
+//! variable of a particle, with probability s = (1 − t/(pm·T))^1.5, redrawn uniformly within ± s/2
+//! of its range, as in the authors' code); pbest replaced when dominated, kept when dominating,
+//! else a coin flip.
 //!
 //! Differences from the original, stated: crowding distance is normalised per objective (the
 //! suspension objectives span five orders of magnitude, which would otherwise let one
