@@ -672,6 +672,39 @@ fn optimize_writes_front_tables_and_history() {
     assert_eq!(fs::read_to_string(&history).unwrap().lines().count(), 1 + 3);
 }
 
+/// A run without `--out` says, after its tables, that the front was not saved and which flag
+/// keeps it; with `--out` or `--quiet` it says nothing of the kind.
+#[test]
+fn a_front_left_unsaved_is_pointed_out() {
+    let hint = "not saved: add --out FILE.csv";
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.csv");
+    let problem = ["problem", "srn", "--pop", "12", "--generations", "3"];
+    let optimize = [
+        "optimize",
+        "--backend",
+        "cpu",
+        "--pop",
+        "8",
+        "--generations",
+        "1",
+        "--duration",
+        "0.5",
+    ];
+    for base in [&problem[..], &optimize[..]] {
+        let told = ridepop().args(base).output().unwrap();
+        assert!(told.status.success());
+        let err = String::from_utf8(told.stderr).unwrap();
+        assert!(err.contains("the front's ") && err.contains(hint), "{err}");
+        for extra in [vec!["--quiet"], vec!["--out", out.to_str().unwrap()]] {
+            let quiet = ridepop().args(base).args(&extra).output().unwrap();
+            assert!(quiet.status.success());
+            let err = String::from_utf8(quiet.stderr).unwrap();
+            assert!(!err.contains(hint), "{extra:?}: {err}");
+        }
+    }
+}
+
 #[test]
 fn unknown_problem_is_refused_with_the_list() {
     ridepop()

@@ -329,7 +329,19 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         ]);
     }
     print_report(&summary, &[t], opt.format.into())?;
+    note_unsaved_front(opt, objs.len());
     ended(&front, opt.checkpoint.as_deref())
+}
+
+/// Says on stderr, after the tables, that the front was printed only as a summary and how to
+/// keep it, when a run without `--out` (and without `--quiet`) found one.
+fn note_unsaved_front(opt: &OptimiserArgs, members: usize) {
+    if opt.out.is_none() && !opt.quiet && members > 0 {
+        eprintln!(
+            "the front's {} are not saved: add --out FILE.csv to keep them",
+            crate::error::count(members, "member")
+        );
+    }
 }
 
 /// After a run's outputs are written: a run that an evaluation failure or a signal cut short
@@ -589,6 +601,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     ]);
     table5.push(row);
     print_report(&summary, &[table4, table5], opt.format.into())?;
+    note_unsaved_front(opt, front.x.len());
     ended(&front, opt.checkpoint.as_deref())
 }
 
