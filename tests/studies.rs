@@ -434,6 +434,9 @@ fn simulate_and_optimize_plots_decode() {
         .assert()
         .success();
     assert_image(&front);
+    // The max_a_seat panel draws the constraint's limit (SPEC §6: 4.5 m/s²), with its key.
+    let figure = fs::read_to_string(&front).unwrap();
+    assert_eq!(figure.matches("limit 4.5 m/s²").count(), 1, "{figure}");
     ridepop()
         .args(["simulate", "--duration", "0.5", "--plot", "x.gif"])
         .assert()

@@ -585,6 +585,12 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
                 (m::A_WH, m::AR_H),
                 (m::A_WH, m::MAX_A_SEAT),
             ],
+            limits: cfg
+                .constraints
+                .constraints()
+                .into_iter()
+                .map(|(name, limit)| (metric_index(name).expect("constraint is a metric"), limit))
+                .collect(),
         };
         plot::render(&fig, path)?;
         eprintln!("wrote {}", path.display());

@@ -154,6 +154,9 @@ pub struct FrontFigure {
     pub best: Vec<f64>,
     /// Pairs of axis indices to plot.
     pub pairs: Vec<(usize, usize)>,
+    /// (axis index, upper limit) of the constrained axes, in the axis's unit: a panel whose y
+    /// axis is one draws the limit as a dashed line, inside its range.
+    pub limits: Vec<(usize, f64)>,
 }
 
 impl Figure for FrontFigure {
@@ -175,11 +178,13 @@ impl Figure for FrontFigure {
                 .map(|p| p[xi])
                 .chain([self.classical[xi]])
                 .collect();
+            let limit = self.limits.iter().find(|l| l.0 == yi).map(|l| l.1);
             let ys: Vec<f64> = self
                 .front
                 .iter()
                 .map(|p| p[yi])
                 .chain([self.classical[yi]])
+                .chain(limit)
                 .collect();
             let (x0, x1) = range_of(&xs);
             let (y0, y1) = range_with_headroom(&ys, 0.35);
@@ -219,6 +224,22 @@ impl Figure for FrontFigure {
                 )])?
                 .label("min a_wh design")
                 .legend(|(x, y)| Cross::new((x, y), 7, PALETTE[2].stroke_width(3)));
+            if let Some(limit) = limit {
+                let style = RGBColor(90, 90, 90).stroke_width(2);
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(x0, limit), (x1, limit)],
+                        8,
+                        5,
+                        style,
+                    ))?
+                    .label(format!("limit {limit} {}", self.axes[yi].1))
+                    .legend(move |(x, y)| {
+                        EmptyElement::at((0, 0))
+                            + PathElement::new(vec![(x, y), (x + 9, y)], style)
+                            + PathElement::new(vec![(x + 15, y), (x + 24, y)], style)
+                    });
+            }
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 18)?;
         }
         Ok(())
