@@ -679,18 +679,10 @@ fn a_front_left_unsaved_is_pointed_out() {
     let hint = "not saved: add --out FILE.csv";
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("f.csv");
-    let problem = ["problem", "srn", "--pop", "12", "--generations", "3"];
-    let optimize = [
-        "optimize",
-        "--backend",
-        "cpu",
-        "--pop",
-        "8",
-        "--generations",
-        "1",
-        "--duration",
-        "0.5",
-    ];
+    let problem: Vec<&str> = "problem srn --pop 12 --generations 3".split(' ').collect();
+    let optimize: Vec<&str> = "optimize --backend cpu --pop 8 --generations 1 --duration 0.5"
+        .split(' ')
+        .collect();
     for base in [&problem[..], &optimize[..]] {
         let told = ridepop().args(base).output().unwrap();
         assert!(told.status.success());
