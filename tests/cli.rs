@@ -697,6 +697,121 @@ fn a_front_left_unsaved_is_pointed_out() {
     }
 }
 
+/// `--initial` starts a run from the designs of a CSV. On ZDT1, points of the Pareto front
+/// (x1 in [0, 1], the rest 0), which nothing dominates, are all in the front a generation
+/// later; a column that is no variable (here `f1`, as in a front `--out` wrote) is ignored.
+/// The suspension problem's own front CSV reads back as it is.
+#[test]
+fn initial_designs_start_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let header: Vec<String> = (1..=30).map(|i| format!("x{i}")).collect();
+    let row = |x1: &str| format!("{x1}{},9\n", ",0".repeat(29));
+    let seeds = write(
+        &dir,
+        "seeds.csv",
+        &format!(
+            "{},f1\n{}{}{}",
+            header.join(","),
+            row("0"),
+            row("0.5"),
+            row("1")
+        ),
+    );
+    let out = dir.path().join("f.csv");
+    let done = ridepop()
+        .args([
+            "problem",
+            "zdt1",
+            "--pop",
+            "12",
+            "--generations",
+            "1",
+            "--initial",
+        ])
+        .arg(&seeds)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8(done.stderr).unwrap();
+    assert!(done.status.success(), "{err}");
+    assert!(
+        err.contains("starting from 3 designs of") && err.contains(", and 9 drawn at random"),
+        "{err}"
+    );
+    let front = fs::read_to_string(&out).unwrap();
+    for x1 in ["0", "0.5", "1"] {
+        let x = format!("{x1}{},", ",0".repeat(29));
+        assert!(
+            front.lines().any(|l| l.starts_with(&x)),
+            "x1 = {x1} is not in\n{front}"
+        );
+    }
+    let optimize: Vec<&str> =
+        "optimize --backend cpu --pop 8 --generations 1 --duration 0.5 --quiet"
+            .split(' ')
+            .collect();
+    let first = dir.path().join("first.csv");
+    ridepop()
+        .args(&optimize)
+        .arg("--out")
+        .arg(&first)
+        .assert()
+        .success();
+    let members = fs::read_to_string(&first).unwrap().lines().count() - 1;
+    ridepop()
+        .args(&optimize)
+        .arg("--initial")
+        .arg(&first)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(format!(
+            "starting from {} of",
+            if members == 1 {
+                "1 design".to_string()
+            } else {
+                format!("{members} designs")
+            }
+        )));
+}
+
+/// Initial designs the run cannot start from are refused before a backend opens, naming the
+/// file, row and column.
+#[test]
+fn initial_designs_are_checked_before_a_backend_opens() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = |name: &str, text: &str| write(&dir, name, text).to_str().unwrap().to_string();
+    let missing = file("missing.csv", "k_s,c_s,k_c\n12000,400,3000\n");
+    let extra = file("extra.csv", "k_s,c_s,k_c,c_c,m_s\n12000,400,3000,200,300\n");
+    let outside = file(
+        "outside.csv",
+        "k_s,c_s,k_c,c_c\n12000,400,3000,200\n50000,400,3000,200\n",
+    );
+    let many = file(
+        "many.csv",
+        &format!("k_s,c_s,k_c,c_c\n{}", "12000,400,3000,200\n".repeat(5)),
+    );
+    let cases: [(Vec<&str>, String); 5] = [
+        (vec!["--initial", &missing], "no column `c_c`: the initial designs need a column for each variable (k_s, c_s, k_c, c_c)".into()),
+        (vec!["--initial", &extra], "row 1, column `m_s`: a parameter, but not one of this optimisation's variables".into()),
+        (vec!["--initial", &outside], "row 3, column `k_s`: 50000 is not inside the variable's bounds [11750, 35250]".into()),
+        (vec!["--initial", &many, "--pop", "4"], "row 6 is one design more than the population of 4".into()),
+        (vec!["--initial", &missing, "--resume", &many], "and --resume cannot be combined".into()),
+    ];
+    for (flags, needle) in cases {
+        let mut args = vec!["optimize", "--quiet"];
+        args.extend(flags);
+        let (opened, text) = refusal_and_whether_a_backend_opened(&args);
+        assert!(!opened, "{args:?}: a backend was opened before the check");
+        assert!(text.contains(&needle), "{args:?}: {text}");
+    }
+    ridepop()
+        .args(["optimize", "--initial", &many, "--out", &many])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--out is the input file"));
+}
+
 #[test]
 fn unknown_problem_is_refused_with_the_list() {
     ridepop()

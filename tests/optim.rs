@@ -633,3 +633,118 @@ fn paper_binary_encoding_has_51_bits() {
     let p = SuspensionProblem::new(cfg.suspension_spec().unwrap(), template, &cpu).unwrap();
     assert_eq!(p.bits(), vec![15, 10, 15, 11]);
 }
+
+/// `p`, keeping the rows of its first evaluation (the starting population).
+struct FirstBatch(TestProblem, Option<Vec<Vec<f64>>>);
+
+impl Problem for FirstBatch {
+    fn name(&self) -> String {
+        self.0.name()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.bounds()
+    }
+    fn objective_count(&self) -> usize {
+        self.0.objective_count()
+    }
+    fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
+        self.1.get_or_insert_with(|| xs.to_vec());
+        self.0.evaluate(xs)
+    }
+}
+
+/// Every algorithm (NSGA-II in both encodings) puts `Control::initial` in the first places
+/// of its starting population and draws the rest as it does without them; points of ZDT1's
+/// Pareto front (x1 in [0, 1], the rest 0), which nothing dominates, are all in the front
+/// a generation later.
+#[test]
+fn initial_designs_start_the_run_and_the_rest_is_drawn_as_before() {
+    let n = TestProblem::Zdt1.bounds().0.len();
+    let optimal = |x1: f64| {
+        let mut x = vec![0.0; n];
+        x[0] = x1;
+        x
+    };
+    let initial: Vec<Vec<f64>> = [0.0, 0.25, 0.5, 1.0].map(optimal).to_vec();
+    let grid = 1.0 / ((1u64 << 20) - 1) as f64;
+    for (algorithm, encoding, tolerance) in [
+        ("nsga2", nsga2::Encoding::Real, 0.0),
+        ("nsga2", nsga2::Encoding::Binary, grid / 2.0),
+        ("nsga3", nsga2::Encoding::Real, 0.0),
+        ("mopso-cd", nsga2::Encoding::Real, 0.0),
+    ] {
+        let plan = |generations| Plan {
+            algorithm: *Algorithm::ALL
+                .iter()
+                .find(|a| a.key() == algorithm)
+                .unwrap(),
+            pop: 20,
+            generations,
+            seed: 9,
+            archive: 100,
+            inertia: mopso::MopsoSettings::default().inertia,
+            encoding,
+            constraints: Default::default(),
+            partitions: None,
+        };
+        let run = |control: &Control, generations| {
+            let mut p = FirstBatch(TestProblem::Zdt1, None);
+            let front = plan(generations).run(&mut p, control, |_| {}).unwrap();
+            (front, p.1.unwrap())
+        };
+        let seeded = Control {
+            initial: initial.clone(),
+            ..Default::default()
+        };
+        let (_, drawn) = run(&Control::default(), 0);
+        let (front, first) = run(&seeded, 1);
+        let case = format!("{algorithm} {encoding:?}");
+        assert_eq!(first.len(), 20, "{case}");
+        for (row, seed) in first.iter().zip(&initial) {
+            let off = row
+                .iter()
+                .zip(seed)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(off <= tolerance, "{case}: {row:?} for {seed:?}");
+        }
+        assert_eq!(first[4..], drawn[4..], "{case}: the drawn places changed");
+        assert_ne!(first[..4], drawn[..4], "{case}");
+        for seed in &first[..4] {
+            assert!(front.x.contains(seed), "{case}: {seed:?} left the front");
+        }
+    }
+}
+
+#[test]
+fn initial_designs_a_run_cannot_start_from_are_refused() {
+    let settings = nsga2::Nsga2Settings {
+        pop: 4,
+        generations: 1,
+        ..Default::default()
+    };
+    let refused = |initial: Vec<Vec<f64>>, resume: Option<&str>| {
+        let control = Control {
+            initial,
+            resume: resume.map(Into::into),
+            ..Default::default()
+        };
+        match nsga2::run(&mut TestProblem::Bnh, &settings, &control, |_| {}) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("accepted"),
+        }
+    };
+    let good = vec![1.0, 1.0];
+    assert!(refused(vec![good.clone(); 5], None)
+        .contains("5 initial designs are more than the population of 4"));
+    assert!(refused(vec![vec![1.0]], None)
+        .contains("initial design 1 has 1 values where the problem has 2"));
+    let e = refused(vec![good.clone(), vec![1.0, 3.5]], None);
+    assert!(
+        e.contains("initial design 2, variable 2: 3.5 is not inside its bounds [0, 3]"),
+        "{e}"
+    );
+    assert!(refused(vec![vec![f64::NAN, 1.0]], None).contains("initial design 1, variable 1: NaN"));
+    assert!(refused(vec![good], Some("ck.json"))
+        .contains("a resumed run continues its saved population"));
+}

@@ -218,6 +218,11 @@ pub struct OptimiserArgs {
     /// result, and the --history, are those of an uninterrupted run.
     #[arg(long, value_name = "FILE")]
     pub resume: Option<PathBuf>,
+    /// Start from these designs (CSV: a column per variable, named as in the front --out
+    /// writes, whose other columns are ignored): they take the first places of the starting
+    /// population, at most --pop, and the rest are drawn at random. Not with --resume.
+    #[arg(long, value_name = "FILE.csv")]
+    pub initial: Option<PathBuf>,
     /// Write per-generation statistics (evaluations, feasible, non-dominated, violation, hypervolume).
     #[arg(long, value_name = "FILE.csv")]
     pub history: Option<PathBuf>,

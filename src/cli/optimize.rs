@@ -15,6 +15,7 @@ use crate::optim::{
 };
 use crate::output::plot::{self, FrontFigure};
 use crate::output::report::{render_all, Format, Table};
+use crate::output::table::read_initial;
 use crate::problems::suspension::SuspensionProblem;
 use crate::problems::TestProblem;
 use anyhow::Result;
@@ -147,6 +148,7 @@ fn run_plan(
     problem: &mut dyn Problem,
     plan: &Plan,
     opt: &OptimiserArgs,
+    initial: &[Vec<f64>],
     monitor: &mut Monitor,
 ) -> crate::error::Result<Front> {
     let control = Control {
@@ -157,6 +159,7 @@ fn run_plan(
         resume: opt.resume.clone(),
         track_hypervolume: opt.history.is_some(),
         interrupt: Some(super::interrupt::install()),
+        initial: initial.to_vec(),
     };
     plan.run(problem, &control, |s| monitor.update(s))
 }
@@ -185,10 +188,19 @@ fn check_optimiser_outputs(
         ("--plot", plot),
         ("--checkpoint", opt.checkpoint.as_ref()),
     ];
-    super::args::check_outputs(&outputs, inputs)?;
+    let mut inputs = inputs.to_vec();
+    inputs.push(opt.initial.as_ref());
+    super::args::check_outputs(&outputs, &inputs)?;
     let Some(resume) = &opt.resume else {
         return Ok(());
     };
+    if let Some(initial) = &opt.initial {
+        anyhow::bail!(
+            "--initial {} and --resume cannot be combined: a resumed run continues its saved \
+             population; drop --initial, or start a new run without --resume",
+            initial.display()
+        );
+    }
     // Read before any backend opens; what it holds is checked against the problem later.
     if let Err(e) = std::fs::File::open(resume) {
         return Err(crate::error::Error::File {
@@ -252,6 +264,10 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         partitions: opt.partitions,
     };
     opt.check_plan(&plan, None)?;
+    let names: Vec<String> = (1..=p.bounds().0.len()).map(|i| format!("x{i}")).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let (lo, hi) = p.bounds();
+    let initial = initial_designs(opt, &names, (&lo, &hi), pop, false)?;
     for note in opt.notes(algorithm, m, pop) {
         eprintln!("{note}");
     }
@@ -262,7 +278,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let fixed = p;
     let (front, reference) = rayon::join(
         || {
-            let front = run_plan(&mut p, &plan, opt, &mut monitor);
+            let front = run_plan(&mut p, &plan, opt, &initial, &mut monitor);
             (front, start.elapsed().as_secs_f64())
         },
         || fixed.reference_front(),
@@ -344,6 +360,32 @@ fn note_unsaved_front(opt: &OptimiserArgs, members: usize) {
     }
 }
 
+/// `--initial`'s designs for variables `names` in the box `bounds` (none without the flag),
+/// read before any backend opens. `parameters`: the variables are model parameters (see
+/// [`read_initial`]).
+fn initial_designs(
+    opt: &OptimiserArgs,
+    names: &[&str],
+    bounds: (&[f64], &[f64]),
+    pop: usize,
+    parameters: bool,
+) -> Result<Vec<Vec<f64>>> {
+    let Some(path) = &opt.initial else {
+        return Ok(Vec::new());
+    };
+    let initial = read_initial(path, names, bounds, pop, parameters)?;
+    eprintln!(
+        "starting from {} of {}{}",
+        crate::error::count(initial.len(), "design"),
+        path.display(),
+        match pop - initial.len() {
+            0 => String::new(),
+            drawn => format!(", and {drawn} drawn at random"),
+        }
+    );
+    Ok(initial)
+}
+
 /// After a run's outputs are written: a run that an evaluation failure or a signal cut short
 /// is an error that says what the outputs hold and how to go on.
 fn ended(front: &Front, checkpoint: Option<&std::path::Path>) -> Result<()> {
@@ -412,6 +454,12 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     // before a backend (a GPU) is opened.
     opt.check_plan(&plan, args.scenario.inputs()[0])?;
     spec.check_bounds(template.settings())?;
+    let names: Vec<&str> = spec
+        .variables
+        .iter()
+        .map(|&i| crate::model::PARAM_NAMES[i])
+        .collect();
+    let initial = initial_designs(opt, &names, (&spec.lower, &spec.upper), pop, true)?;
     let evaluator = open(args.backend.into())?;
     // A signal ends a long generation between parts of its batch (the run then keeps the
     // generation before it), not only after it: at pop 10^6 a generation can outlast the
@@ -439,7 +487,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     );
     let mut monitor = Monitor::new(opt, generations, best_index)?;
     let start = Instant::now();
-    let front = match run_plan(&mut problem, &plan, opt, &mut monitor) {
+    let front = match run_plan(&mut problem, &plan, opt, &initial, &mut monitor) {
         Err(crate::error::Error::Stopped) => {
             monitor.abandon();
             return Err(super::interrupt::batch_stopped(

@@ -133,6 +133,11 @@ pub struct Control {
     /// Stop after the generation in progress once this is set (the CLI sets it on Ctrl-C or
     /// SIGTERM); the run ends as at any other limit, its last state checkpointed.
     pub interrupt: Option<&'static std::sync::atomic::AtomicBool>,
+    /// Designs that take the first places of a new run's starting population (or swarm):
+    /// one value per variable, each inside its bounds, at most the population. The other
+    /// places are drawn as without them, from the same random stream. Empty: every place is
+    /// drawn. A resumed run continues its saved population, so it takes none.
+    pub initial: Vec<Vec<f64>>,
 }
 
 impl Control {
@@ -202,6 +207,60 @@ pub(crate) fn check_inertia(w: f64) -> Result<()> {
         });
     }
     Ok(())
+}
+
+/// Refuses initial designs that a run of `pop` in the box `lo..=hi` cannot start from: more
+/// than `pop`, a wrong length, a value outside its bounds or not finite (design k is the
+/// k-th, 1-based), or any with `resume`.
+pub(crate) fn check_initial(control: &Control, lo: &[f64], hi: &[f64], pop: usize) -> Result<()> {
+    use crate::error::Error;
+    let initial = &control.initial;
+    if initial.is_empty() {
+        return Ok(());
+    }
+    if control.resume.is_some() {
+        return Err(Error::Invalid(
+            "initial designs start a new run, and a resumed run continues its saved population: \
+             give one or the other"
+                .into(),
+        ));
+    }
+    if initial.len() > pop {
+        return Err(Error::Invalid(format!(
+            "{} initial designs are more than the population of {pop}: give at most {pop}, or a \
+             larger population",
+            initial.len()
+        )));
+    }
+    for (k, x) in initial.iter().enumerate() {
+        if x.len() != lo.len() {
+            return Err(Error::Invalid(format!(
+                "initial design {} has {} values where the problem has {} variables",
+                k + 1,
+                x.len(),
+                lo.len()
+            )));
+        }
+        for (j, &v) in x.iter().enumerate() {
+            if !(lo[j]..=hi[j]).contains(&v) {
+                return Err(Error::Invalid(format!(
+                    "initial design {}, variable {}: {v} is not inside its bounds [{}, {}]",
+                    k + 1,
+                    j + 1,
+                    lo[j],
+                    hi[j]
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Puts `initial` in the first places of a drawn starting population.
+pub(crate) fn seed_population(xs: &mut [Vec<f64>], initial: &[Vec<f64>]) {
+    for (x, seed) in xs.iter_mut().zip(initial) {
+        x.clone_from(seed);
+    }
 }
 
 fn size_error(key: &str, n: usize, valid: String) -> crate::error::Error {

@@ -225,6 +225,7 @@ pub fn run(
             .collect();
         GenerationStats::of(t, used, &archive.raw, &all, reference.as_deref(), best)
     };
+    super::check_initial(control, &lo, &hi, s.pop)?;
     let (mut rng, mut t, mut used, mut x, mut v, mut pbest_x, mut pbest, mut archive, mut best) =
         match &control.resume {
             Some(path) => {
@@ -273,7 +274,8 @@ pub fn run(
             }
             None => {
                 let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-                let x = super::uniform_population(&mut rng, s.pop, &lo, &hi);
+                let mut x = super::uniform_population(&mut rng, s.pop, &lo, &hi);
+                super::seed_population(&mut x, &control.initial);
                 let v = vec![vec![0.0; n]; s.pop];
                 let raw = problem.evaluate(&x)?;
                 let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();

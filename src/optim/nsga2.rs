@@ -57,6 +57,23 @@ impl Default for Nsga2Settings {
     }
 }
 
+/// The bit string whose decoding is nearest to `x`: each variable's value in `lo..=hi`
+/// rounded to the nearest of its 2^bits grid values, most significant bit first.
+fn encode(x: &[f64], lo: &[f64], hi: &[f64], bits: &[usize]) -> Vec<bool> {
+    let mut chrom = Vec::with_capacity(bits.iter().sum());
+    for (k, &nb) in bits.iter().enumerate() {
+        let top = ((1u64 << nb) - 1) as f64;
+        let share = if hi[k] > lo[k] {
+            (x[k] - lo[k]) / (hi[k] - lo[k])
+        } else {
+            0.0
+        };
+        let v = (share * top).round().clamp(0.0, top) as u64;
+        chrom.extend((0..nb).rev().map(|b| v >> b & 1 == 1));
+    }
+    chrom
+}
+
 /// The whole state of a run between generations (what a checkpoint holds).
 #[derive(Serialize, Deserialize)]
 struct Snapshot {
@@ -109,6 +126,7 @@ pub fn run(
     let mut best = Vec::new();
     let mut history = checkpoint::History::default();
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
+    super::check_initial(control, &lo, &hi, s.pop)?;
     // Genotypes: real vectors, or bit strings decoded to real vectors.
     let (mut rng, mut generation, mut used, mut xs, mut chroms, mut evals, mut rank, mut crowd) =
         match &control.resume {
@@ -160,11 +178,18 @@ pub fn run(
                 let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
                 let mut chroms: Vec<Vec<bool>> = Vec::new();
                 let xs: Vec<Vec<f64>> = match s.encoding {
-                    Encoding::Real => super::uniform_population(&mut rng, s.pop, &lo, &hi),
+                    Encoding::Real => {
+                        let mut xs = super::uniform_population(&mut rng, s.pop, &lo, &hi);
+                        super::seed_population(&mut xs, &control.initial);
+                        xs
+                    }
                     Encoding::Binary => {
                         chroms = (0..s.pop)
                             .map(|_| (0..total_bits).map(|_| rng.random_bool(0.5)).collect())
                             .collect();
+                        for (chrom, x) in chroms.iter_mut().zip(&control.initial) {
+                            *chrom = encode(x, &lo, &hi, &bits);
+                        }
                         chroms.iter().map(|c| decode(c)).collect()
                     }
                 };

@@ -330,6 +330,7 @@ pub fn run(
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
     let mut best = Vec::new();
     let mut history = checkpoint::History::default();
+    super::check_initial(control, &lo, &hi, s.pop)?;
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
             let snap: Snapshot = checkpoint::load(path, "nsga3", &run)?;
@@ -378,7 +379,8 @@ pub fn run(
         }
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-            let xs = super::uniform_population(&mut rng, s.pop, &lo, &hi);
+            let mut xs = super::uniform_population(&mut rng, s.pop, &lo, &hi);
+            super::seed_population(&mut xs, &control.initial);
             let evals = problem.evaluate(&xs)?;
             if let Some(e) = evals.iter().find(|e| e.objectives.len() != m) {
                 return Err(Error::Invalid(format!(

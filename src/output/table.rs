@@ -192,6 +192,106 @@ impl DesignTable {
     }
 }
 
+/// The designs an optimisation starts from (`--initial`): one per data row, a value per
+/// variable from the column of its name (in that variable's unit), inside the variable's
+/// bounds `lo..=hi`. Other columns are ignored, so a front written by `--out` reads as it
+/// is. With `parameters` (the variables are model parameters), a column naming a parameter
+/// that is no variable is refused, since its values would be lost, and so is a near miss of
+/// a parameter name. More than `most` rows (the population) are refused at the first one
+/// over.
+pub fn read_initial(
+    path: &Path,
+    names: &[&str],
+    (lo, hi): (&[f64], &[f64]),
+    most: usize,
+    parameters: bool,
+) -> Result<Vec<Vec<f64>>> {
+    let file_err = |message: String| Error::File {
+        path: path.to_path_buf(),
+        message,
+    };
+    let csv_err = |row: usize, column: &str, message: String| Error::Csv {
+        path: path.to_path_buf(),
+        row,
+        column: column.to_string(),
+        message,
+    };
+    let listed = names.join(", ");
+    let file = crate::error::open_input(path)
+        .map_err(|e| file_err(format!("cannot read the initial designs: {e}")))?;
+    let mut reader = csv::ReaderBuilder::new().from_reader(file);
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| file_err(format!("cannot read header: {e}")))?
+        .iter()
+        .map(|h| h.trim().to_string())
+        .collect();
+    if parameters {
+        for name in &header {
+            match parameter_column(name) {
+                Err(message) => return Err(csv_err(1, name, message)),
+                Ok(Some(_)) if !names.contains(&name.as_str()) => {
+                    return Err(csv_err(
+                        1,
+                        name,
+                        format!(
+                            "a parameter, but not one of this optimisation's variables \
+                             ({listed}), so its values would be lost: remove the column, or \
+                             make it a variable in [optimize]"
+                        ),
+                    ))
+                }
+                Ok(_) => {}
+            }
+        }
+    }
+    let mut columns = Vec::with_capacity(names.len());
+    for name in names {
+        let mut found = header.iter().enumerate().filter(|(_, h)| h == name);
+        match (found.next(), found.next()) {
+            (Some((col, _)), None) => columns.push(col),
+            (Some(_), Some(_)) => return Err(file_err(format!("column `{name}` appears twice"))),
+            (None, _) => {
+                return Err(file_err(format!(
+                    "no column `{name}`: the initial designs need a column for each variable \
+                     ({listed}); other columns are ignored"
+                )))
+            }
+        }
+    }
+    let mut designs: Vec<Vec<f64>> = Vec::new();
+    for_each_csv_row(&mut reader, path, |row, record| {
+        if designs.len() == most {
+            return Err(file_err(format!(
+                "row {row} is one design more than the population of {most}: give at most \
+                 {most}, or a larger population"
+            )));
+        }
+        let mut x = Vec::with_capacity(names.len());
+        for (k, &col) in columns.iter().enumerate() {
+            let cell = record.get(col).unwrap_or("").trim();
+            let v = finite_cell(path, row, names[k], cell, "a value of this variable")?;
+            if !(lo[k]..=hi[k]).contains(&v) {
+                return Err(csv_err(
+                    row,
+                    names[k],
+                    format!(
+                        "{v} is not inside the variable's bounds [{}, {}]",
+                        lo[k], hi[k]
+                    ),
+                ));
+            }
+            x.push(v);
+        }
+        designs.push(x);
+        Ok(())
+    })?;
+    if designs.is_empty() {
+        return Err(file_err("no design rows below the header".into()));
+    }
+    Ok(designs)
+}
+
 /// The metrics CSV header after the design's columns.
 pub fn metrics_header() -> Vec<String> {
     let mut h = vec!["speed_kmh".to_string(), "road_seed".to_string()];
