@@ -110,6 +110,19 @@ def _values(name: str, value: Any, one: Any) -> list:
     return [one(f"{name}[{i}]" if len(items) > 1 else name, v) for i, v in enumerate(items)]
 
 
+def _designs_matrix(name: str, value: Any) -> Any:
+    """Designs × variables as a C-ordered float64 array (`initial=`, e.g. an earlier
+    result's `x`)."""
+    try:
+        a = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.ndim != 2:
+        raise ValueError(f"{name} is not valid: expected a 2-D array of designs × variables, "
+                         f"such as an earlier result's \"x\", not {type(value).__name__}")
+    return a
+
+
 def _text(name: str, value: Any) -> str:
     if not isinstance(value, str):
         raise ValueError(f"{name} = {value!r} is not valid: expected a string")
@@ -133,7 +146,7 @@ def _reals(name: str, value: Any) -> "list[float]":
 # What each keyword of the wrapped extension functions must be.
 _SCENARIO = {"road": _text, "road_class": _text, "duration": _real, "dt": _real, "linear": _flag}
 _RUN = {"algorithm": _text, "pop": _count, "generations": _count, "seed": _count, "archive": _count,
-        "inertia": _real, "partitions": _counts}
+        "inertia": _real, "partitions": _counts, "initial": _designs_matrix}
 _EVALUATE = {**_SCENARIO, "speeds_kmh": _reals, "road_seeds": _counts, "backend": _text, "precision": _text}
 
 

@@ -69,6 +69,7 @@ def optimize(
     archive: int = ...,
     inertia: float = ...,
     precision: Optional[str] = ...,
+    initial: Optional[Any] = ...,
 ) -> dict[str, Any]: ...
 def problem(
     name: str,
@@ -81,4 +82,5 @@ def problem(
     partitions: Optional[Union[int, Sequence[int]]] = ...,
     archive: int = ...,
     inertia: float = ...,
+    initial: Optional[Any] = ...,
 ) -> dict[str, Any]: ...

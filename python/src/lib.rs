@@ -5,7 +5,7 @@
 // Index loops walk the columns and rows of the designs table in step.
 #![allow(clippy::needless_range_loop)]
 
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -498,13 +498,25 @@ fn run_optimiser(
     py: Python<'_>,
     problem: &mut (dyn Problem + Send),
     plan: &optim::Plan,
+    initial: Option<PyReadonlyArray2<'_, f64>>,
 ) -> PyResult<(Front, Vec<GenerationStats>)> {
+    // `initial=`: designs × variables, which the run checks against its bounds.
+    let control = Control {
+        initial: initial.map_or_else(Vec::new, |a| {
+            a.as_array()
+                .rows()
+                .into_iter()
+                .map(|r| r.to_vec())
+                .collect()
+        }),
+        ..Default::default()
+    };
     // Without the GIL, as `evaluate`: other Python threads go on while the run does.
     py.detach(|| {
         let mut history = Vec::new();
         plan.run(
             &mut Interruptible(problem),
-            &Control::default(),
+            &control,
             |s: &GenerationStats| history.push(s.clone()),
         )
         .map(|f| (f, history))
@@ -631,8 +643,10 @@ fn parse_partitions(p: Option<Vec<usize>>) -> PyResult<Option<Partitions>> {
 
 /// `ridepop problem NAME`: the final front (`x`, `f`), hypervolume (up to 3 objectives),
 /// IGD against the reference front, evaluations spent and the per-generation history.
+/// `initial` (designs × variables, e.g. an earlier result's `x`) takes the first places of
+/// the starting population, as `--initial` does.
 #[pyfunction]
-#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100, inertia=0.4))]
+#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100, inertia=0.4, initial=None))]
 #[allow(clippy::too_many_arguments)]
 fn problem<'py>(
     py: Python<'py>,
@@ -645,6 +659,7 @@ fn problem<'py>(
     partitions: Option<Vec<usize>>,
     archive: usize,
     inertia: f64,
+    initial: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
     let partitions = parse_partitions(partitions)?;
@@ -660,6 +675,7 @@ fn problem<'py>(
             inertia,
             partitions,
         )?,
+        initial,
     )?;
     let objs = front.objectives();
     let d = PyDict::new(py);
@@ -676,9 +692,11 @@ fn problem<'py>(
 /// `ridepop optimize`: the suspension problem of the config (default: the paper's) over the
 /// given scenarios. Returns the front's variables (`x`, with `variables` naming its
 /// columns), every metric over the front (mean over scenarios, `max_*` the worst),
-/// violation, feasible, evaluations and history.
+/// violation, feasible, evaluations and history. `initial` (designs × variables in the
+/// order of `variables`, e.g. an earlier result's `x`) takes the first places of the starting
+/// population, as `--initial` does.
 #[pyfunction]
-#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, inertia=0.4, precision=None))]
+#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, inertia=0.4, precision=None, initial=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize<'py>(
     py: Python<'py>,
@@ -699,6 +717,7 @@ fn optimize<'py>(
     archive: usize,
     inertia: f64,
     precision: Option<&str>,
+    initial: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = self::config(
         config, road, road_class, None, duration, dt, linear, speeds_kmh, road_seeds,
@@ -724,7 +743,7 @@ fn optimize<'py>(
     let asked = ctrl_c;
     let stoppable = Stoppable::new(evaluator.as_ref(), &asked);
     problem.stop_generations_with(&stoppable);
-    let (front, history) = run_optimiser(py, &mut problem, &plan)?;
+    let (front, history) = run_optimiser(py, &mut problem, &plan, initial)?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     let rows = problem.front_metrics(&front, designs).map_err(py_err)?;
     let s = cfg.scenario_list().len();

@@ -153,6 +153,27 @@ def test_the_inertia_keyword_is_the_clis_flag():
     assert not np.array_equal(run(inertia=0.3), run())
 
 
+def test_initial_designs_start_the_run():
+    # Points of ZDT1's Pareto front (x1 in [0, 1], the rest 0) are never dominated, so all
+    # are in the front a generation later; an earlier result's x feeds the next run.
+    seeds = np.zeros((3, 30))
+    seeds[:, 0] = [0.0, 0.5, 1.0]
+    x = ridepop.problem("zdt1", pop=12, generations=1, initial=seeds)["x"]
+    for s in seeds:
+        assert any(np.array_equal(s, row) for row in x)
+    earlier = ridepop.optimize(pop=8, generations=1, duration=0.5, backend="cpu")
+    again = ridepop.optimize(pop=8, generations=1, duration=0.5, backend="cpu", initial=earlier["x"])
+    assert again["x"].shape[1] == len(again["variables"])
+    with pytest.raises(ValueError, match=r"initial design 1, variable 2: 3.5 is not inside its bounds \[0, 3\]"):
+        ridepop.problem("bnh", pop=4, generations=1, initial=[[1.0, 3.5]])
+    with pytest.raises(ValueError, match="more than the population of 4"):
+        ridepop.problem("bnh", pop=4, generations=1, initial=np.ones((5, 2)))
+    with pytest.raises(ValueError, match="initial is not valid: expected a 2-D array"):
+        ridepop.problem("bnh", pop=4, generations=1, initial=[1.0, 2.0])
+    with pytest.raises(ValueError, match="initial is not valid: expected a 2-D array"):
+        ridepop.problem("bnh", pop=4, generations=1, initial="x.csv")
+
+
 def test_a_config_sets_what_the_keywords_leave_out(tmp_path):
     config = tmp_path / "c.toml"
     config.write_text('[scenarios]\nspeeds_kmh = [50.0, 90.0]\n[simulation]\nduration = 0.5\n')
