@@ -76,6 +76,26 @@ pub fn parameter_column(name: &str) -> std::result::Result<Option<usize>, String
     Ok(None)
 }
 
+/// A CSV input file (`-`: standard input) and its header, each name trimmed. The data cells
+/// are trimmed by the callers that read them (see `for_each_csv_row`). `what` names the
+/// file's content in the error when it cannot be opened.
+fn open_with_header(path: &Path, what: &str) -> Result<(csv::Reader<std::fs::File>, Vec<String>)> {
+    let file_err = |message: String| Error::File {
+        path: path.to_path_buf(),
+        message,
+    };
+    let file =
+        crate::error::open_input(path).map_err(|e| file_err(format!("cannot read {what}: {e}")))?;
+    let mut reader = csv::ReaderBuilder::new().from_reader(file);
+    let header = reader
+        .headers()
+        .map_err(|e| file_err(format!("cannot read header: {e}")))?
+        .iter()
+        .map(|h| h.trim().to_string())
+        .collect();
+    Ok((reader, header))
+}
+
 impl DesignTable {
     /// One design per row from `base` with the row's parameter columns applied.
     pub fn read(path: &Path, base: &Params) -> Result<Self> {
@@ -83,16 +103,7 @@ impl DesignTable {
             path: path.to_path_buf(),
             message,
         };
-        // Cells are trimmed here, not by the reader (see `for_each_csv_row`).
-        let file = crate::error::open_input(path)
-            .map_err(|e| file_err(format!("cannot read designs: {e}")))?;
-        let mut reader = csv::ReaderBuilder::new().from_reader(file);
-        let header: Vec<String> = reader
-            .headers()
-            .map_err(|e| file_err(format!("cannot read header: {e}")))?
-            .iter()
-            .map(|h| h.trim().to_string())
-            .collect();
+        let (mut reader, header) = open_with_header(path, "designs")?;
         let mut param_cols = Vec::new();
         for (col, name) in header.iter().enumerate() {
             match parameter_column(name) {
@@ -217,15 +228,7 @@ pub fn read_initial(
         message,
     };
     let listed = names.join(", ");
-    let file = crate::error::open_input(path)
-        .map_err(|e| file_err(format!("cannot read the initial designs: {e}")))?;
-    let mut reader = csv::ReaderBuilder::new().from_reader(file);
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(|e| file_err(format!("cannot read header: {e}")))?
-        .iter()
-        .map(|h| h.trim().to_string())
-        .collect();
+    let (mut reader, header) = open_with_header(path, "the initial designs")?;
     if parameters {
         for name in &header {
             match parameter_column(name) {
