@@ -264,9 +264,9 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         partitions: opt.partitions,
     };
     opt.check_plan(&plan, None)?;
-    let names: Vec<String> = (1..=p.bounds().0.len()).map(|i| format!("x{i}")).collect();
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let (lo, hi) = p.bounds();
+    let names: Vec<String> = (1..=lo.len()).map(|i| format!("x{i}")).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let initial = initial_designs(opt, &names, (&lo, &hi), pop, false)?;
     for note in opt.notes(algorithm, m, pop) {
         eprintln!("{note}");
