@@ -256,13 +256,6 @@ pub(crate) fn check_initial(control: &Control, lo: &[f64], hi: &[f64], pop: usiz
     Ok(())
 }
 
-/// Puts `initial` in the first places of a drawn starting population.
-pub(crate) fn seed_population(xs: &mut [Vec<f64>], initial: &[Vec<f64>]) {
-    for (x, seed) in xs.iter_mut().zip(initial) {
-        x.clone_from(seed);
-    }
-}
-
 fn size_error(key: &str, n: usize, valid: String) -> crate::error::Error {
     crate::error::Error::Config {
         key: key.to_string(),
@@ -398,22 +391,27 @@ impl Front {
     }
 }
 
-/// `pop` points drawn uniformly in the box `[lo, hi]`, variable after variable: the initial
-/// population of every optimiser here (the same draws from the same stream).
-pub(crate) fn uniform_population(
+/// `pop` points drawn uniformly in the box `[lo, hi]`, variable after variable, the first of
+/// them then replaced by `initial` (see [`Control::initial`]): the starting population of
+/// every optimiser here (the same draws from the same stream, given designs or not).
+pub(crate) fn starting_population(
     rng: &mut impl rand::Rng,
     pop: usize,
-    lo: &[f64],
-    hi: &[f64],
+    (lo, hi): (&[f64], &[f64]),
+    initial: &[Vec<f64>],
 ) -> Vec<Vec<f64>> {
-    (0..pop)
+    let mut xs: Vec<Vec<f64>> = (0..pop)
         .map(|_| {
             lo.iter()
                 .zip(hi)
                 .map(|(&l, &h)| rng.random_range(l..=h))
                 .collect()
         })
-        .collect()
+        .collect();
+    for (x, given) in xs.iter_mut().zip(initial) {
+        x.clone_from(given);
+    }
+    xs
 }
 
 /// Which optimiser runs.

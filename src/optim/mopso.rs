@@ -274,8 +274,7 @@ pub fn run(
             }
             None => {
                 let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-                let mut x = super::uniform_population(&mut rng, s.pop, &lo, &hi);
-                super::seed_population(&mut x, &control.initial);
+                let x = super::starting_population(&mut rng, s.pop, (&lo, &hi), &control.initial);
                 let v = vec![vec![0.0; n]; s.pop];
                 let raw = problem.evaluate(&x)?;
                 let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();

@@ -179,9 +179,7 @@ pub fn run(
                 let mut chroms: Vec<Vec<bool>> = Vec::new();
                 let xs: Vec<Vec<f64>> = match s.encoding {
                     Encoding::Real => {
-                        let mut xs = super::uniform_population(&mut rng, s.pop, &lo, &hi);
-                        super::seed_population(&mut xs, &control.initial);
-                        xs
+                        super::starting_population(&mut rng, s.pop, (&lo, &hi), &control.initial)
                     }
                     Encoding::Binary => {
                         chroms = (0..s.pop)

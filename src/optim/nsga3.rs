@@ -379,8 +379,7 @@ pub fn run(
         }
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-            let mut xs = super::uniform_population(&mut rng, s.pop, &lo, &hi);
-            super::seed_population(&mut xs, &control.initial);
+            let xs = super::starting_population(&mut rng, s.pop, (&lo, &hi), &control.initial);
             let evals = problem.evaluate(&xs)?;
             if let Some(e) = evals.iter().find(|e| e.objectives.len() != m) {
                 return Err(Error::Invalid(format!(
