@@ -148,7 +148,7 @@ fn run_plan(
     problem: &mut dyn Problem,
     plan: &Plan,
     opt: &OptimiserArgs,
-    initial: &[Vec<f64>],
+    initial: Vec<Vec<f64>>,
     monitor: &mut Monitor,
 ) -> crate::error::Result<Front> {
     let control = Control {
@@ -159,7 +159,7 @@ fn run_plan(
         resume: opt.resume.clone(),
         track_hypervolume: opt.history.is_some(),
         interrupt: Some(super::interrupt::install()),
-        initial: initial.to_vec(),
+        initial,
     };
     plan.run(problem, &control, |s| monitor.update(s))
 }
@@ -278,7 +278,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let fixed = p;
     let (front, reference) = rayon::join(
         || {
-            let front = run_plan(&mut p, &plan, opt, &initial, &mut monitor);
+            let front = run_plan(&mut p, &plan, opt, initial, &mut monitor);
             (front, start.elapsed().as_secs_f64())
         },
         || fixed.reference_front(),
@@ -454,12 +454,13 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     // before a backend (a GPU) is opened.
     opt.check_plan(&plan, args.scenario.inputs()[0])?;
     spec.check_bounds(template.settings())?;
-    let names: Vec<&str> = spec
-        .variables
-        .iter()
-        .map(|&i| crate::model::PARAM_NAMES[i])
-        .collect();
-    let initial = initial_designs(opt, &names, (&spec.lower, &spec.upper), pop, true)?;
+    let initial = initial_designs(
+        opt,
+        &spec.variable_names(),
+        (&spec.lower, &spec.upper),
+        pop,
+        true,
+    )?;
     let evaluator = open(args.backend.into())?;
     // A signal ends a long generation between parts of its batch (the run then keeps the
     // generation before it), not only after it: at pop 10^6 a generation can outlast the
@@ -487,7 +488,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     );
     let mut monitor = Monitor::new(opt, generations, best_index)?;
     let start = Instant::now();
-    let front = match run_plan(&mut problem, &plan, opt, &initial, &mut monitor) {
+    let front = match run_plan(&mut problem, &plan, opt, initial, &mut monitor) {
         Err(crate::error::Error::Stopped) => {
             monitor.abandon();
             return Err(super::interrupt::batch_stopped(

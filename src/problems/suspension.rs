@@ -127,6 +127,11 @@ impl SuspensionSpec {
         None
     }
 
+    /// The variables' parameter names, in the order of a variable vector.
+    pub fn variable_names(&self) -> Vec<&'static str> {
+        self.variables.iter().map(|&i| PARAM_NAMES[i]).collect()
+    }
+
     /// [`Self::check`] as an error.
     fn checked(&self) -> Result<()> {
         match self.check() {
@@ -330,11 +335,7 @@ impl<'a> SuspensionProblem<'a> {
     }
 
     pub fn variable_names(&self) -> Vec<&'static str> {
-        self.spec
-            .variables
-            .iter()
-            .map(|&i| PARAM_NAMES[i])
-            .collect()
+        self.spec.variable_names()
     }
 
     pub fn objective_names(&self) -> Vec<&'static str> {
