@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
+use plotters::element::ComposedElement;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -135,6 +136,19 @@ fn line_key(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
     move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
 }
 
+/// Two dashes, the legend key of a dashed line.
+type DashedKey<DB> =
+    ComposedElement<(i32, i32), DB, PathElement<(i32, i32)>, PathElement<(i32, i32)>>;
+
+/// A dashed line's legend key: two dashes in `style`, as wide as [`line_key`]'s line.
+fn dashed_key<DB: DrawingBackend>(style: ShapeStyle) -> impl Fn((i32, i32)) -> DashedKey<DB> {
+    move |(x, y)| {
+        EmptyElement::at((0, 0))
+            + PathElement::new(vec![(x, y), (x + 9, y)], style)
+            + PathElement::new(vec![(x + 15, y), (x + 24, y)], style)
+    }
+}
+
 const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -234,11 +248,7 @@ impl Figure for FrontFigure {
                         style,
                     ))?
                     .label(format!("limit {limit} {}", self.axes[yi].1))
-                    .legend(move |(x, y)| {
-                        EmptyElement::at((0, 0))
-                            + PathElement::new(vec![(x, y), (x + 9, y)], style)
-                            + PathElement::new(vec![(x + 15, y), (x + 24, y)], style)
-                    });
+                    .legend(dashed_key(style));
             }
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 18)?;
         }
@@ -589,26 +599,13 @@ impl Figure for ResponseFigure {
                 } else {
                     chart.draw_series(LineSeries::new(pts, color.stroke_width(2)))?
                 };
-                let dashed = *dashed;
-                series.label(label.as_str()).legend(move |(x, y)| {
-                    let style = color.stroke_width(3);
-                    // A dashed line's legend is dashed too.
-                    let (a, b) = if dashed {
-                        ((x, y), (x + 9, y))
-                    } else {
-                        ((x, y), (x + 24, y))
-                    };
-                    EmptyElement::at((0, 0))
-                        + PathElement::new(vec![a, b], style)
-                        + PathElement::new(
-                            if dashed {
-                                vec![(x + 15, y), (x + 24, y)]
-                            } else {
-                                vec![a, b]
-                            },
-                            style,
-                        )
-                });
+                // A dashed line's legend is dashed too.
+                let series = series.label(label.as_str());
+                if *dashed {
+                    series.legend(dashed_key(color.stroke_width(3)));
+                } else {
+                    series.legend(line_key(color));
+                }
             }
             draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 17)?;
         }
