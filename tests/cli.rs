@@ -697,6 +697,65 @@ fn a_front_left_unsaved_is_pointed_out() {
     }
 }
 
+/// The number after `label` (up to the next space) in `line`.
+fn number_after(line: &str, label: &str) -> f64 {
+    let at = line
+        .find(label)
+        .unwrap_or_else(|| panic!("no `{label}` in {line}"))
+        + label.len();
+    let text: String = line[at..].chars().take_while(|c| *c != ' ').collect();
+    text.parse()
+        .unwrap_or_else(|_| panic!("`{text}` after `{label}` in {line}"))
+}
+
+/// The summary says where a run's time went: for `optimize`, evaluation, selection, variation
+/// and the rest, which add up to the run's time; for `problem`, the optimiser's selection
+/// and variation, inside its elapsed time.
+#[test]
+fn the_summary_splits_the_run_time() {
+    let run = ridepop()
+        .args("optimize --backend cpu --pop 40 --generations 3 --duration 0.5".split(' '))
+        .output()
+        .unwrap();
+    assert!(run.status.success());
+    let text = String::from_utf8(run.stderr).unwrap() + &String::from_utf8(run.stdout).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.contains("designs/s"))
+        .unwrap_or_else(|| panic!("no summary in {text}"));
+    let whole = number_after(line, "evaluations in ");
+    let parts: Vec<f64> = ["evaluation ", "selection ", "variation ", "other "]
+        .iter()
+        .map(|label| number_after(line, label))
+        .collect();
+    assert!(parts.iter().all(|&p| p >= 0.0), "{line}");
+    // Each printed to 0.01 s.
+    let sum: f64 = parts.iter().sum();
+    assert!(
+        (sum - whole).abs() <= 0.025,
+        "{sum} against {whole}: {line}"
+    );
+    let run = ridepop()
+        .args("problem dtlz2 --pop 200 --generations 20".split(' '))
+        .output()
+        .unwrap();
+    assert!(run.status.success());
+    let text = String::from_utf8(run.stdout).unwrap() + &String::from_utf8(run.stderr).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.contains("elapsed "))
+        .unwrap_or_else(|| panic!("no summary in {text}"));
+    let (selection, variation) = (
+        number_after(line, "(selection "),
+        number_after(line, "variation "),
+    );
+    assert!(selection > 0.0 && variation > 0.0, "{line}");
+    assert!(
+        selection + variation <= number_after(line, "elapsed "),
+        "{line}"
+    );
+}
+
 /// `--initial` starts a run from the designs of a CSV. On ZDT1, points of the Pareto front
 /// (x1 in [0, 1], the rest 0), which nothing dominates, are all in the front a generation
 /// later; a column that is no variable (here `f1`, as in a front `--out` wrote) is ignored.

@@ -289,6 +289,61 @@ fn run_recorded(
     (front, prob.1, stats)
 }
 
+/// A problem whose every evaluation takes at least 10 ms: time an optimiser's host
+/// accounting must leave out.
+struct Slow(TestProblem);
+
+impl Problem for Slow {
+    fn name(&self) -> String {
+        self.0.name()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        Problem::bounds(&self.0)
+    }
+    fn objective_count(&self) -> usize {
+        self.0.objectives()
+    }
+    fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        self.0.evaluate(xs)
+    }
+}
+
+#[test]
+fn host_time_counts_selection_and_variation_and_not_the_evaluations() {
+    for algorithm in Algorithm::ALL {
+        let plan = Plan {
+            algorithm,
+            pop: 200,
+            generations: 10,
+            seed: 3,
+            archive: 200,
+            inertia: ridepop::optim::mopso::MopsoSettings::default().inertia,
+            encoding: Default::default(),
+            constraints: Default::default(),
+            partitions: None,
+        };
+        let started = std::time::Instant::now();
+        let front = plan
+            .run(&mut Slow(TestProblem::Tnk), &Control::default(), |_| {})
+            .unwrap();
+        let wall = started.elapsed().as_secs_f64();
+        let host = front.host;
+        assert!(
+            host.selection > 0.0 && host.variation > 0.0,
+            "{algorithm}: {host:?}"
+        );
+        // 11 evaluations of at least 10 ms each lie outside both.
+        assert!(
+            host.selection + host.variation <= wall - 0.110,
+            "{algorithm}: {host:?} in {wall} s"
+        );
+    }
+    // A run that ends on a failed evaluation still says where its time went.
+    let (failed, _) = run_counted("nsga2", TestProblem::Bnh, &Control::default(), Some(5));
+    assert!(failed.failure.is_some() && failed.host.selection > 0.0);
+}
+
 /// A history's rows by bit pattern, and which were replayed from a checkpoint.
 fn history_bits(stats: &[GenerationStats]) -> Vec<(Vec<u64>, bool)> {
     stats

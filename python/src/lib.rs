@@ -603,6 +603,23 @@ fn matrix<'py>(
     PyArray2::from_vec2(py, rows).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
+/// Where the run spent its wall time (s): the optimiser's selection and variation, and the
+/// problem's evaluations where they are timed (`evaluation`: the suspension problem's
+/// backend calls).
+fn seconds_dict<'py>(
+    py: Python<'py>,
+    front: &Front,
+    evaluation: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    if let Some(e) = evaluation {
+        d.set_item("evaluation", e)?;
+    }
+    d.set_item("selection", front.host.selection)?;
+    d.set_item("variation", front.host.variation)?;
+    Ok(d)
+}
+
 fn history_dict<'py>(py: Python<'py>, h: &[GenerationStats]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item(
@@ -642,7 +659,8 @@ fn parse_partitions(p: Option<Vec<usize>>) -> PyResult<Option<Partitions>> {
 }
 
 /// `ridepop problem NAME`: the final front (`x`, `f`), hypervolume (up to 3 objectives),
-/// IGD against the reference front, evaluations spent and the per-generation history.
+/// IGD against the reference front, evaluations spent, `seconds` (the optimiser's
+/// `selection` and `variation`) and the per-generation history.
 /// `initial` (designs × variables, e.g. an earlier result's `x`) takes the first places of
 /// the starting population, as `--initial` does.
 #[pyfunction]
@@ -685,6 +703,7 @@ fn problem<'py>(
     d.set_item("hypervolume", hypervolume(&objs, &p.reference_point()))?;
     d.set_item("igd", igd(&objs, &p.reference_front()))?;
     d.set_item("evaluations", front.evaluations_used)?;
+    d.set_item("seconds", seconds_dict(py, &front, None)?)?;
     d.set_item("history", history_dict(py, &history)?)?;
     finished(py, d, &front)
 }
@@ -692,7 +711,8 @@ fn problem<'py>(
 /// `ridepop optimize`: the suspension problem of the config (default: the paper's) over the
 /// given scenarios. Returns the front's variables (`x`, with `variables` naming its
 /// columns), every metric over the front (mean over scenarios, `max_*` the worst),
-/// violation, feasible, evaluations and history. `initial` (designs × variables in the
+/// violation, feasible, evaluations, `seconds` (`evaluation`, `selection` and `variation`)
+/// and history. `initial` (designs × variables in the
 /// order of `variables`, e.g. an earlier result's `x`) takes the first places of the starting
 /// population, as `--initial` does.
 #[pyfunction]
@@ -744,6 +764,8 @@ fn optimize<'py>(
     let stoppable = Stoppable::new(evaluator.as_ref(), &asked);
     problem.stop_generations_with(&stoppable);
     let (front, history) = run_optimiser(py, &mut problem, &plan, initial)?;
+    // The run's own evaluations, before the front's metrics add a backend call.
+    let seconds = seconds_dict(py, &front, Some(problem.eval_seconds))?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();
     let rows = problem.front_metrics(&front, designs).map_err(py_err)?;
     let s = cfg.scenario_list().len();
@@ -767,6 +789,7 @@ fn optimize<'py>(
         PyArray1::from_vec(py, per.iter().map(|m| m.feasible).collect()),
     )?;
     d.set_item("evaluations", front.evaluations_used)?;
+    d.set_item("seconds", seconds)?;
     d.set_item("history", history_dict(py, &history)?)?;
     // Designs whose runs diverged score infeasible; the wrapper warns, as the CLI notes.
     let diverged = problem

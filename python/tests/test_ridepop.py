@@ -326,6 +326,20 @@ def test_problem_optimize_and_simulate_mirror_the_cli():
         ridepop.problem("bnh", algorithm="nsga4")
 
 
+def test_the_split_of_a_runs_time_fits_inside_its_wall_time():
+    started = time.perf_counter()
+    o = ridepop.optimize(pop=40, generations=3, duration=0.5, backend="cpu")
+    wall = time.perf_counter() - started
+    t = o["seconds"]
+    assert set(t) == {"evaluation", "selection", "variation"}
+    # Every generation ranks its candidates and makes children; four backend calls evaluate.
+    assert all(v > 0 for v in t.values()), t
+    assert sum(t.values()) < wall, (t, wall)
+    r = ridepop.problem("dtlz2", algorithm="mopso-cd", pop=200, generations=5)
+    assert set(r["seconds"]) == {"selection", "variation"}
+    assert all(v > 0 for v in r["seconds"].values()), r["seconds"]
+
+
 def test_ctrl_c_stops_a_long_evaluate_and_keeps_the_finished_rows():
     import signal
 

@@ -317,14 +317,16 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
         _ => String::new(),
     };
     let summary = format!(
-        "{} with {}{directions}{}, pop {pop} × {}, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s",
+        "{} with {}{directions}{}, pop {pop} × {}, seed {seed}: front size {}, {hv_text}, IGD {igd_value:.6}, evaluations {}, elapsed {:.4} s (selection {:.4} s, variation {:.4} s)",
         p.name(),
         algorithm,
         swarm_settings(&plan),
         crate::error::count(generations, "generation"),
         objs.len(),
         front.evaluations_used,
-        elapsed
+        elapsed,
+        front.host.selection,
+        front.host.variation
     );
     let mut t = Table::new(
         format!("Table 2 view: {} objectives over the final front", p.name()),
@@ -556,12 +558,15 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         )
     };
     let summary = format!(
-        "{} on {} ({}), {evaluations} in {elapsed:.2} s ({:.0} designs/s; evaluation {eval_seconds:.2} s, selection and variation {:.2} s), {} backend calls, front of {}",
+        "{} on {} ({}), {evaluations} in {elapsed:.2} s ({:.0} designs/s; evaluation {eval_seconds:.2} s, selection {:.2} s, variation {:.2} s, other {:.2} s), {} backend calls, front of {}",
         algorithm,
         evaluator.describe(),
         cfg.road.kind,
         problem.evaluated as f64 * s as f64 / elapsed,
-        (elapsed - eval_seconds).max(0.0),
+        front.host.selection,
+        front.host.variation,
+        // Building the designs and reading back their metrics, statistics, checkpoints.
+        (elapsed - eval_seconds - front.host.selection - front.host.variation).max(0.0),
         problem.calls,
         front.x.len()
     );

@@ -339,6 +339,31 @@ pub struct Front {
     /// Why the run ended early, if an evaluation failed (a GPU lost partway): the front is
     /// then the last finished generation's, and its checkpoint was written.
     pub failure: Option<Failure>,
+    /// Where this process's run spent its time outside the problem's evaluations.
+    pub host: HostSeconds,
+}
+
+/// Wall time (s) an optimiser spent in its own steps, outside the problem's evaluations:
+/// what an evaluator waits through between two of its calls. A resumed run counts this
+/// process only.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HostSeconds {
+    /// Ranking and survival: non-dominated sorting, crowding or niching, and truncation
+    /// (NSGA-II, NSGA-III); the archive's update and its crowding order (MOPSO-CD).
+    pub selection: f64,
+    /// Making the next candidates: tournaments, crossover, mutation and the duplicate
+    /// checks (NSGA-II, NSGA-III); the particles' moves and mutation (MOPSO-CD).
+    pub variation: f64,
+}
+
+impl HostSeconds {
+    /// `work`'s result, its wall time added to `slot` (one of the fields above).
+    pub(crate) fn timed<T>(slot: &mut f64, work: impl FnOnce() -> T) -> T {
+        let started = std::time::Instant::now();
+        let out = work();
+        *slot += started.elapsed().as_secs_f64();
+        out
+    }
 }
 
 /// An evaluation that failed in `generation` (1-based) after the earlier ones had finished.
@@ -361,7 +386,13 @@ impl Front {
             evaluations: members.iter().map(|&i| evals[i].clone()).collect(),
             evaluations_used: used,
             failure: None,
+            host: HostSeconds::default(),
         }
+    }
+
+    /// This front with the run's host time.
+    pub(crate) fn with_host(self, host: HostSeconds) -> Self {
+        Self { host, ..self }
     }
 
     /// This front as what remains of a run whose evaluation failed in `generation`.

@@ -18,7 +18,9 @@ use super::checkpoint::{self, EvaluationBits, RngState};
 use super::distinct::DistinctVectors;
 use super::pareto::{constrained_dominates, crowding_distance};
 use super::sorting::objective_fronts;
-use super::{ConstraintHandling, Control, Evaluation, Front, GenerationStats, Problem};
+use super::{
+    ConstraintHandling, Control, Evaluation, Front, GenerationStats, HostSeconds, Problem,
+};
 use crate::error::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -225,6 +227,7 @@ pub fn run(
             .collect();
         GenerationStats::of(t, used, &archive.raw, &all, reference.as_deref(), best)
     };
+    let mut host = HostSeconds::default();
     super::check_initial(control, &lo, &hi, s.pop)?;
     let (mut rng, mut t, mut used, mut x, mut v, mut pbest_x, mut pbest, mut archive, mut best) =
         match &control.resume {
@@ -283,7 +286,9 @@ pub fn run(
                     cmp: Vec::new(),
                     raw: Vec::new(),
                 };
-                archive.update(&x, &cur, &raw, s.archive, &mut rng);
+                HostSeconds::timed(&mut host.selection, || {
+                    archive.update(&x, &cur, &raw, s.archive, &mut rng)
+                });
                 let mut best = Vec::new();
                 let mut stats = archive_stats(&archive, 0, s.pop, &mut best);
                 stats.feasible = raw.iter().filter(|e| e.is_feasible()).count();
@@ -343,8 +348,9 @@ pub fn run(
             .checkpoint
             .is_some()
             .then(|| (x.clone(), v.clone(), rng.clone()));
-        let order = archive.by_crowding();
+        let order = HostSeconds::timed(&mut host.selection, || archive.by_crowding());
         let top = leader_pool(order.len());
+        let variation_started = std::time::Instant::now();
         // Without a feasible solution yet, every particle follows the least-violating pbest.
         let fallback = (0..s.pop)
             .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
@@ -374,6 +380,7 @@ pub fn run(
                 mutate(&mut x[i], &lo, &hi, (1.0 - tt / t_mut).powf(1.5), &mut rng);
             }
         }
+        host.variation += variation_started.elapsed().as_secs_f64();
         let raw = match problem.evaluate(&x) {
             Ok(raw) => raw,
             Err(error) => {
@@ -387,12 +394,16 @@ pub fn run(
                     };
                     save(t - 1, used, swarm, &archive, &best, rng, &history)?;
                 }
-                return Ok(archive_front(&archive, used).failed_in(t, error));
+                return Ok(archive_front(&archive, used)
+                    .with_host(host)
+                    .failed_in(t, error));
             }
         };
         used += s.pop;
         let cur: Vec<Evaluation> = raw.iter().map(|e| effective(e, s)).collect();
-        archive.update(&x, &cur, &raw, s.archive, &mut rng);
+        HostSeconds::timed(&mut host.selection, || {
+            archive.update(&x, &cur, &raw, s.archive, &mut rng)
+        });
         for i in 0..s.pop {
             let replace = if constrained_dominates(&cur[i], &pbest[i]) {
                 true
@@ -412,7 +423,7 @@ pub fn run(
         stop = control.should_stop(used, started);
         save_due = control.checkpoint_due(t, t == s.generations || stop);
     }
-    Ok(archive_front(&archive, used))
+    Ok(archive_front(&archive, used).with_host(host))
 }
 
 /// What a checkpoint holds of the swarm.

@@ -8,7 +8,7 @@ use super::checkpoint::{self, EvaluationBits, RngState};
 use super::distinct::DistinctVectors;
 use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
-use super::{Control, Evaluation, Front, GenerationStats, Problem};
+use super::{Control, Evaluation, Front, GenerationStats, HostSeconds, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -125,6 +125,7 @@ pub fn run(
     let total_bits: usize = bits.iter().sum();
     let mut best = Vec::new();
     let mut history = checkpoint::History::default();
+    let mut host = HostSeconds::default();
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
     super::check_initial(control, &lo, &hi, s.pop)?;
     // Genotypes: real vectors, or bit strings decoded to real vectors.
@@ -193,7 +194,8 @@ pub fn run(
                 };
                 let evals = problem.evaluate(&xs)?;
                 let used = xs.len();
-                let (rank, crowd) = rank_and_crowding(&evals);
+                let (rank, crowd) =
+                    HostSeconds::timed(&mut host.selection, || rank_and_crowding(&evals));
                 history.record(
                     GenerationStats::of(
                         0,
@@ -276,6 +278,7 @@ pub fn run(
                 b
             }
         };
+        let variation_started = std::time::Instant::now();
         let mut child_x: Vec<Vec<f64>> = Vec::with_capacity(s.pop);
         let mut child_c = Vec::new();
         // Offspring identical to a parent or an earlier child are redrawn (up to 100 tries),
@@ -324,6 +327,7 @@ pub fn run(
                 }
             }
         }
+        host.variation += variation_started.elapsed().as_secs_f64();
         let child_e = match problem.evaluate(&child_x) {
             Ok(e) => e,
             Err(error) => {
@@ -340,7 +344,9 @@ pub fn run(
                     &history,
                 )?;
                 let front = first_feasible(&rank, &evals);
-                return Ok(Front::of(&xs, &evals, &front, used).failed_in(generation, error));
+                return Ok(Front::of(&xs, &evals, &front, used)
+                    .with_host(host)
+                    .failed_in(generation, error));
             }
         };
         used += child_x.len();
@@ -356,7 +362,7 @@ pub fn run(
             chosen,
             rank: next_rank,
             crowd: next_crowd,
-        } = survival(&all_e, s.pop);
+        } = HostSeconds::timed(&mut host.selection, || survival(&all_e, s.pop));
         // Moved out, not cloned (the survivors are distinct).
         xs = chosen
             .iter()
@@ -386,7 +392,7 @@ pub fn run(
         save_due = control.checkpoint_due(generation, generation == s.generations || stop);
     }
     let front = first_feasible(&rank, &evals);
-    Ok(Front::of(&xs, &evals, &front, used))
+    Ok(Front::of(&xs, &evals, &front, used).with_host(host))
 }
 
 /// The members that survive an NSGA-II generation, with their tournament keys.

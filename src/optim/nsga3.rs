@@ -30,7 +30,7 @@ use super::directions::{default_partitions, Partitions};
 use super::nsga2::{polynomial_mutation, sbx, Offspring};
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
-use super::{Control, Evaluation, Front, GenerationStats, Problem};
+use super::{Control, Evaluation, Front, GenerationStats, HostSeconds, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -330,6 +330,7 @@ pub fn run(
     let run = checkpoint::Run::of(problem, s.pop, s.seed);
     let mut best = Vec::new();
     let mut history = checkpoint::History::default();
+    let mut host = HostSeconds::default();
     super::check_initial(control, &lo, &hi, s.pop)?;
     let (mut rng, mut generation, mut used, mut xs, mut evals, mut norm) = match &control.resume {
         Some(path) => {
@@ -390,7 +391,9 @@ pub fn run(
             }
             let mut norm = Normalisation::new(m);
             // pymoo's initial survival, which sets the normalisation from the first population.
-            let (keep, non_dominated) = survival(&evals, s.pop, &lines, &mut norm, &mut rng);
+            let (keep, non_dominated) = HostSeconds::timed(&mut host.selection, || {
+                survival(&evals, s.pop, &lines, &mut norm, &mut rng)
+            });
             // Its first `non_dominated` are the feasible front (no second sort for it).
             let mut first = keep[..non_dominated].to_vec();
             first.sort_unstable();
@@ -448,6 +451,7 @@ pub fn run(
         // The stream as the last finished generation left it, for its checkpoint should this
         // generation's evaluation fail.
         let rng_before = rng.clone();
+        let variation_started = std::time::Instant::now();
         // Competitors come from concatenated random permutations of the population, as in
         // pymoo's tournament: every member competes equally often.
         let mut competitors: Vec<usize> = Vec::new();
@@ -500,6 +504,7 @@ pub fn run(
                 }
             }
         }
+        host.variation += variation_started.elapsed().as_secs_f64();
         let child_evals = match problem.evaluate(&children) {
             Ok(e) => e,
             Err(error) => {
@@ -515,7 +520,9 @@ pub fn run(
                     &history,
                 )?;
                 let front = front.unwrap_or_else(|| feasible_front(&evals));
-                return Ok(Front::of(&xs, &evals, &front, used).failed_in(generation, error));
+                return Ok(Front::of(&xs, &evals, &front, used)
+                    .with_host(host)
+                    .failed_in(generation, error));
             }
         };
         used += children.len();
@@ -523,7 +530,9 @@ pub fn run(
         all_x.extend(children);
         let mut all_e = std::mem::take(&mut evals);
         all_e.extend(child_evals);
-        let (keep, non_dominated) = survival(&all_e, s.pop, &lines, &mut norm, &mut rng);
+        let (keep, non_dominated) = HostSeconds::timed(&mut host.selection, || {
+            survival(&all_e, s.pop, &lines, &mut norm, &mut rng)
+        });
         xs = keep
             .iter()
             .map(|&i| std::mem::take(&mut all_x[i]))
@@ -546,7 +555,7 @@ pub fn run(
         save_due = control.checkpoint_due(generation, generation == s.generations || stop);
     }
     let front = front.unwrap_or_else(|| feasible_front(&evals));
-    Ok(Front::of(&xs, &evals, &front, used))
+    Ok(Front::of(&xs, &evals, &front, used).with_host(host))
 }
 
 #[cfg(test)]
