@@ -708,25 +708,30 @@ fn number_after(line: &str, label: &str) -> f64 {
         .unwrap_or_else(|_| panic!("`{text}` after `{label}` in {line}"))
 }
 
+/// The line of `ridepop ARGS`'s output (stdout, then stderr) that holds `marker`.
+fn output_line(args: &str, marker: &str) -> String {
+    let run = ridepop().args(args.split(' ')).output().unwrap();
+    assert!(run.status.success(), "{args}");
+    let text = String::from_utf8(run.stdout).unwrap() + &String::from_utf8(run.stderr).unwrap();
+    text.lines()
+        .find(|l| l.contains(marker))
+        .unwrap_or_else(|| panic!("no `{marker}` in the output of {args}: {text}"))
+        .to_string()
+}
+
 /// The summary says where a run's time went: for `optimize`, evaluation, selection, variation
 /// and the rest, which add up to the run's time; for `problem`, the optimiser's selection
 /// and variation, inside its elapsed time.
 #[test]
 fn the_summary_splits_the_run_time() {
-    let run = ridepop()
-        .args("optimize --backend cpu --pop 40 --generations 3 --duration 0.5".split(' '))
-        .output()
-        .unwrap();
-    assert!(run.status.success());
-    let text = String::from_utf8(run.stderr).unwrap() + &String::from_utf8(run.stdout).unwrap();
-    let line = text
-        .lines()
-        .find(|l| l.contains("designs/s"))
-        .unwrap_or_else(|| panic!("no summary in {text}"));
-    let whole = number_after(line, "evaluations in ");
+    let line = output_line(
+        "optimize --backend cpu --pop 40 --generations 3 --duration 0.5",
+        "designs/s",
+    );
+    let whole = number_after(&line, "evaluations in ");
     let parts: Vec<f64> = ["evaluation ", "selection ", "variation ", "other "]
         .iter()
-        .map(|label| number_after(line, label))
+        .map(|label| number_after(&line, label))
         .collect();
     assert!(parts.iter().all(|&p| p >= 0.0), "{line}");
     // Each printed to 0.01 s.
@@ -735,23 +740,14 @@ fn the_summary_splits_the_run_time() {
         (sum - whole).abs() <= 0.025,
         "{sum} against {whole}: {line}"
     );
-    let run = ridepop()
-        .args("problem dtlz2 --pop 200 --generations 20".split(' '))
-        .output()
-        .unwrap();
-    assert!(run.status.success());
-    let text = String::from_utf8(run.stdout).unwrap() + &String::from_utf8(run.stderr).unwrap();
-    let line = text
-        .lines()
-        .find(|l| l.contains("elapsed "))
-        .unwrap_or_else(|| panic!("no summary in {text}"));
+    let line = output_line("problem dtlz2 --pop 200 --generations 20", "elapsed ");
     let (selection, variation) = (
-        number_after(line, "(selection "),
-        number_after(line, "variation "),
+        number_after(&line, "(selection "),
+        number_after(&line, "variation "),
     );
     assert!(selection > 0.0 && variation > 0.0, "{line}");
     assert!(
-        selection + variation <= number_after(line, "elapsed "),
+        selection + variation <= number_after(&line, "elapsed "),
         "{line}"
     );
 }

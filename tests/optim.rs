@@ -223,28 +223,46 @@ fn refused_designs_are_scored_infeasible_in_place() {
     }
 }
 
-/// A test problem that counts its batch evaluations, and fails the call numbered `.2` (1-based:
-/// call 1 is the initial population) as a lost GPU would.
-struct Counting(TestProblem, usize, Option<usize>);
+/// A test problem that counts its batch evaluations, fails the call numbered `fail_at`
+/// (1-based: call 1 is the initial population) as a lost GPU would, and takes at least
+/// `delay` a call.
+struct Counting {
+    problem: TestProblem,
+    calls: usize,
+    fail_at: Option<usize>,
+    delay: std::time::Duration,
+}
+
+impl Counting {
+    fn new(problem: TestProblem, fail_at: Option<usize>) -> Self {
+        Self {
+            problem,
+            calls: 0,
+            fail_at,
+            delay: std::time::Duration::ZERO,
+        }
+    }
+}
 
 impl Problem for Counting {
     fn name(&self) -> String {
-        self.0.name()
+        self.problem.name()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        Problem::bounds(&self.0)
+        Problem::bounds(&self.problem)
     }
     fn objective_count(&self) -> usize {
-        self.0.objectives()
+        self.problem.objectives()
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
-        self.1 += 1;
-        if self.2 == Some(self.1) {
+        self.calls += 1;
+        if self.fail_at == Some(self.calls) {
             return Err(ridepop::error::Error::Gpu(
                 "device lost (on purpose)".into(),
             ));
         }
-        self.0.evaluate(xs)
+        std::thread::sleep(self.delay);
+        self.problem.evaluate(xs)
     }
 }
 
@@ -267,7 +285,7 @@ fn run_recorded(
     control: &Control,
     fail_at: Option<usize>,
 ) -> (Front, usize, Vec<GenerationStats>) {
-    let mut prob = Counting(p, 0, fail_at);
+    let mut prob = Counting::new(p, fail_at);
     let plan = Plan {
         algorithm: *Algorithm::ALL
             .iter()
@@ -286,27 +304,7 @@ fn run_recorded(
     let front = plan
         .run(&mut prob, control, |s| stats.push(s.clone()))
         .unwrap();
-    (front, prob.1, stats)
-}
-
-/// A problem whose every evaluation takes at least 10 ms: time an optimiser's host
-/// accounting must leave out.
-struct Slow(TestProblem);
-
-impl Problem for Slow {
-    fn name(&self) -> String {
-        self.0.name()
-    }
-    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        Problem::bounds(&self.0)
-    }
-    fn objective_count(&self) -> usize {
-        self.0.objectives()
-    }
-    fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
-        std::thread::sleep(std::time::Duration::from_millis(10));
-        self.0.evaluate(xs)
-    }
+    (front, prob.calls, stats)
 }
 
 #[test]
@@ -325,7 +323,14 @@ fn host_time_counts_selection_and_variation_and_not_the_evaluations() {
         };
         let started = std::time::Instant::now();
         let front = plan
-            .run(&mut Slow(TestProblem::Tnk), &Control::default(), |_| {})
+            .run(
+                &mut Counting {
+                    delay: std::time::Duration::from_millis(10),
+                    ..Counting::new(TestProblem::Tnk, None)
+                },
+                &Control::default(),
+                |_| {},
+            )
             .unwrap();
         let wall = started.elapsed().as_secs_f64();
         let host = front.host;
