@@ -286,7 +286,7 @@ pub fn run(
         let mut admit = Offspring::new(&xs, s.pop);
         while !admit.full() {
             let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
-            let pair: Vec<(Vec<f64>, Option<Vec<bool>>)> = match s.encoding {
+            let pair: [(Vec<f64>, Option<Vec<bool>>); 2] = match s.encoding {
                 Encoding::Real => {
                     let (mut c1, mut c2) = sbx(
                         &xs[p1],
@@ -299,7 +299,7 @@ pub fn run(
                     );
                     polynomial_mutation(&mut c1, &lo, &hi, s.eta_m, pm, &mut rng);
                     polynomial_mutation(&mut c2, &lo, &hi, s.eta_m, pm, &mut rng);
-                    vec![(c1, None), (c2, None)]
+                    [(c1, None), (c2, None)]
                 }
                 Encoding::Binary => {
                     let (mut c1, mut c2) = (chroms[p1].clone(), chroms[p2].clone());
@@ -317,7 +317,7 @@ pub fn run(
                             }
                         }
                     }
-                    vec![(decode(&c1), Some(c1)), (decode(&c2), Some(c2))]
+                    [(decode(&c1), Some(c1)), (decode(&c2), Some(c2))]
                 }
             };
             for (x, c) in pair {
