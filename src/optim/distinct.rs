@@ -22,7 +22,6 @@ pub(super) struct DistinctVectors {
     /// Member indices, by the hash of their bits (u32: a set holds a population and its
     /// offspring, or an archive and a swarm, a few times `MAX_POPULATION` at most).
     table: HashTable<u32>,
-    state: FixedState,
 }
 
 /// `v` as the pattern the set compares: -0.0 made 0.0, as `==` has it.
@@ -37,16 +36,22 @@ impl DistinctVectors {
             width,
             bits: Vec::with_capacity(width * capacity),
             table: HashTable::with_capacity(capacity),
-            state: FixedState::default(),
         }
     }
 
-    fn hash(state: &FixedState, bits: impl Iterator<Item = u64>) -> u64 {
-        let mut h = state.build_hasher();
+    /// The hash of bit patterns, the same in every set (a fixed seed).
+    fn hash(bits: impl Iterator<Item = u64>) -> u64 {
+        let mut h = FixedState::default().build_hasher();
         for b in bits {
             h.write_u64(b);
         }
         h.finish()
+    }
+
+    /// The hash a set files `x` under, the same for every set: computed beforehand (in
+    /// parallel, say) and given to [`Self::insert_hashed`].
+    pub(super) fn hash_of(x: &[f64]) -> u64 {
+        Self::hash(x.iter().map(|&v| pattern(v)))
     }
 
     fn member(bits: &[u64], width: usize, i: u32) -> &[u64] {
@@ -54,38 +59,42 @@ impl DistinctVectors {
         &bits[at..at + width]
     }
 
-    /// Where `x` sits in the table, with its hash.
-    fn find(&self, x: &[f64]) -> (u64, Option<u32>) {
+    /// Where `x`, whose hash is `hash`, sits in the table.
+    fn find(&self, x: &[f64], hash: u64) -> Option<u32> {
         debug_assert_eq!(x.len(), self.width, "every member has the set's width");
-        let hash = Self::hash(&self.state, x.iter().map(|&v| pattern(v)));
+        debug_assert_eq!(hash, Self::hash_of(x), "the hash is x's");
         let found = self.table.find(hash, |&i| {
             Self::member(&self.bits, self.width, i)
                 .iter()
                 .zip(x)
                 .all(|(&b, &v)| b == pattern(v))
         });
-        (hash, found.copied())
+        found.copied()
     }
 
     /// Whether a vector with `x`'s bit pattern is in the set.
     #[cfg(test)]
     fn contains(&self, x: &[f64]) -> bool {
-        self.find(x).1.is_some()
+        self.find(x, Self::hash_of(x)).is_some()
     }
 
     /// Adds `x`; false (and nothing added) when the set holds it already.
     pub(super) fn insert(&mut self, x: &[f64]) -> bool {
-        let (hash, found) = self.find(x);
-        if found.is_some() {
+        self.insert_hashed(x, Self::hash_of(x))
+    }
+
+    /// [`Self::insert`] of `x` whose [`Self::hash_of`] is `hash`.
+    pub(super) fn insert_hashed(&mut self, x: &[f64], hash: u64) -> bool {
+        if self.find(x, hash).is_some() {
             return false;
         }
         let index = self.bits.len() / self.width.max(1);
         debug_assert!(index < u32::MAX as usize, "member indices fit in u32");
         let index = index as u32;
         self.bits.extend(x.iter().map(|&v| pattern(v)));
-        let (bits, width, state) = (&self.bits, self.width, &self.state);
+        let (bits, width) = (&self.bits, self.width);
         self.table.insert_unique(hash, index, |&i| {
-            Self::hash(state, Self::member(bits, width, i).iter().copied())
+            Self::hash(Self::member(bits, width, i).iter().copied())
         });
         true
     }

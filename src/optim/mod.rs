@@ -49,6 +49,7 @@ pub mod nsga2;
 pub mod nsga3;
 pub mod pareto;
 pub mod sorting;
+mod variation;
 
 use crate::error::Result;
 

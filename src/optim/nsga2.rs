@@ -8,6 +8,7 @@ use super::checkpoint::{self, EvaluationBits, RngState};
 use super::distinct::DistinctVectors;
 use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
+use super::variation::{offspring, Operators};
 use super::{Control, Evaluation, Front, GenerationStats, HostSeconds, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -279,29 +280,28 @@ pub fn run(
             }
         };
         let variation_started = std::time::Instant::now();
-        let mut child_x: Vec<Vec<f64>> = Vec::with_capacity(s.pop);
-        let mut child_c = Vec::new();
         // Offspring identical to a parent or an earlier child are redrawn (up to 100 tries),
         // as pymoo's NSGA-II does: duplicates waste evaluations and crowd the front.
         let mut admit = Offspring::new(&xs, s.pop);
-        while !admit.full() {
-            let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
-            let pair: [(Vec<f64>, Option<Vec<bool>>); 2] = match s.encoding {
-                Encoding::Real => {
-                    let (mut c1, mut c2) = sbx(
-                        &xs[p1],
-                        &xs[p2],
-                        &lo,
-                        &hi,
-                        s.eta_c,
-                        s.crossover_prob,
-                        &mut rng,
-                    );
-                    polynomial_mutation(&mut c1, &lo, &hi, s.eta_m, pm, &mut rng);
-                    polynomial_mutation(&mut c2, &lo, &hi, s.eta_m, pm, &mut rng);
-                    [(c1, None), (c2, None)]
-                }
-                Encoding::Binary => {
+        let mut child_c = Vec::new();
+        let child_x: Vec<Vec<f64>> = match s.encoding {
+            Encoding::Real => {
+                let ops = Operators {
+                    lo: &lo,
+                    hi: &hi,
+                    eta_c: s.eta_c,
+                    crossover_prob: s.crossover_prob,
+                    eta_m: s.eta_m,
+                    mutation_prob: pm,
+                    mutation_share: None,
+                };
+                let pick = |rng: &mut ChaCha8Rng| [tournament(rng), tournament(rng)];
+                offspring(&mut rng, &xs, &ops, pick, &mut admit)
+            }
+            Encoding::Binary => {
+                let mut child_x = Vec::with_capacity(s.pop);
+                while !admit.full() {
+                    let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
                     let (mut c1, mut c2) = (chroms[p1].clone(), chroms[p2].clone());
                     if rng.random_bool(s.crossover_prob) {
                         let a = rng.random_range(0..total_bits);
@@ -317,16 +317,17 @@ pub fn run(
                             }
                         }
                     }
-                    [(decode(&c1), Some(c1)), (decode(&c2), Some(c2))]
+                    for c in [c1, c2] {
+                        let x = decode(&c);
+                        if admit.admit(&x) {
+                            child_x.push(x);
+                            child_c.push(c);
+                        }
+                    }
                 }
-            };
-            for (x, c) in pair {
-                if admit.admit(&x) {
-                    child_x.push(x);
-                    child_c.extend(c);
-                }
+                child_x
             }
-        }
+        };
         host.variation += variation_started.elapsed().as_secs_f64();
         let child_e = match problem.evaluate(&child_x) {
             Ok(e) => e,
@@ -457,10 +458,24 @@ pub(super) struct Offspring {
 
 impl Offspring {
     pub(super) fn new(parents: &[Vec<f64>], want: usize) -> Self {
+        use rayon::prelude::*;
         let width = parents.first().map_or(0, Vec::len);
         let mut seen = DistinctVectors::with_capacity(width, parents.len() + want);
-        for x in parents {
-            seen.insert(x);
+        // The hashes in parallel for a large population, the table filled in order.
+        let hashes: Vec<u64> = if parents.len() < 4096 {
+            parents
+                .iter()
+                .map(|x| DistinctVectors::hash_of(x))
+                .collect()
+        } else {
+            parents
+                .par_iter()
+                .with_min_len(1024)
+                .map(|x| DistinctVectors::hash_of(x))
+                .collect()
+        };
+        for (x, hash) in parents.iter().zip(hashes) {
+            seen.insert_hashed(x, hash);
         }
         Self {
             seen,
@@ -472,11 +487,21 @@ impl Offspring {
 
     /// Whether `x` joins the offspring (and is remembered).
     pub(super) fn admit(&mut self, x: &[f64]) -> bool {
+        self.admit_hashed(x, Self::hash_of(x))
+    }
+
+    /// The hash [`Self::admit_hashed`] takes.
+    pub(super) fn hash_of(x: &[f64]) -> u64 {
+        DistinctVectors::hash_of(x)
+    }
+
+    /// [`Self::admit`] of `x` whose [`Self::hash_of`] is `hash`.
+    pub(super) fn admit_hashed(&mut self, x: &[f64], hash: u64) -> bool {
         if self.full() {
             return false;
         }
         // One probe: `insert` remembers a new vector and says whether it was new.
-        if !self.seen.insert(x) && self.tries < 100 {
+        if !self.seen.insert_hashed(x, hash) && self.tries < 100 {
             self.tries += 1;
             return false;
         }
@@ -486,6 +511,11 @@ impl Offspring {
 
     pub(super) fn full(&self) -> bool {
         self.admitted >= self.want
+    }
+
+    /// How many more it takes.
+    pub(super) fn remaining(&self) -> usize {
+        self.want.saturating_sub(self.admitted)
     }
 }
 
@@ -510,79 +540,4 @@ fn rank_and_crowding(evals: &[Evaluation]) -> (Vec<usize>, Vec<f64>) {
         crowd[i] = d;
     }
     (rank, crowd)
-}
-
-/// Simulated binary crossover (Deb & Agrawal 1995) with bounds, as in Deb's NSGA-II code.
-pub(super) fn sbx(
-    p1: &[f64],
-    p2: &[f64],
-    lo: &[f64],
-    hi: &[f64],
-    eta: f64,
-    prob: f64,
-    rng: &mut ChaCha8Rng,
-) -> (Vec<f64>, Vec<f64>) {
-    let (mut c1, mut c2) = (p1.to_vec(), p2.to_vec());
-    if !rng.random_bool(prob) {
-        return (c1, c2);
-    }
-    for k in 0..p1.len() {
-        if !rng.random_bool(0.5) || (p1[k] - p2[k]).abs() <= 1e-14 {
-            continue;
-        }
-        let (y1, y2) = (p1[k].min(p2[k]), p1[k].max(p2[k]));
-        let (yl, yu) = (lo[k], hi[k]);
-        let u: f64 = rng.random();
-        let betaq = |beta: f64| {
-            let alpha = 2.0 - beta.powf(-(eta + 1.0));
-            if u <= 1.0 / alpha {
-                (u * alpha).powf(1.0 / (eta + 1.0))
-            } else {
-                (1.0 / (2.0 - u * alpha)).powf(1.0 / (eta + 1.0))
-            }
-        };
-        let b1 = betaq(1.0 + 2.0 * (y1 - yl) / (y2 - y1));
-        let b2 = betaq(1.0 + 2.0 * (yu - y2) / (y2 - y1));
-        let mut v1 = (0.5 * ((y1 + y2) - b1 * (y2 - y1))).clamp(yl, yu);
-        let mut v2 = (0.5 * ((y1 + y2) + b2 * (y2 - y1))).clamp(yl, yu);
-        if rng.random_bool(0.5) {
-            std::mem::swap(&mut v1, &mut v2);
-        }
-        c1[k] = v1;
-        c2[k] = v2;
-    }
-    (c1, c2)
-}
-
-/// Polynomial mutation (Deb & Goyal 1996), bounded variant.
-pub(super) fn polynomial_mutation(
-    x: &mut [f64],
-    lo: &[f64],
-    hi: &[f64],
-    eta: f64,
-    prob: f64,
-    rng: &mut ChaCha8Rng,
-) {
-    for k in 0..x.len() {
-        if !rng.random_bool(prob.clamp(0.0, 1.0)) {
-            continue;
-        }
-        let (yl, yu) = (lo[k], hi[k]);
-        let range = yu - yl;
-        if range <= 0.0 {
-            continue;
-        }
-        let d1 = (x[k] - yl) / range;
-        let d2 = (yu - x[k]) / range;
-        let u: f64 = rng.random();
-        let mp = 1.0 / (eta + 1.0);
-        let dq = if u < 0.5 {
-            let v = 2.0 * u + (1.0 - 2.0 * u) * (1.0 - d1).powf(eta + 1.0);
-            v.powf(mp) - 1.0
-        } else {
-            let v = 2.0 * (1.0 - u) + 2.0 * (u - 0.5) * (1.0 - d2).powf(eta + 1.0);
-            1.0 - v.powf(mp)
-        };
-        x[k] = (x[k] + dq * range).clamp(yl, yu);
-    }
 }

@@ -27,9 +27,10 @@
 use super::association::ReferenceLines;
 use super::checkpoint::{self, EvaluationBits, RngState};
 use super::directions::{default_partitions, Partitions};
-use super::nsga2::{polynomial_mutation, sbx, Offspring};
+use super::nsga2::Offspring;
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
+use super::variation::{offspring, Operators};
 use super::{Control, Evaluation, Front, GenerationStats, HostSeconds, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -480,30 +481,17 @@ pub fn run(
                 b
             }
         };
-        let mut children: Vec<Vec<f64>> = Vec::with_capacity(s.pop);
-        let mut admit = Offspring::new(&xs, s.pop);
-        while !admit.full() {
-            let (p1, p2) = (tournament(&mut rng, &evals), tournament(&mut rng, &evals));
-            let (mut c1, mut c2) = sbx(
-                &xs[p1],
-                &xs[p2],
-                &lo,
-                &hi,
-                s.eta_c,
-                s.crossover_prob,
-                &mut rng,
-            );
-            for c in [&mut c1, &mut c2] {
-                if rng.random_bool(s.mutation_share) {
-                    polynomial_mutation(c, &lo, &hi, s.eta_m, pm, &mut rng);
-                }
-            }
-            for c in [c1, c2] {
-                if admit.admit(&c) {
-                    children.push(c);
-                }
-            }
-        }
+        let ops = Operators {
+            lo: &lo,
+            hi: &hi,
+            eta_c: s.eta_c,
+            crossover_prob: s.crossover_prob,
+            eta_m: s.eta_m,
+            mutation_prob: pm,
+            mutation_share: Some(s.mutation_share),
+        };
+        let pick = |rng: &mut ChaCha8Rng| [tournament(rng, &evals), tournament(rng, &evals)];
+        let children = offspring(&mut rng, &xs, &ops, pick, &mut Offspring::new(&xs, s.pop));
         host.variation += variation_started.elapsed().as_secs_f64();
         let child_evals = match problem.evaluate(&children) {
             Ok(e) => e,
