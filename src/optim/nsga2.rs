@@ -5,10 +5,9 @@
 //! call per generation.
 
 use super::checkpoint::{self, EvaluationBits, RngState};
-use super::distinct::DistinctVectors;
 use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
-use super::variation::{offspring, Operators};
+use super::variation::{offspring, Offspring, Operators};
 use super::{Control, Evaluation, Front, GenerationStats, HostSeconds, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -443,80 +442,6 @@ pub fn survival(candidates: &[Evaluation], n: usize) -> Survivors {
         }
     }
     out
-}
-
-/// Offspring admitted one at a time: a child identical to a parent or to an earlier child is
-/// redrawn, up to 100 redraws a generation (then duplicates are let through), as pymoo's
-/// NSGA-II does: duplicates waste evaluations and crowd the front. Identity is by bit
-/// pattern ([`DistinctVectors`]), O(1) a child.
-pub(super) struct Offspring {
-    seen: DistinctVectors,
-    tries: usize,
-    admitted: usize,
-    want: usize,
-}
-
-impl Offspring {
-    pub(super) fn new(parents: &[Vec<f64>], want: usize) -> Self {
-        use rayon::prelude::*;
-        let width = parents.first().map_or(0, Vec::len);
-        let mut seen = DistinctVectors::with_capacity(width, parents.len() + want);
-        // The hashes in parallel for a large population, the table filled in order.
-        let hashes: Vec<u64> = if parents.len() < 4096 {
-            parents
-                .iter()
-                .map(|x| DistinctVectors::hash_of(x))
-                .collect()
-        } else {
-            parents
-                .par_iter()
-                .with_min_len(1024)
-                .map(|x| DistinctVectors::hash_of(x))
-                .collect()
-        };
-        for (x, hash) in parents.iter().zip(hashes) {
-            seen.insert_hashed(x, hash);
-        }
-        Self {
-            seen,
-            tries: 0,
-            admitted: 0,
-            want,
-        }
-    }
-
-    /// Whether `x` joins the offspring (and is remembered).
-    pub(super) fn admit(&mut self, x: &[f64]) -> bool {
-        self.admit_hashed(x, Self::hash_of(x))
-    }
-
-    /// The hash [`Self::admit_hashed`] takes.
-    pub(super) fn hash_of(x: &[f64]) -> u64 {
-        DistinctVectors::hash_of(x)
-    }
-
-    /// [`Self::admit`] of `x` whose [`Self::hash_of`] is `hash`.
-    pub(super) fn admit_hashed(&mut self, x: &[f64], hash: u64) -> bool {
-        if self.full() {
-            return false;
-        }
-        // One probe: `insert` remembers a new vector and says whether it was new.
-        if !self.seen.insert_hashed(x, hash) && self.tries < 100 {
-            self.tries += 1;
-            return false;
-        }
-        self.admitted += 1;
-        true
-    }
-
-    pub(super) fn full(&self) -> bool {
-        self.admitted >= self.want
-    }
-
-    /// How many more it takes.
-    pub(super) fn remaining(&self) -> usize {
-        self.want.saturating_sub(self.admitted)
-    }
 }
 
 /// The feasible non-dominated members of the population from their ranks: rank 0 under

@@ -27,10 +27,9 @@
 use super::association::ReferenceLines;
 use super::checkpoint::{self, EvaluationBits, RngState};
 use super::directions::{default_partitions, Partitions};
-use super::nsga2::Offspring;
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
-use super::variation::{offspring, Operators};
+use super::variation::{offspring, Offspring, Operators};
 use super::{Control, Evaluation, Front, GenerationStats, HostSeconds, Problem};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};

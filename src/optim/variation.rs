@@ -1,12 +1,13 @@
-//! Real-coded variation, SBX crossover (Deb & Agrawal 1995, bounded as in Deb's NSGA-II
-//! code) and polynomial mutation (Deb & Goyal 1996, bounded), in two steps: the random
-//! choices of each pair, drawn serially in the order one loop over the pairs draws them, and
-//! the arithmetic, pure given those choices and so run in parallel over the pairs. A
-//! generation's children, and the stream after them, are bit for bit those of the serial
-//! loop (`tests` keeps that loop as the oracle), on any number of threads. The `powf` calls
-//! and the duplicate-check hashes are spread over the cores; the draws and the probes of the
-//! duplicate check stay serial, and bound the gain (5–15 % of the variation on two cores
-//! for ZDT1's 30 variables at pop 16 000 and 100 000, none for 4 variables).
+//! How NSGA-II and NSGA-III make a generation's children: the duplicate check that admits
+//! them ([`Offspring`]), and real-coded variation, SBX crossover (Deb & Agrawal 1995, bounded
+//! as in Deb's NSGA-II code) and polynomial mutation (Deb & Goyal 1996, bounded), in two
+//! steps: the random choices of each pair, drawn serially in the order one loop over the
+//! pairs draws them, and the arithmetic, pure given those choices and so run in parallel over
+//! the pairs. A generation's children, and the stream after them, are bit for bit those of
+//! the serial loop (`tests` keeps that loop as the oracle), on any number of threads. The
+//! `powf` calls and the duplicate-check hashes are spread over the cores; the draws and the
+//! probes of the duplicate check stay serial, and bound the gain (15–25 % of the variation on
+//! two cores for ZDT1's 30 variables at pop 16 000, 5–15 % at 100 000, none for 4 variables).
 //!
 //! No draw depends on a child's values: which variables cross depends on the draws and on
 //! the parents, and which mutate on the draws and the bounds. Only the duplicate check does,
@@ -14,7 +15,7 @@
 //! generation if every child is taken, so it never draws a pair the serial loop would not:
 //! rejected children make another round.
 
-use super::nsga2::Offspring;
+use super::distinct::DistinctVectors;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
@@ -155,6 +156,80 @@ impl Draws {
             };
             x[k] = (x[k] + dq * range).clamp(yl, yu);
         }
+    }
+}
+
+/// Offspring admitted one at a time: a child identical to a parent or to an earlier child is
+/// redrawn, up to 100 redraws a generation (then duplicates are let through), as pymoo's
+/// NSGA-II does: duplicates waste evaluations and crowd the front. Identity is by bit
+/// pattern ([`DistinctVectors`]), O(1) a child.
+pub(super) struct Offspring {
+    seen: DistinctVectors,
+    tries: usize,
+    admitted: usize,
+    want: usize,
+}
+
+impl Offspring {
+    pub(super) fn new(parents: &[Vec<f64>], want: usize) -> Self {
+        use rayon::prelude::*;
+        let width = parents.first().map_or(0, Vec::len);
+        let mut seen = DistinctVectors::with_capacity(width, parents.len() + want);
+        // The hashes in parallel for a large population, the table filled in order.
+        let hashes: Vec<u64> = if parents.len() < 4096 {
+            parents
+                .iter()
+                .map(|x| DistinctVectors::hash_of(x))
+                .collect()
+        } else {
+            parents
+                .par_iter()
+                .with_min_len(1024)
+                .map(|x| DistinctVectors::hash_of(x))
+                .collect()
+        };
+        for (x, hash) in parents.iter().zip(hashes) {
+            seen.insert_hashed(x, hash);
+        }
+        Self {
+            seen,
+            tries: 0,
+            admitted: 0,
+            want,
+        }
+    }
+
+    /// Whether `x` joins the offspring (and is remembered).
+    pub(super) fn admit(&mut self, x: &[f64]) -> bool {
+        self.admit_hashed(x, Self::hash_of(x))
+    }
+
+    /// The hash [`Self::admit_hashed`] takes.
+    pub(super) fn hash_of(x: &[f64]) -> u64 {
+        DistinctVectors::hash_of(x)
+    }
+
+    /// [`Self::admit`] of `x` whose [`Self::hash_of`] is `hash`.
+    pub(super) fn admit_hashed(&mut self, x: &[f64], hash: u64) -> bool {
+        if self.full() {
+            return false;
+        }
+        // One probe: `insert` remembers a new vector and says whether it was new.
+        if !self.seen.insert_hashed(x, hash) && self.tries < 100 {
+            self.tries += 1;
+            return false;
+        }
+        self.admitted += 1;
+        true
+    }
+
+    pub(super) fn full(&self) -> bool {
+        self.admitted >= self.want
+    }
+
+    /// How many more it takes.
+    pub(super) fn remaining(&self) -> usize {
+        self.want.saturating_sub(self.admitted)
     }
 }
 
