@@ -24,6 +24,10 @@ use std::ops::Range;
 /// to the thread pool cost more than it saved (NSGA-III at pop 92 ran 10 % slower).
 const PARALLEL_PAIRS: usize = 1024;
 
+/// Most pairs drawn in one round, so that the draws held at once stay small beside the
+/// population (at most some 24 bytes a variable of a pair: 12 MB for 30 variables).
+const ROUND_PAIRS: usize = 16384;
+
 /// The operators' settings.
 pub(super) struct Operators<'a> {
     pub lo: &'a [f64],
@@ -246,9 +250,10 @@ pub(super) fn offspring(
     use rayon::prelude::*;
     let mut children = Vec::with_capacity(admit.remaining());
     while !admit.full() {
-        // Enough pairs to fill it if every child is taken; rejected ones make another round.
+        // At most enough pairs to fill it if every child is taken, so never one that the
+        // serial loop would not draw; rejected children and the cap make more rounds.
         let mut draws = Draws::default();
-        for _ in 0..admit.remaining().div_ceil(2) {
+        for _ in 0..admit.remaining().div_ceil(2).min(ROUND_PAIRS) {
             let parents = pick(rng);
             draws.pair(rng, parents, xs, ops);
         }
@@ -265,7 +270,8 @@ pub(super) fn offspring(
             draws.pairs.par_iter().with_min_len(256).map(make).collect()
         };
         for two in made {
-            // At most two children a pair: the generation cannot fill before the last pair.
+            // At most two children a pair: a round cannot fill the generation before its last
+            // pair.
             debug_assert!(
                 !admit.full(),
                 "a round draws no pair the serial loop would not"
@@ -446,12 +452,14 @@ mod tests {
         (lo, hi)
     }
 
-    /// Large enough that the children are made on the thread pool, with duplicates redrawn.
+    /// Large enough that the children are made on the thread pool, with duplicates redrawn,
+    /// and (at 40 000) in rounds capped at `ROUND_PAIRS`.
     #[test]
     fn equals_the_serial_loop_on_the_thread_pool() {
         let (lo, hi) = bounds(8);
-        for (seed, share) in [(1, None), (2, Some(0.9))] {
-            let xs = population(seed, 5000, 8, 3);
+        const { assert!(5000 / 2 > PARALLEL_PAIRS && 40_000 / 2 > ROUND_PAIRS) };
+        for (seed, share, pop) in [(1, None, 5000), (2, Some(0.9), 40_000)] {
+            let xs = population(seed, pop, 8, 3);
             agree(seed, &xs, &operators((&lo, &hi), 0.9, 0.05, share)).unwrap();
         }
     }
