@@ -350,37 +350,37 @@ pub fn run(
             .then(|| (x.clone(), v.clone(), rng.clone()));
         let order = HostSeconds::timed(&mut host.selection, || archive.by_crowding());
         let top = leader_pool(order.len());
-        let variation_started = std::time::Instant::now();
-        // Without a feasible solution yet, every particle follows the least-violating pbest.
-        let fallback = (0..s.pop)
-            .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
-            .unwrap_or(0);
-        for i in 0..s.pop {
-            let guide = if order.is_empty() {
-                pbest_x[fallback].clone()
-            } else {
-                archive.x[order[rng.random_range(0..top)]].clone()
-            };
-            for k in 0..n {
-                let (r1, r2): (f64, f64) = (rng.random(), rng.random());
-                v[i][k] = s.inertia * v[i][k]
-                    + s.c1 * r1 * (pbest_x[i][k] - x[i][k])
-                    + s.c2 * r2 * (guide[k] - x[i][k]);
-                x[i][k] += v[i][k];
-                if x[i][k] < lo[k] {
-                    x[i][k] = lo[k];
-                    v[i][k] = -v[i][k];
-                } else if x[i][k] > hi[k] {
-                    x[i][k] = hi[k];
-                    v[i][k] = -v[i][k];
+        HostSeconds::timed(&mut host.variation, || {
+            // Without a feasible solution yet, every particle follows the least-violating pbest.
+            let fallback = (0..s.pop)
+                .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
+                .unwrap_or(0);
+            for i in 0..s.pop {
+                let guide = if order.is_empty() {
+                    pbest_x[fallback].clone()
+                } else {
+                    archive.x[order[rng.random_range(0..top)]].clone()
+                };
+                for k in 0..n {
+                    let (r1, r2): (f64, f64) = (rng.random(), rng.random());
+                    v[i][k] = s.inertia * v[i][k]
+                        + s.c1 * r1 * (pbest_x[i][k] - x[i][k])
+                        + s.c2 * r2 * (guide[k] - x[i][k]);
+                    x[i][k] += v[i][k];
+                    if x[i][k] < lo[k] {
+                        x[i][k] = lo[k];
+                        v[i][k] = -v[i][k];
+                    } else if x[i][k] > hi[k] {
+                        x[i][k] = hi[k];
+                        v[i][k] = -v[i][k];
+                    }
+                }
+                let tt = t as f64;
+                if tt < t_mut {
+                    mutate(&mut x[i], &lo, &hi, (1.0 - tt / t_mut).powf(1.5), &mut rng);
                 }
             }
-            let tt = t as f64;
-            if tt < t_mut {
-                mutate(&mut x[i], &lo, &hi, (1.0 - tt / t_mut).powf(1.5), &mut rng);
-            }
-        }
-        host.variation += variation_started.elapsed().as_secs_f64();
+        });
         let raw = match problem.evaluate(&x) {
             Ok(raw) => raw,
             Err(error) => {

@@ -278,56 +278,55 @@ pub fn run(
                 b
             }
         };
-        let variation_started = std::time::Instant::now();
         // Offspring identical to a parent or an earlier child are redrawn (up to 100 tries),
         // as pymoo's NSGA-II does: duplicates waste evaluations and crowd the front.
-        let mut admit = Offspring::new(&xs, s.pop);
-        let mut child_c = Vec::new();
-        let child_x: Vec<Vec<f64>> = match s.encoding {
-            Encoding::Real => {
-                let ops = Operators {
-                    lo: &lo,
-                    hi: &hi,
-                    eta_c: s.eta_c,
-                    crossover_prob: s.crossover_prob,
-                    eta_m: s.eta_m,
-                    mutation_prob: pm,
-                    mutation_share: None,
-                };
-                let pick = |rng: &mut ChaCha8Rng| [tournament(rng), tournament(rng)];
-                offspring(&mut rng, &xs, &ops, pick, &mut admit)
-            }
-            Encoding::Binary => {
-                let mut child_x = Vec::with_capacity(s.pop);
-                while !admit.full() {
-                    let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
-                    let (mut c1, mut c2) = (chroms[p1].clone(), chroms[p2].clone());
-                    if rng.random_bool(s.crossover_prob) {
-                        let a = rng.random_range(0..total_bits);
-                        let b = rng.random_range(0..total_bits);
-                        for i in a.min(b)..a.max(b) {
-                            std::mem::swap(&mut c1[i], &mut c2[i]);
+        let (child_x, child_c) = HostSeconds::timed(&mut host.variation, || {
+            let mut admit = Offspring::new(&xs, s.pop);
+            match s.encoding {
+                Encoding::Real => {
+                    let ops = Operators {
+                        lo: &lo,
+                        hi: &hi,
+                        eta_c: s.eta_c,
+                        crossover_prob: s.crossover_prob,
+                        eta_m: s.eta_m,
+                        mutation_prob: pm,
+                        mutation_share: None,
+                    };
+                    let pick = |rng: &mut ChaCha8Rng| [tournament(rng), tournament(rng)];
+                    (offspring(&mut rng, &xs, &ops, pick, &mut admit), Vec::new())
+                }
+                Encoding::Binary => {
+                    let (mut child_x, mut child_c) = (Vec::with_capacity(s.pop), Vec::new());
+                    while !admit.full() {
+                        let (p1, p2) = (tournament(&mut rng), tournament(&mut rng));
+                        let (mut c1, mut c2) = (chroms[p1].clone(), chroms[p2].clone());
+                        if rng.random_bool(s.crossover_prob) {
+                            let a = rng.random_range(0..total_bits);
+                            let b = rng.random_range(0..total_bits);
+                            for i in a.min(b)..a.max(b) {
+                                std::mem::swap(&mut c1[i], &mut c2[i]);
+                            }
                         }
-                    }
-                    for c in [&mut c1, &mut c2] {
-                        for bit in c.iter_mut() {
-                            if rng.random_bool(1.0 / total_bits as f64) {
-                                *bit = !*bit;
+                        for c in [&mut c1, &mut c2] {
+                            for bit in c.iter_mut() {
+                                if rng.random_bool(1.0 / total_bits as f64) {
+                                    *bit = !*bit;
+                                }
+                            }
+                        }
+                        for c in [c1, c2] {
+                            let x = decode(&c);
+                            if admit.admit(&x) {
+                                child_x.push(x);
+                                child_c.push(c);
                             }
                         }
                     }
-                    for c in [c1, c2] {
-                        let x = decode(&c);
-                        if admit.admit(&x) {
-                            child_x.push(x);
-                            child_c.push(c);
-                        }
-                    }
+                    (child_x, child_c)
                 }
-                child_x
             }
-        };
-        host.variation += variation_started.elapsed().as_secs_f64();
+        });
         let child_e = match problem.evaluate(&child_x) {
             Ok(e) => e,
             Err(error) => {

@@ -451,7 +451,6 @@ pub fn run(
         // The stream as the last finished generation left it, for its checkpoint should this
         // generation's evaluation fail.
         let rng_before = rng.clone();
-        let variation_started = std::time::Instant::now();
         // Competitors come from concatenated random permutations of the population, as in
         // pymoo's tournament: every member competes equally often.
         let mut competitors: Vec<usize> = Vec::new();
@@ -490,8 +489,9 @@ pub fn run(
             mutation_share: Some(s.mutation_share),
         };
         let pick = |rng: &mut ChaCha8Rng| [tournament(rng, &evals), tournament(rng, &evals)];
-        let children = offspring(&mut rng, &xs, &ops, pick, &mut Offspring::new(&xs, s.pop));
-        host.variation += variation_started.elapsed().as_secs_f64();
+        let children = HostSeconds::timed(&mut host.variation, || {
+            offspring(&mut rng, &xs, &ops, pick, &mut Offspring::new(&xs, s.pop))
+        });
         let child_evals = match problem.evaluate(&children) {
             Ok(e) => e,
             Err(error) => {
