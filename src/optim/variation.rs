@@ -20,9 +20,9 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
 
-/// Pairs from which a round makes its children on every core: below it, handing the work
-/// to the thread pool cost more than it saved (NSGA-III at pop 92 ran 10 % slower).
-const PARALLEL_PAIRS: usize = 1024;
+/// Items (pairs, parents) from which [`map_in_order`] works on every core: below it, handing
+/// the work to the thread pool cost more than it saved (NSGA-III at pop 92 ran 10 % slower).
+const PARALLEL_ITEMS: usize = 1024;
 
 /// Most pairs drawn in one round, so that the draws held at once stay small beside the
 /// population (at most some 24 bytes a variable of a pair: 12 MB for 30 variables).
@@ -176,22 +176,10 @@ pub(super) struct Offspring {
 
 impl Offspring {
     pub(super) fn new(parents: &[Vec<f64>], want: usize) -> Self {
-        use rayon::prelude::*;
         let width = parents.first().map_or(0, Vec::len);
         let mut seen = DistinctVectors::with_capacity(width, parents.len() + want);
-        // The hashes in parallel for a large population, the table filled in order.
-        let hashes: Vec<u64> = if parents.len() < 4096 {
-            parents
-                .iter()
-                .map(|x| DistinctVectors::hash_of(x))
-                .collect()
-        } else {
-            parents
-                .par_iter()
-                .with_min_len(1024)
-                .map(|x| DistinctVectors::hash_of(x))
-                .collect()
-        };
+        // The hashes in parallel, the table filled in order.
+        let hashes = map_in_order(parents, |x| DistinctVectors::hash_of(x));
         for (x, hash) in parents.iter().zip(hashes) {
             seen.insert_hashed(x, hash);
         }
@@ -205,16 +193,11 @@ impl Offspring {
 
     /// Whether `x` joins the offspring (and is remembered).
     pub(super) fn admit(&mut self, x: &[f64]) -> bool {
-        self.admit_hashed(x, Self::hash_of(x))
+        self.admit_hashed(x, DistinctVectors::hash_of(x))
     }
 
-    /// The hash [`Self::admit_hashed`] takes.
-    pub(super) fn hash_of(x: &[f64]) -> u64 {
-        DistinctVectors::hash_of(x)
-    }
-
-    /// [`Self::admit`] of `x` whose [`Self::hash_of`] is `hash`.
-    pub(super) fn admit_hashed(&mut self, x: &[f64], hash: u64) -> bool {
+    /// [`Self::admit`] of `x` whose [`DistinctVectors::hash_of`] is `hash`.
+    fn admit_hashed(&mut self, x: &[f64], hash: u64) -> bool {
         if self.full() {
             return false;
         }
@@ -237,6 +220,17 @@ impl Offspring {
     }
 }
 
+/// `f` of each of `items`, in order: on the thread pool from [`PARALLEL_ITEMS`] items on, on
+/// the calling thread below. The same result either way.
+fn map_in_order<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
+    use rayon::prelude::*;
+    if items.len() < PARALLEL_ITEMS {
+        items.iter().map(f).collect()
+    } else {
+        items.par_iter().with_min_len(256).map(f).collect()
+    }
+}
+
 /// Children of the population `xs` until `admit` is full: parents by `pick` (which draws
 /// from the stream too), then SBX and mutation, each child kept if `admit` takes it. Equal,
 /// with the stream after it, to the serial loop that makes and offers one pair at a time.
@@ -247,7 +241,6 @@ pub(super) fn offspring(
     mut pick: impl FnMut(&mut ChaCha8Rng) -> [usize; 2],
     admit: &mut Offspring,
 ) -> Vec<Vec<f64>> {
-    use rayon::prelude::*;
     let mut children = Vec::with_capacity(admit.remaining());
     while !admit.full() {
         // At most enough pairs to fill it if every child is taken, so never one that the
@@ -257,18 +250,13 @@ pub(super) fn offspring(
             let parents = pick(rng);
             draws.pair(rng, parents, xs, ops);
         }
-        // The children and their duplicate-check hashes, in parallel for many pairs.
-        let make = |pair: &PairDraws| {
+        // The children and their duplicate-check hashes, in parallel.
+        let made = map_in_order(&draws.pairs, |pair| {
             draws.children(pair, xs, ops).map(|c| {
-                let hash = Offspring::hash_of(&c);
+                let hash = DistinctVectors::hash_of(&c);
                 (c, hash)
             })
-        };
-        let made: Vec<[(Vec<f64>, u64); 2]> = if draws.pairs.len() < PARALLEL_PAIRS {
-            draws.pairs.iter().map(make).collect()
-        } else {
-            draws.pairs.par_iter().with_min_len(256).map(make).collect()
-        };
+        });
         for two in made {
             // At most two children a pair: a round cannot fill the generation before its last
             // pair.
@@ -457,7 +445,7 @@ mod tests {
     #[test]
     fn equals_the_serial_loop_on_the_thread_pool() {
         let (lo, hi) = bounds(8);
-        const { assert!(5000 / 2 > PARALLEL_PAIRS && 40_000 / 2 > ROUND_PAIRS) };
+        const { assert!(5000 / 2 > PARALLEL_ITEMS && 40_000 / 2 > ROUND_PAIRS) };
         for (seed, share, pop) in [(1, None, 5000), (2, Some(0.9), 40_000)] {
             let xs = population(seed, pop, 8, 3);
             agree(seed, &xs, &operators((&lo, &hi), 0.9, 0.05, share)).unwrap();
