@@ -265,8 +265,9 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     };
     opt.check_plan(&plan, None)?;
     let (lo, hi) = p.bounds();
-    let names: Vec<String> = (1..=lo.len()).map(|i| format!("x{i}")).collect();
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    // The variables' columns, in the front --out writes and in the --initial it reads back.
+    let variables: Vec<String> = (1..=lo.len()).map(|i| format!("x{i}")).collect();
+    let names: Vec<&str> = variables.iter().map(String::as_str).collect();
     let initial = initial_designs(opt, &names, (&lo, &hi), pop, false)?;
     for note in opt.notes(algorithm, m, pop) {
         eprintln!("{note}");
@@ -290,8 +291,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let igd_value = igd(&objs, &reference);
     if let Some(path) = &opt.out {
         let mut w = CsvOut::create(path)?;
-        let n = front.x.first().map_or(2, Vec::len);
-        let mut header: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
+        let mut header = variables;
         header.extend((1..=m).map(|k| format!("f{k}")));
         w.record(&header)?;
         for (x, e) in front.x.iter().zip(&front.evaluations) {
