@@ -224,13 +224,14 @@ fn refused_designs_are_scored_infeasible_in_place() {
 }
 
 /// A test problem that counts its batch evaluations, fails the call numbered `fail_at`
-/// (1-based: call 1 is the initial population) as a lost GPU would, and takes at least
-/// `delay` a call.
+/// (1-based: call 1 is the initial population) as a lost GPU would, takes at least `delay`
+/// a call, and keeps the rows of its first call (the starting population) in `first`.
 struct Counting {
     problem: TestProblem,
     calls: usize,
     fail_at: Option<usize>,
     delay: std::time::Duration,
+    first: Option<Vec<Vec<f64>>>,
 }
 
 impl Counting {
@@ -240,6 +241,7 @@ impl Counting {
             calls: 0,
             fail_at,
             delay: std::time::Duration::ZERO,
+            first: None,
         }
     }
 }
@@ -262,7 +264,27 @@ impl Problem for Counting {
             ));
         }
         std::thread::sleep(self.delay);
+        self.first.get_or_insert_with(|| xs.to_vec());
         self.problem.evaluate(xs)
+    }
+}
+
+/// The plan of `algorithm` (by its key) at `pop`, `generations` and `seed`, with the default
+/// archive of 100, inertia, encoding, constraint handling and partitions.
+fn plan(algorithm: &str, pop: usize, generations: usize, seed: u64) -> Plan {
+    Plan {
+        algorithm: *Algorithm::ALL
+            .iter()
+            .find(|a| a.key() == algorithm)
+            .expect("an algorithm's name"),
+        pop,
+        generations,
+        seed,
+        archive: 100,
+        inertia: mopso::MopsoSettings::default().inertia,
+        encoding: Default::default(),
+        constraints: Default::default(),
+        partitions: None,
     }
 }
 
@@ -286,22 +308,8 @@ fn run_recorded(
     fail_at: Option<usize>,
 ) -> (Front, usize, Vec<GenerationStats>) {
     let mut prob = Counting::new(p, fail_at);
-    let plan = Plan {
-        algorithm: *Algorithm::ALL
-            .iter()
-            .find(|a| a.key() == algorithm)
-            .expect("an algorithm's name"),
-        pop: 20,
-        generations: 20,
-        seed: 5,
-        archive: 100,
-        inertia: ridepop::optim::mopso::MopsoSettings::default().inertia,
-        encoding: Default::default(),
-        constraints: Default::default(),
-        partitions: None,
-    };
     let mut stats = Vec::new();
-    let front = plan
+    let front = plan(algorithm, 20, 20, 5)
         .run(&mut prob, control, |s| stats.push(s.clone()))
         .unwrap();
     (front, prob.calls, stats)
@@ -311,15 +319,8 @@ fn run_recorded(
 fn host_time_counts_selection_and_variation_and_not_the_evaluations() {
     for algorithm in Algorithm::ALL {
         let plan = Plan {
-            algorithm,
-            pop: 200,
-            generations: 10,
-            seed: 3,
             archive: 200,
-            inertia: ridepop::optim::mopso::MopsoSettings::default().inertia,
-            encoding: Default::default(),
-            constraints: Default::default(),
-            partitions: None,
+            ..plan(algorithm.key(), 200, 10, 3)
         };
         let started = std::time::Instant::now();
         let front = plan
@@ -694,25 +695,6 @@ fn paper_binary_encoding_has_51_bits() {
     assert_eq!(p.bits(), vec![15, 10, 15, 11]);
 }
 
-/// `p`, keeping the rows of its first evaluation (the starting population).
-struct FirstBatch(TestProblem, Option<Vec<Vec<f64>>>);
-
-impl Problem for FirstBatch {
-    fn name(&self) -> String {
-        self.0.name()
-    }
-    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        self.0.bounds()
-    }
-    fn objective_count(&self) -> usize {
-        self.0.objective_count()
-    }
-    fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>> {
-        self.1.get_or_insert_with(|| xs.to_vec());
-        self.0.evaluate(xs)
-    }
-}
-
 /// Every algorithm (NSGA-II in both encodings) puts `Control::initial` in the first places
 /// of its starting population and draws the rest as it does without them; points of ZDT1's
 /// Pareto front (x1 in [0, 1], the rest 0), which nothing dominates, are all in the front
@@ -733,24 +715,15 @@ fn initial_designs_start_the_run_and_the_rest_is_drawn_as_before() {
         ("nsga3", nsga2::Encoding::Real, 0.0),
         ("mopso-cd", nsga2::Encoding::Real, 0.0),
     ] {
-        let plan = |generations| Plan {
-            algorithm: *Algorithm::ALL
-                .iter()
-                .find(|a| a.key() == algorithm)
-                .unwrap(),
-            pop: 20,
-            generations,
-            seed: 9,
-            archive: 100,
-            inertia: mopso::MopsoSettings::default().inertia,
-            encoding,
-            constraints: Default::default(),
-            partitions: None,
-        };
         let run = |control: &Control, generations| {
-            let mut p = FirstBatch(TestProblem::Zdt1, None);
-            let front = plan(generations).run(&mut p, control, |_| {}).unwrap();
-            (front, p.1.unwrap())
+            let mut p = Counting::new(TestProblem::Zdt1, None);
+            let front = Plan {
+                encoding,
+                ..plan(algorithm, 20, generations, 9)
+            }
+            .run(&mut p, control, |_| {})
+            .unwrap();
+            (front, p.first.unwrap())
         };
         let seeded = Control {
             initial: initial.clone(),
