@@ -524,6 +524,60 @@ fn resume_from_checkpoint_is_bit_identical() {
     resume_matches("nsga3", TestProblem::Constr);
 }
 
+/// A checkpoint that the run refuses reports no generation: its statistics are replayed only
+/// once every check has passed, whether the refusal is the counters' that every optimiser
+/// shares (a generation past `--generations`) or one of the algorithm's own settings.
+#[test]
+fn a_refused_checkpoint_replays_nothing() {
+    use ridepop::optim::directions::Partitions;
+    for (algorithm, p) in [
+        ("nsga2", TestProblem::Srn),
+        ("mopso-cd", TestProblem::Tnk),
+        ("nsga3", TestProblem::Dtlz2(3)),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("run.json");
+        let stop_at_10 = Control {
+            max_evaluations: Some(20 * 11),
+            checkpoint: Some(ck.clone()),
+            checkpoint_every: 1,
+            ..Default::default()
+        };
+        run_counted(algorithm, p, &stop_at_10, None);
+        let mut other = plan(algorithm, 20, 20, 5);
+        let own_reason = match algorithm {
+            "nsga2" => {
+                other.encoding = nsga2::Encoding::Binary;
+                "the checkpoint uses the real encoding, not binary"
+            }
+            "nsga3" => {
+                other.partitions = Some(Partitions::One(2));
+                "not 2"
+            }
+            _ => {
+                other.archive = 1;
+                "at most --archive 1 members"
+            }
+        };
+        for (plan, reason) in [
+            (plan(algorithm, 20, 5, 5), "past --generations 5"),
+            (other, own_reason),
+        ] {
+            let mut reported = 0;
+            let resume = Control {
+                resume: Some(ck.clone()),
+                ..Default::default()
+            };
+            let err = plan
+                .run(&mut Counting::new(p, None), &resume, |_| reported += 1)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(reason), "{algorithm}: {err}");
+            assert_eq!(reported, 0, "{algorithm}: {err}");
+        }
+    }
+}
+
 /// A run stopped by a limit during its initial evaluation (here the evaluation budget; a
 /// signal or --max-seconds acts the same) wrote no checkpoint, though `optimize` then said
 /// "continue it with --resume FILE". It now checkpoints the initial population, which

@@ -154,6 +154,77 @@ impl RngState {
     }
 }
 
+/// What every optimiser's checkpoint holds besides its population, swarm or archive: the
+/// generation it was taken after, the evaluations spent, the best objectives so far, the
+/// random stream's position and every generation's statistics. Flattened into each
+/// algorithm's snapshot, so its fields sit at the top level of the file.
+#[derive(Serialize, Deserialize)]
+pub struct Progress {
+    generation: usize,
+    used: usize,
+    best: Vec<u64>,
+    rng: RngState,
+    #[serde(default)]
+    history: History,
+}
+
+/// A checked [`Progress`], to go on from.
+pub struct Resumed {
+    pub generation: usize,
+    pub used: usize,
+    pub best: Vec<f64>,
+    pub rng: ChaCha8Rng,
+    pub history: History,
+}
+
+impl Progress {
+    /// The progress after `generation`, with `used` evaluations spent.
+    pub fn new(
+        generation: usize,
+        used: usize,
+        best: &[f64],
+        rng: &ChaCha8Rng,
+        history: &History,
+    ) -> Self {
+        Self {
+            generation,
+            used,
+            best: bits(best),
+            rng: RngState::save(rng),
+            history: history.clone(),
+        }
+    }
+
+    /// Checks the progress read from `path` against the run ([`expect_progress`], with `m`
+    /// objectives, `generations` asked for and a population of `pop`; the history, the
+    /// stream), and only then replays the generations so far to `on_generation`. An
+    /// optimiser checks the rest of its snapshot first, so that nothing is reported from a
+    /// checkpoint it then refuses.
+    pub fn resume(
+        self,
+        path: &Path,
+        (m, generations, pop): (usize, usize, usize),
+        on_generation: &mut impl FnMut(&GenerationStats),
+    ) -> Result<Resumed> {
+        expect_progress(
+            path,
+            (&self.best, m),
+            (self.generation, generations),
+            (self.used, pop),
+        )?;
+        self.history.check(path, self.generation)?;
+        let rng = self.rng.restore()?;
+        self.history.replay(on_generation);
+        Ok(Resumed {
+            generation: self.generation,
+            used: self.used,
+            best: from_bits(&self.best),
+            rng,
+            history: self.history,
+        })
+    }
+}
+
 /// Writes a checkpoint atomically (temporary file, then rename), so an interrupted write
 /// never leaves a torn file behind.
 pub fn save<T: Serialize>(path: &Path, value: &T) -> Result<()> {
@@ -199,7 +270,7 @@ pub fn expect_matrix(
 /// The counters every optimiser's checkpoint has: the best objectives so far (none yet, or
 /// `m`), and a generation no later than the run's last with at least a population's worth of
 /// evaluations spent.
-pub fn expect_progress(
+fn expect_progress(
     path: &Path,
     (best, m): (&[u64], usize),
     (generation, generations): (usize, usize),

@@ -14,7 +14,7 @@
 //! objective decide the crowding), and constraints are handled by feasibility first unless
 //! the paper's penalty function is asked for.
 
-use super::checkpoint::{self, EvaluationBits, RngState};
+use super::checkpoint::{self, EvaluationBits};
 use super::distinct::DistinctVectors;
 use super::pareto::{constrained_dominates, crowding_distance};
 use super::sorting::objective_fronts;
@@ -189,8 +189,8 @@ fn mutate(x: &mut [f64], lo: &[f64], hi: &[f64], strength: f64, rng: &mut ChaCha
 struct Snapshot {
     #[serde(flatten)]
     header: checkpoint::Header,
-    generation: usize,
-    used: usize,
+    #[serde(flatten)]
+    progress: checkpoint::Progress,
     x: Vec<Vec<u64>>,
     v: Vec<Vec<u64>>,
     pbest_x: Vec<Vec<u64>>,
@@ -198,10 +198,6 @@ struct Snapshot {
     archive_x: Vec<Vec<u64>>,
     archive_cmp: Vec<EvaluationBits>,
     archive_raw: Vec<EvaluationBits>,
-    best: Vec<u64>,
-    rng: RngState,
-    #[serde(default)]
-    history: checkpoint::History,
 }
 
 /// Runs MOPSO-CD for `s.generations` iterations (or until a limit of `control`);
@@ -248,31 +244,25 @@ pub fn run(
                 checkpoint::expect_matrix(path, "archive_x", &snap.archive_x, a, n)?;
                 checkpoint::expect_evals(path, "archive_cmp", &snap.archive_cmp, a, m)?;
                 checkpoint::expect_evals(path, "archive_raw", &snap.archive_raw, a, m)?;
-                checkpoint::expect_progress(
-                    path,
-                    (&snap.best, m),
-                    (snap.generation, s.generations),
-                    (snap.used, s.pop),
-                )?;
-                let best = checkpoint::from_bits(&snap.best);
-                snap.history.check(path, snap.generation)?;
-                history = snap.history;
-                history.replay(&mut on_generation);
+                let go_on =
+                    snap.progress
+                        .resume(path, (m, s.generations, s.pop), &mut on_generation)?;
+                history = go_on.history;
                 let archive = Archive {
                     x: checkpoint::matrix_from_bits(&snap.archive_x),
                     cmp: checkpoint::evals_from_bits(&snap.archive_cmp),
                     raw: checkpoint::evals_from_bits(&snap.archive_raw),
                 };
                 (
-                    snap.rng.restore()?,
-                    snap.generation,
-                    snap.used,
+                    go_on.rng,
+                    go_on.generation,
+                    go_on.used,
                     checkpoint::matrix_from_bits(&snap.x),
                     checkpoint::matrix_from_bits(&snap.v),
                     checkpoint::matrix_from_bits(&snap.pbest_x),
                     checkpoint::evals_from_bits(&snap.pbest),
                     archive,
-                    best,
+                    go_on.best,
                 )
             }
             None => {
@@ -310,8 +300,7 @@ pub fn run(
         };
         let snap = Snapshot {
             header: checkpoint::Header::new("mopso-cd", &run),
-            generation: t,
-            used,
+            progress: checkpoint::Progress::new(t, used, best, rng, history),
             x: checkpoint::matrix_bits(swarm.x),
             v: checkpoint::matrix_bits(swarm.v),
             pbest_x: checkpoint::matrix_bits(swarm.pbest_x),
@@ -319,9 +308,6 @@ pub fn run(
             archive_x: checkpoint::matrix_bits(&archive.x),
             archive_cmp: checkpoint::evals_bits(&archive.cmp),
             archive_raw: checkpoint::evals_bits(&archive.raw),
-            best: checkpoint::bits(best),
-            rng: RngState::save(rng),
-            history: history.clone(),
         };
         checkpoint::save(path, &snap)
     };

@@ -4,7 +4,7 @@
 //! encoding (two-point crossover, bit-flip mutation) as an option. One `Problem::evaluate`
 //! call per generation.
 
-use super::checkpoint::{self, EvaluationBits, RngState};
+use super::checkpoint::{self, EvaluationBits};
 use super::pareto::crowding_distance;
 use super::sorting::sort_fronts;
 use super::variation::{offspring, Offspring, Operators};
@@ -80,18 +80,14 @@ struct Snapshot {
     #[serde(flatten)]
     header: checkpoint::Header,
     encoding: String,
-    generation: usize,
-    used: usize,
+    #[serde(flatten)]
+    progress: checkpoint::Progress,
     xs: Vec<Vec<u64>>,
     chroms: Vec<Vec<bool>>,
     evals: Vec<EvaluationBits>,
-    best: Vec<u64>,
     /// Tournament keys of the population: rank and crowding distance from the last survival.
     rank: Vec<usize>,
     crowd: Vec<u64>,
-    rng: RngState,
-    #[serde(default)]
-    history: checkpoint::History,
 }
 
 /// Runs NSGA-II for `s.generations` generations (or until a limit of `control`);
@@ -148,26 +144,21 @@ pub fn run(
                     snap.crowd.len() == s.pop,
                     format!("{} distances", s.pop),
                 )?;
-                checkpoint::expect_progress(
-                    path,
-                    (&snap.best, m),
-                    (snap.generation, s.generations),
-                    (snap.used, s.pop),
-                )?;
                 if snap.encoding != encoding_name {
                     return Err(Error::Invalid(format!(
                         "the checkpoint uses the {} encoding, not {encoding_name}",
                         snap.encoding
                     )));
                 }
-                best = checkpoint::from_bits(&snap.best);
-                snap.history.check(path, snap.generation)?;
-                history = snap.history;
-                history.replay(&mut on_generation);
+                let go_on =
+                    snap.progress
+                        .resume(path, (m, s.generations, s.pop), &mut on_generation)?;
+                best = go_on.best;
+                history = go_on.history;
                 (
-                    snap.rng.restore()?,
-                    snap.generation,
-                    snap.used,
+                    go_on.rng,
+                    go_on.generation,
+                    go_on.used,
                     checkpoint::matrix_from_bits(&snap.xs),
                     snap.chroms,
                     checkpoint::evals_from_bits(&snap.evals),
@@ -226,16 +217,12 @@ pub fn run(
         let snap = Snapshot {
             header: checkpoint::Header::new("nsga2", &run),
             encoding: encoding_name.clone(),
-            generation,
-            used,
+            progress: checkpoint::Progress::new(generation, used, best, rng, history),
             xs: checkpoint::matrix_bits(xs),
             chroms: chroms.to_vec(),
             evals: checkpoint::evals_bits(evals),
-            best: checkpoint::bits(best),
             rank: rank.to_vec(),
             crowd: checkpoint::bits(crowd),
-            rng: RngState::save(rng),
-            history: history.clone(),
         };
         checkpoint::save(path, &snap)
     };

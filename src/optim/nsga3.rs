@@ -25,7 +25,7 @@
 //! parent or another child are redrawn, as in our NSGA-II.
 
 use super::association::ReferenceLines;
-use super::checkpoint::{self, EvaluationBits, RngState};
+use super::checkpoint::{self, EvaluationBits};
 use super::directions::{default_partitions, Partitions};
 use super::pareto::feasible_front;
 use super::sorting::objective_fronts;
@@ -292,17 +292,13 @@ struct Snapshot {
     #[serde(flatten)]
     header: checkpoint::Header,
     partitions: Partitions,
-    generation: usize,
-    used: usize,
+    #[serde(flatten)]
+    progress: checkpoint::Progress,
     xs: Vec<Vec<u64>>,
     evals: Vec<EvaluationBits>,
-    best: Vec<u64>,
     ideal: Vec<u64>,
     worst: Vec<u64>,
     extremes: Option<Vec<Vec<u64>>>,
-    rng: RngState,
-    #[serde(default)]
-    history: checkpoint::History,
 }
 
 /// The partitions a run uses in `objectives` objectives with population `pop`: the ones
@@ -348,31 +344,26 @@ pub fn run(
                     .is_none_or(|e| e.len() == m && e.iter().all(|r| r.len() == m)),
                 format!("{m} points of {m} objectives"),
             )?;
-            checkpoint::expect_progress(
-                path,
-                (&snap.best, m),
-                (snap.generation, s.generations),
-                (snap.used, s.pop),
-            )?;
             if snap.partitions != partitions {
                 return Err(Error::Invalid(format!(
                     "the checkpoint uses --partitions {}, not {partitions}",
                     snap.partitions
                 )));
             }
-            best = checkpoint::from_bits(&snap.best);
-            snap.history.check(path, snap.generation)?;
-            history = snap.history;
-            history.replay(&mut on_generation);
+            let go_on =
+                snap.progress
+                    .resume(path, (m, s.generations, s.pop), &mut on_generation)?;
+            best = go_on.best;
+            history = go_on.history;
             let norm = Normalisation {
                 ideal: checkpoint::from_bits(&snap.ideal),
                 worst: checkpoint::from_bits(&snap.worst),
                 extremes: snap.extremes.as_deref().map(checkpoint::matrix_from_bits),
             };
             (
-                snap.rng.restore()?,
-                snap.generation,
-                snap.used,
+                go_on.rng,
+                go_on.generation,
+                go_on.used,
                 checkpoint::matrix_from_bits(&snap.xs),
                 checkpoint::evals_from_bits(&snap.evals),
                 norm,
@@ -424,16 +415,12 @@ pub fn run(
         let snap = Snapshot {
             header: checkpoint::Header::new("nsga3", &run),
             partitions,
-            generation,
-            used,
+            progress: checkpoint::Progress::new(generation, used, best, rng, history),
             xs: checkpoint::matrix_bits(xs),
             evals: checkpoint::evals_bits(evals),
-            best: checkpoint::bits(best),
             ideal: checkpoint::bits(&norm.ideal),
             worst: checkpoint::bits(&norm.worst),
             extremes: norm.extremes.as_deref().map(checkpoint::matrix_bits),
-            rng: RngState::save(rng),
-            history: history.clone(),
         };
         checkpoint::save(path, &snap)
     };
