@@ -524,17 +524,20 @@ fn resume_from_checkpoint_is_bit_identical() {
     resume_matches("nsga3", TestProblem::Constr);
 }
 
+/// Each algorithm with a test problem it is resumed on.
+const EACH_ALGORITHM: [(&str, TestProblem); 3] = [
+    ("nsga2", TestProblem::Srn),
+    ("mopso-cd", TestProblem::Tnk),
+    ("nsga3", TestProblem::Dtlz2(3)),
+];
+
 /// A checkpoint that the run refuses reports no generation: its statistics are replayed only
 /// once every check has passed, whether the refusal is the counters' that every optimiser
 /// shares (a generation past `--generations`) or one of the algorithm's own settings.
 #[test]
 fn a_refused_checkpoint_replays_nothing() {
     use ridepop::optim::directions::Partitions;
-    for (algorithm, p) in [
-        ("nsga2", TestProblem::Srn),
-        ("mopso-cd", TestProblem::Tnk),
-        ("nsga3", TestProblem::Dtlz2(3)),
-    ] {
+    for (algorithm, p) in EACH_ALGORITHM {
         let dir = tempfile::tempdir().unwrap();
         let ck = dir.path().join("run.json");
         let stop_at_10 = Control {
@@ -584,11 +587,7 @@ fn a_refused_checkpoint_replays_nothing() {
 /// resumes to the uninterrupted run's front.
 #[test]
 fn a_run_stopped_after_its_initial_population_checkpoints_it() {
-    for (algorithm, p) in [
-        ("nsga2", TestProblem::Srn),
-        ("mopso-cd", TestProblem::Tnk),
-        ("nsga3", TestProblem::Dtlz2(3)),
-    ] {
+    for (algorithm, p) in EACH_ALGORITHM {
         let dir = tempfile::tempdir().unwrap();
         let ck = dir.path().join("run.json");
         let (whole, _) = run_counted(algorithm, p, &Control::default(), None);
