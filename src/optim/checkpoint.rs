@@ -197,9 +197,9 @@ impl Progress {
 
     /// Checks the progress read from `path` against the run (best values of `m` objectives
     /// or none, a generation no later than `generations`, at least `pop` evaluations spent;
-    /// the history, the stream), and only then replays the generations so far to `on_generation`. An
-    /// optimiser checks the rest of its snapshot first, so that nothing is reported from a
-    /// checkpoint it then refuses.
+    /// the history, the stream), and only then replays the generations so far to
+    /// `on_generation`. An optimiser checks the rest of its snapshot first, so that nothing
+    /// is reported from a checkpoint it then refuses.
     pub fn resume(
         self,
         path: &Path,

@@ -84,6 +84,7 @@ impl Draws {
             }
         }
         let crossed = start..self.crossed.len();
+        let mutation_prob = ops.mutation_prob.clamp(0.0, 1.0);
         let mut mutated = [0..0, 0..0];
         for range in &mut mutated {
             let start = self.mutated.len();
@@ -92,7 +93,7 @@ impl Draws {
                 .is_none_or(|share| rng.random_bool(share))
             {
                 for k in 0..p1.len() {
-                    if !rng.random_bool(ops.mutation_prob.clamp(0.0, 1.0)) {
+                    if !rng.random_bool(mutation_prob) {
                         continue;
                     }
                     if ops.hi[k] - ops.lo[k] <= 0.0 {
@@ -145,12 +146,12 @@ impl Draws {
     /// The bounded polynomial mutation of `x` at the variables `mutated[range]`.
     fn mutate(&self, x: &mut [f64], range: Range<usize>, ops: &Operators) {
         let eta = ops.eta_m;
+        let mp = 1.0 / (eta + 1.0);
         for &(k, u) in &self.mutated[range] {
             let (yl, yu) = (ops.lo[k], ops.hi[k]);
-            let range = yu - yl;
-            let d1 = (x[k] - yl) / range;
-            let d2 = (yu - x[k]) / range;
-            let mp = 1.0 / (eta + 1.0);
+            let width = yu - yl;
+            let d1 = (x[k] - yl) / width;
+            let d2 = (yu - x[k]) / width;
             let dq = if u < 0.5 {
                 let v = 2.0 * u + (1.0 - 2.0 * u) * (1.0 - d1).powf(eta + 1.0);
                 v.powf(mp) - 1.0
@@ -158,7 +159,7 @@ impl Draws {
                 let v = 2.0 * (1.0 - u) + 2.0 * (u - 0.5) * (1.0 - d2).powf(eta + 1.0);
                 1.0 - v.powf(mp)
             };
-            x[k] = (x[k] + dq * range).clamp(yl, yu);
+            x[k] = (x[k] + dq * width).clamp(yl, yu);
         }
     }
 }
