@@ -105,10 +105,16 @@ pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>, keep: usize) -> Vec
     // The objectives copied once into one contiguous matrix (-0.0 made 0.0, as `<=` in
     // dominance has it): every later pass reads rows in order instead of chasing each
     // solution's own allocation, a cache miss per comparison at 10⁵ solutions.
-    let flat: Vec<f64> = idx
-        .iter()
-        .flat_map(|&i| pop[i].objectives.iter().map(|v| v + 0.0))
-        .collect();
+    let mut flat: Vec<f64> = vec![0.0; idx.len() * m];
+    flat.par_chunks_mut(m * 4096)
+        .zip(idx.par_chunks(4096))
+        .for_each(|(out, ids)| {
+            for (o, &i) in out.chunks_exact_mut(m).zip(ids) {
+                for (x, &v) in o.iter_mut().zip(&pop[i].objectives) {
+                    *x = v + 0.0;
+                }
+            }
+        });
     let row = |r: u32| &flat[r as usize * m..(r as usize + 1) * m];
     // Lexicographic order, stable (identical vectors keep their order in `idx`): sorted by
     // the first objective's bits and the row index, then runs with equal first objectives by
@@ -130,7 +136,15 @@ pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>, keep: usize) -> Vec
         }
         t += run;
     }
-    let sorted: Vec<f64> = perm.iter().flat_map(|&r| row(r).iter().copied()).collect();
+    let mut sorted: Vec<f64> = vec![0.0; perm.len() * m];
+    sorted
+        .par_chunks_mut(m * 4096)
+        .zip(perm.par_chunks(4096))
+        .for_each(|(out, rows)| {
+            for (o, &r) in out.chunks_exact_mut(m).zip(rows) {
+                o.copy_from_slice(row(r));
+            }
+        });
     let ids: Vec<usize> = perm.iter().map(|&r| idx[r as usize]).collect();
     if m <= 2 {
         first_fronts(sweep_2d(&sorted, m, &ids), keep)
