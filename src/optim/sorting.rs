@@ -11,8 +11,8 @@
 //!   search as in ENS-BS (Zhang, Tian, Cheng & Jin 2015). Solutions are placed a batch at a
 //!   time. Each earlier solution finds the batch members it dominates as one bit mask, the
 //!   AND of one precomputed mask per objective picked by its rank in that objective, and
-//!   ORs it into its front's mask (in parallel over the earlier solutions); a member then
-//!   joins the first front whose mask lacks it. O(M·N²/64) word operations whatever the
+//!   each front ORs its members' masks into one (in parallel over pieces of the fronts); a
+//!   member then joins the first front whose mask lacks it. O(M·N²/64) word operations whatever the
 //!   front structure, over tables of a few MB that are read again for every solution. ENS's member-by-member test
 //!   degrades to O(M·N²) comparisons when a few fronts hold everything, which is what random
 //!   many-objective populations look like (40 000 points in 7 objectives make 9 fronts).
@@ -337,31 +337,22 @@ impl<const W: usize> BatchTables<W> {
     }
 }
 
-/// For each solution q in `qs` (all before the batch, so no worse in the first objective)
-/// in a front up to `limit`, adds the members it dominates, less those outside
-/// `not_identical` (identical to q), to `credit[front(q)]`: after all earlier solutions,
-/// `credit[k]` holds the members that front k dominates.
+/// The members that any of the solutions with ranks `ranks` (`objectives` each, one front's)
+/// dominates, less those outside `keep`.
 #[inline(always)]
-fn credit_generic<const W: usize>(
+fn front_credit_generic<const W: usize>(
     tables: &BatchTables<W>,
     ranks: &[u32],
-    front_of: &[u32],
-    qs: std::ops::Range<usize>,
-    not_identical: &Mask<W>,
-    limit: u32,
-    credit: &mut [Mask<W>],
-) {
-    let j = tables.objectives;
-    for q in qs {
-        if front_of[q] > limit {
-            continue;
-        }
-        let m = tables.covered(&ranks[q * j..(q + 1) * j]);
-        let c = &mut credit[front_of[q] as usize];
-        for ((x, y), k) in c.iter_mut().zip(&m).zip(not_identical) {
+    keep: &Mask<W>,
+) -> Mask<W> {
+    let mut acc = Mask::EMPTY;
+    for r in ranks.chunks_exact(tables.objectives) {
+        let m = tables.covered(r);
+        for ((x, y), k) in acc.iter_mut().zip(&m).zip(keep) {
             *x |= y & k;
         }
     }
+    acc
 }
 
 /// The sort's inputs by lexicographic position.
@@ -377,7 +368,8 @@ struct Sorted<'a> {
     objectives: usize,
 }
 
-/// The fronts so far, and the front of each placed position.
+/// The fronts so far, and what the credit pass reads of each: its members' positions and
+/// ranks, in placement order.
 ///
 /// Once the first k+1 fronts hold `keep` solutions, nothing after front k is wanted, and
 /// fronts only grow, so the sort treats every later front as one: solutions of later fronts
@@ -387,8 +379,12 @@ struct Sorted<'a> {
 /// fronts after k may not be, and are not returned.
 struct Placed {
     fronts: Vec<Vec<usize>>,
-    front_of: Vec<u32>,
     keep: usize,
+    /// Each front's positions, in placement (lexicographic) order: those placed while the
+    /// front was not after the last wanted one (a front after it never credits again).
+    positions: Vec<Vec<u32>>,
+    /// Each front's members' ranks ([`Sorted::ranks`], `objectives` each), in the same order.
+    front_ranks: Vec<Vec<u32>>,
 }
 
 impl Placed {
@@ -459,11 +455,19 @@ fn place_generic<const W: usize>(
             }
             if lo == placed.fronts.len() {
                 placed.fronts.push(Vec::new());
+                placed.positions.push(Vec::new());
+                placed.front_ranks.push(Vec::new());
                 credit.push(Mask::EMPTY);
             }
             let pos = s + member;
             placed.fronts[lo].push(sorted.ids[pos]);
-            placed.front_of[pos] = lo as u32;
+            // A front after the last wanted one never credits again (that front only moves
+            // earlier), so its members' ranks are not kept.
+            if lo < searched {
+                let j = sorted.objectives;
+                placed.positions[lo].push(pos as u32);
+                placed.front_ranks[lo].extend_from_slice(&sorted.ranks[pos * j..(pos + 1) * j]);
+            }
             // The later members (after the group) that this one dominates.
             let first_word = group_end / WORD;
             if let Some(x) = credit[lo].get_mut(first_word) {
@@ -478,16 +482,12 @@ fn place_generic<const W: usize>(
 }
 
 widest_build! {
-    /// [`credit_generic`] in the widest vector build: the loop the sort spends its time in.
-    static CREDIT: fn(
+    /// [`front_credit_generic`] in the widest vector build.
+    static FRONT_CREDIT: fn(
         tables: &BatchTables<WIDE>,
         ranks: &[u32],
-        front_of: &[u32],
-        qs: std::ops::Range<usize>,
-        not_identical: &Mask<WIDE>,
-        limit: u32,
-        credit: &mut [Mask<WIDE>]
-    ) = credit_generic::<WIDE>;
+        keep: &Mask<WIDE>
+    ) -> Mask<WIDE> = front_credit_generic::<WIDE>;
 }
 
 widest_build! {
@@ -519,7 +519,8 @@ widest_build! {
 ///
 /// Solutions are placed a batch at a time. For a batch, each earlier solution q yields the
 /// members it dominates as one mask: the AND of one precomputed set per objective, picked by
-/// rank_k(q) (see [`BatchTables`]); it is ORed into its front's mask, in parallel over q.
+/// rank_k(q) (see [`BatchTables`]). The masks of a front's members are ORed into the
+/// front's mask in registers, in parallel over pieces of the fronts ([`front_credit_generic`]).
 /// Then, in order, each member joins the first front whose mask lacks it and adds the later
 /// members it dominates to that front's mask ([`place_generic`]). O(M·N²/64) word
 /// operations, O(N·M) memory; identical vectors share a front.
@@ -579,18 +580,17 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<u
         batched_fronts::<NARROW>(
             &sorted,
             keep,
-            credit_generic,
+            front_credit_generic,
             covering_generic,
             place_generic,
         )
     } else {
-        batched_fronts::<WIDE>(&sorted, keep, *CREDIT, *COVERING, *PLACE)
+        batched_fronts::<WIDE>(&sorted, keep, *FRONT_CREDIT, *COVERING, *PLACE)
     }
 }
 
-/// [`credit_generic`]'s signature.
-type CreditFn<const W: usize> =
-    fn(&BatchTables<W>, &[u32], &[u32], std::ops::Range<usize>, &Mask<W>, u32, &mut [Mask<W>]);
+/// [`front_credit_generic`]'s signature.
+type FrontCreditFn<const W: usize> = fn(&BatchTables<W>, &[u32], &Mask<W>) -> Mask<W>;
 
 /// [`covering_generic`]'s signature.
 type CoveringFn<const W: usize> =
@@ -600,12 +600,22 @@ type CoveringFn<const W: usize> =
 type PlaceFn<const W: usize> =
     fn(&[Mask<W>], &Sorted<'_>, std::ops::Range<usize>, &mut Vec<Mask<W>>, &mut Placed);
 
+/// Consecutive members of one front, whose credit one task of the credit pass forms.
+struct Piece {
+    front: usize,
+    /// Indices into the front's [`Placed::positions`].
+    members: std::ops::Range<usize>,
+    /// Whether they lie from the batch's `straddle` on, so that some may be identical to the
+    /// batch's first members (whose bits they must not credit).
+    may_be_identical: bool,
+}
+
 /// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of its three
 /// loops.
 fn batched_fronts<const W: usize>(
     sorted: &Sorted<'_>,
     keep: usize,
-    credit_pass: CreditFn<W>,
+    front_credit: FrontCreditFn<W>,
     covering: CoveringFn<W>,
     place: PlaceFn<W>,
 ) -> Vec<Vec<usize>> {
@@ -626,8 +636,9 @@ fn batched_fronts<const W: usize>(
     tables[0].fill(batches[0].0, batches[0].1, sorted.ends);
     let mut placed = Placed {
         fronts: Vec::new(),
-        front_of: vec![0; n],
         keep,
+        positions: Vec::new(),
+        front_ranks: Vec::new(),
     };
     for (b, &(s, e)) in batches.iter().enumerate() {
         let [even, odd] = &mut tables;
@@ -643,51 +654,47 @@ fn batched_fronts<const W: usize>(
         for i in (0..e - s).take_while(|&i| same_start[s + i] == straddle && straddle < s) {
             not_identical[i / WORD] &= !(1 << (i % WORD));
         }
-        // Every earlier solution's credit, in parallel over pieces of them.
+        // Every placed solution's credit, front by front, in parallel over pieces of the
+        // fronts. Solutions after the last wanted front credit nothing (see `Placed`).
         let piece = s.div_ceil(4 * threads).max(4096);
         let fronts = placed.fronts.len();
-        // Solutions after the last wanted front credit nothing (see `Placed`).
-        let limit = placed.last_wanted();
-        let front_of = &placed.front_of;
-        let credit_of = |from: usize| {
-            let to = (from + piece).min(s);
-            let mut credit = vec![Mask::EMPTY; fronts];
-            let all = Mask::FULL;
-            credit_pass(
-                current,
-                sorted.ranks,
-                front_of,
-                from..to.min(straddle),
-                &all,
-                limit,
-                &mut credit,
-            );
-            credit_pass(
-                current,
-                sorted.ranks,
-                front_of,
-                from.max(straddle)..to,
-                &not_identical,
-                limit,
-                &mut credit,
-            );
-            credit
+        let wanted = fronts.min(placed.last_wanted().saturating_add(1) as usize);
+        let mut pieces: Vec<Piece> = Vec::new();
+        for (front, pos) in placed.positions[..wanted].iter().enumerate() {
+            let split = pos.partition_point(|&p| (p as usize) < straddle);
+            for (members, may_be_identical) in [(0..split, false), (split..pos.len(), true)] {
+                for from in members.clone().step_by(piece) {
+                    pieces.push(Piece {
+                        front,
+                        members: from..(from + piece).min(members.end),
+                        may_be_identical,
+                    });
+                }
+            }
+        }
+        let all = Mask::FULL;
+        let placed_now = &placed;
+        let credit_of = |p: &Piece| {
+            let keep = if p.may_be_identical {
+                &not_identical
+            } else {
+                &all
+            };
+            let ranks = &placed_now.front_ranks[p.front][p.members.start * j..p.members.end * j];
+            (p.front, front_credit(current, ranks, keep))
         };
         // And, alongside, the members each member dominates, for the serial placement.
         let mut own = vec![Mask::EMPTY; e - s];
         let (mut credit, ()) = rayon::join(
             || {
-                (0..s).into_par_iter().step_by(piece).map(credit_of).reduce(
-                    || vec![Mask::EMPTY; fronts],
-                    |mut a, b| {
-                        for (x, y) in a.iter_mut().zip(&b) {
-                            for (p, q) in x.iter_mut().zip(y) {
-                                *p |= q;
-                            }
-                        }
-                        a
-                    },
-                )
+                let parts: Vec<(usize, Mask<W>)> = pieces.par_iter().map(credit_of).collect();
+                let mut credit = vec![Mask::EMPTY; fronts];
+                for (f, m) in parts {
+                    for (p, q) in credit[f].iter_mut().zip(&m) {
+                        *p |= q;
+                    }
+                }
+                credit
             },
             || {
                 own.par_chunks_mut(256).enumerate().for_each(|(c, out)| {
@@ -805,6 +812,18 @@ mod tests {
             .collect();
         let fronts = non_dominated_sort(&pop).len();
         assert!(fronts > 20, "{fronts} fronts");
+        same_ranks(&pop).unwrap();
+        // A first front of 5 000 that the credit pass splits into pieces, each of whose members
+        // alone dominates one solution of a later batch: (t, u, 1 − u) and its shadow
+        // (t + 2, u, 1 − u). A member whose credit were lost would leave its shadow in front 0.
+        let front: Vec<[f64; 2]> = (0..5000).map(|_| [rng.random(), rng.random()]).collect();
+        let pop: Vec<Evaluation> = front
+            .iter()
+            .flat_map(|&[t, u]| [[t, u, 1.0 - u], [t + 2.0, u, 1.0 - u]])
+            .map(|o| ev(o.to_vec(), 0.0))
+            .collect();
+        let oracle = non_dominated_sort(&pop);
+        assert_eq!((oracle.len(), oracle[0].len()), (2, 5000));
         same_ranks(&pop).unwrap();
     }
 
