@@ -12,10 +12,11 @@
 //!   time. Each earlier solution finds the batch members it dominates as one bit mask, the
 //!   AND of one precomputed mask per objective picked by its rank in that objective, and
 //!   each front ORs its members' masks into one (in parallel over pieces of the fronts); a
-//!   member then joins the first front whose mask lacks it. O(M·N²/64) word operations whatever the
-//!   front structure, over tables of a few MB that are read again for every solution. ENS's member-by-member test
-//!   degrades to O(M·N²) comparisons when a few fronts hold everything, which is what random
-//!   many-objective populations look like (40 000 points in 7 objectives make 9 fronts).
+//!   member then joins the first front whose mask lacks it. O(M·N²/64) word operations
+//!   whatever the front structure, over tables of a few MB that are read again for every
+//!   solution. ENS's member-by-member test degrades to O(M·N²) comparisons when a few fronts
+//!   hold everything, which is what random many-objective populations look like (40 000
+//!   points in 7 objectives make 9 fronts).
 //! - Identical objective vectors never dominate each other and so share a front.
 
 use super::Evaluation;
@@ -482,7 +483,8 @@ fn place_generic<const W: usize>(
 }
 
 widest_build! {
-    /// [`front_credit_generic`] in the widest vector build.
+    /// [`front_credit_generic`] in the widest vector build: the loop the sort spends its
+    /// time in.
     static FRONT_CREDIT: fn(
         tables: &BatchTables<WIDE>,
         ranks: &[u32],
