@@ -341,11 +341,14 @@ pub fn run(
             let fallback = (0..s.pop)
                 .min_by(|&a, &b| pbest[a].violation.total_cmp(&pbest[b].violation))
                 .unwrap_or(0);
+            // The mutation's strength this iteration, while it lasts.
+            let tt = t as f64;
+            let strength = (tt < t_mut).then(|| (1.0 - tt / t_mut).powf(1.5));
             for i in 0..s.pop {
-                let guide = if order.is_empty() {
-                    pbest_x[fallback].clone()
+                let guide: &[f64] = if order.is_empty() {
+                    &pbest_x[fallback]
                 } else {
-                    archive.x[order[rng.random_range(0..top)]].clone()
+                    &archive.x[order[rng.random_range(0..top)]]
                 };
                 for k in 0..n {
                     let (r1, r2): (f64, f64) = (rng.random(), rng.random());
@@ -361,9 +364,8 @@ pub fn run(
                         v[i][k] = -v[i][k];
                     }
                 }
-                let tt = t as f64;
-                if tt < t_mut {
-                    mutate(&mut x[i], &lo, &hi, (1.0 - tt / t_mut).powf(1.5), &mut rng);
+                if let Some(strength) = strength {
+                    mutate(&mut x[i], &lo, &hi, strength, &mut rng);
                 }
             }
         });
