@@ -106,16 +106,11 @@ pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>, keep: usize) -> Vec
     // The objectives copied once into one contiguous matrix (-0.0 made 0.0, as `<=` in
     // dominance has it): every later pass reads rows in order instead of chasing each
     // solution's own allocation, a cache miss per comparison at 10⁵ solutions.
-    let mut flat: Vec<f64> = vec![0.0; idx.len() * m];
-    flat.par_chunks_mut(m * 4096)
-        .zip(idx.par_chunks(4096))
-        .for_each(|(out, ids)| {
-            for (o, &i) in out.chunks_exact_mut(m).zip(ids) {
-                for (x, &v) in o.iter_mut().zip(&pop[i].objectives) {
-                    *x = v + 0.0;
-                }
-            }
-        });
+    let flat = matrix_by_rows(idx.len(), m, |t, row| {
+        for (x, &v) in row.iter_mut().zip(&pop[idx[t]].objectives) {
+            *x = v + 0.0;
+        }
+    });
     let row = |r: u32| &flat[r as usize * m..(r as usize + 1) * m];
     // Lexicographic order, stable (identical vectors keep their order in `idx`): sorted by
     // the first objective's bits and the row index, then runs with equal first objectives by
@@ -137,21 +132,32 @@ pub fn objective_fronts(pop: &[Evaluation], idx: Vec<usize>, keep: usize) -> Vec
         }
         t += run;
     }
-    let mut sorted: Vec<f64> = vec![0.0; perm.len() * m];
-    sorted
-        .par_chunks_mut(m * 4096)
-        .zip(perm.par_chunks(4096))
-        .for_each(|(out, rows)| {
-            for (o, &r) in out.chunks_exact_mut(m).zip(rows) {
-                o.copy_from_slice(row(r));
-            }
-        });
+    let sorted = matrix_by_rows(perm.len(), m, |t, out| out.copy_from_slice(row(perm[t])));
     let ids: Vec<usize> = perm.iter().map(|&r| idx[r as usize]).collect();
     if m <= 2 {
         first_fronts(sweep_2d(&sorted, m, &ids), keep)
     } else {
         first_fronts(bitset_fronts(&sorted, m, &ids, keep), keep)
     }
+}
+
+/// An `n × m` row-major matrix whose row t is written by `fill(t, row)`, on the thread pool
+/// in blocks of rows. Allocated at its size at once: collected through an iterator of unknown
+/// length, a 200 000 × 7 matrix grew by doubling and took twice as long.
+fn matrix_by_rows(n: usize, m: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> Vec<f64> {
+    use rayon::prelude::*;
+    const ROWS: usize = 4096;
+    let mut out = vec![0.0; n * m];
+    if m > 0 {
+        out.par_chunks_mut(m * ROWS)
+            .enumerate()
+            .for_each(|(block, rows)| {
+                for (t, row) in rows.chunks_exact_mut(m).enumerate() {
+                    fill(block * ROWS + t, row);
+                }
+            });
+    }
+    out
 }
 
 /// Two objectives, rows of `obj` (`m` wide, solution `ids[r]`) in lexicographic order: front k
