@@ -317,10 +317,22 @@ fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
     let inertia_nan = format!("--inertia NaN is not valid: {inertia}");
     let inertia_key =
         format!("swarm.toml: config key `optimize.inertia` = -0.25 is not valid: {inertia}");
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 10] = [
         (
             &["--pop", "3"],
             "--pop 3 is not valid: expected an even number from 4 to 2000000 for NSGA-II",
+        ),
+        (
+            &["--pop", "0"],
+            "--pop 0 is not valid: expected an even number from 4 to 2000000 for NSGA-II",
+        ),
+        (
+            &["--pop", "2000002", "--algorithm", "nsga3"],
+            "--pop 2000002 is not valid: expected a number from 4 to 2000000 for NSGA-III",
+        ),
+        (
+            &["--pop", "0", "--algorithm", "mopso-cd"],
+            "--pop 0 is not valid: expected 1 to 2000000",
         ),
         (
             &["--pop", "2", "--algorithm", "nsga3"],
