@@ -128,6 +128,11 @@ fn malformed_csv_names_the_row() {
 }
 
 #[test]
+fn an_empty_file_is_named_as_empty() {
+    evaluate_fails("", &[], &["d.csv", "the file is empty", "k_s,c_s,k_c,c_c"]);
+}
+
+#[test]
 fn unknown_parameter_column_lists_valid_names() {
     evaluate_fails("k_ss\n23500\n", &[], &["k_ss", "k_s", "c_h"]);
 }

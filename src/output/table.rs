@@ -92,7 +92,13 @@ fn open_with_header(path: &Path, what: &str) -> Result<(csv::Reader<std::fs::Fil
         .map_err(|e| file_err(format!("cannot read header: {e}")))?
         .iter()
         .map(|h| h.trim().to_string())
-        .collect();
+        .collect::<Vec<_>>();
+    if header.is_empty() {
+        return Err(file_err(format!(
+            "the file is empty: expected {what} as CSV, a header of parameter names (e.g. \
+             `k_s,c_s,k_c,c_c`) and one row per design"
+        )));
+    }
     Ok((reader, header))
 }
 
