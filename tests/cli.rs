@@ -2123,3 +2123,39 @@ fn a_run_that_diverges_says_why() {
         .success()
         .stderr(predicate::str::contains("2 of 4 runs diverged"));
 }
+
+/// Where stderr is no terminal (a batch job's log, as here), `--log-every 0` writes one plain
+/// progress line a generation, named as the banner counts them; by default a short run writes
+/// none, and `--quiet` silences them.
+#[test]
+fn a_log_gets_plain_progress_lines_at_the_interval_asked_for() {
+    let stderr = |extra: &[&str]| {
+        let mut args = vec!["problem", "zdt1", "--pop", "20", "--generations", "3"];
+        args.extend(extra);
+        let out = ridepop().args(&args).output().unwrap();
+        assert!(out.status.success(), "{args:?}");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let every = stderr(&["--log-every", "0"]);
+    let lines: Vec<&str> = every
+        .lines()
+        .filter(|l| l.starts_with("initial population:") || l.starts_with("generation "))
+        .collect();
+    assert_eq!(lines.len(), 4, "{every}");
+    assert!(
+        lines[0].starts_with("initial population: 20 feasible"),
+        "{every}"
+    );
+    assert!(lines[3].starts_with("generation 3 of 3: "), "{every}");
+    assert!(lines[3].ends_with(" s)"), "{every}");
+    for quiet in [stderr(&[]), stderr(&["--log-every", "0", "--quiet"])] {
+        assert!(!quiet.contains("generation 1 of 3"), "{quiet}");
+    }
+    let refused = ridepop()
+        .args(["problem", "zdt1", "--log-every", "-1"])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let text = String::from_utf8(refused.stderr).unwrap();
+    assert!(text.contains("expected seconds, 0 or more"), "{text}");
+}

@@ -232,6 +232,10 @@ pub struct OptimiserArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Where stderr is not a terminal (a batch job's log), a progress line at most every S
+    /// seconds (0: one a generation) in place of the bar.
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = parse_log_every)]
+    pub log_every: f64,
     /// Format of the printed tables.
     #[arg(long, value_enum, default_value = "markdown")]
     pub format: FormatArg,
@@ -457,6 +461,16 @@ pub fn write_part_manifest(
 impl ScenarioArgs {
     pub fn inputs(&self) -> [Option<&PathBuf>; 2] {
         [self.config.as_ref(), self.road_file.as_ref()]
+    }
+}
+
+/// Parses `--log-every`: seconds, 0 or more.
+fn parse_log_every(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(s) if s >= 0.0 && s.is_finite() => Ok(s),
+        _ => Err(format!(
+            "`{text}` is not valid: expected seconds, 0 or more (0: every generation)"
+        )),
     }
 }
 

@@ -21,12 +21,12 @@ use crate::problems::TestProblem;
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// Progress bar on stderr (hidden when stderr is no terminal or with `--quiet`) and the
-/// optional history log.
+/// Progress on stderr (a bar on a terminal, else a plain line every `--log-every` seconds;
+/// nothing with `--quiet`) and the optional history log.
 struct Monitor {
     bar: ProgressBar,
     history: Option<crate::atomic::AtomicFile>,
@@ -39,6 +39,13 @@ struct Monitor {
     evaluations_before: usize,
     /// Which objective the bar reports as "best" (a_wh for the suspension).
     best_index: Option<(usize, &'static str)>,
+    /// The run's generations, not counting the initial population.
+    generations: usize,
+    /// Plain progress lines, at most one per this interval, where stderr is no terminal
+    /// (`--log-every`; none with `--quiet`).
+    log_every: Option<std::time::Duration>,
+    /// When the last plain line was written (the start before the first).
+    last_log: Instant,
 }
 
 impl Monitor {
@@ -53,7 +60,7 @@ impl Monitor {
             ProgressBar::new(generations as u64 + 1)
         };
         bar.set_style(
-            ProgressStyle::with_template("{bar:30} gen {pos}/{len} {msg} [{elapsed_precise}]")
+            ProgressStyle::with_template("{bar:30} {msg} [{elapsed_precise}]")
                 .expect("valid template"),
         );
         let history = match &opt.history {
@@ -72,6 +79,10 @@ impl Monitor {
             start: Instant::now(),
             evaluations_before: 0,
             best_index,
+            generations,
+            log_every: (!opt.quiet && !std::io::stderr().is_terminal())
+                .then(|| std::time::Duration::from_secs_f64(opt.log_every)),
+            last_log: Instant::now(),
         })
     }
 
@@ -85,10 +96,24 @@ impl Monitor {
             (Some((k, name)), false) => format!("best {name} {:.4}, ", s.best[k]),
             _ => String::new(),
         };
-        self.bar.set_message(format!(
-            "{best}{} feasible, {:.0} designs/s",
+        // The bar counts the initial population as one step of `generations + 1`; the text
+        // names generations as the banner and `--history` do (0: the initial population).
+        let done = match s.generation {
+            0 => "initial population".to_string(),
+            g => format!("generation {g} of {}", self.generations),
+        };
+        let message = format!(
+            "{done}: {best}{} feasible, {:.0} designs/s",
             s.feasible, rate
-        ));
+        );
+        if let Some(every) = self.log_every {
+            if !s.replayed && self.last_log.elapsed() >= every {
+                let elapsed = self.start.elapsed().as_secs_f64();
+                eprintln!("{message} ({elapsed:.1} s)");
+                self.last_log = Instant::now();
+            }
+        }
+        self.bar.set_message(message);
         self.bar.set_position(s.generation as u64 + 1);
         if let Some(h) = self.history.as_mut() {
             let best = s
