@@ -96,7 +96,7 @@ FLAGS=(--designs d.csv --backend cpu --duration 0.3 --speed 60,90 --road-seed 0.
 "$RIDEPOP" evaluate "${FLAGS[@]}" --out single.csv --quiet
 # The work folder's name has a space, as users' paths do: every script line and #SBATCH
 # option has to quote it.
-ids="$("$RIDEPOP" slurm evaluate --shards 4 --submit --workdir "$T/work/job 1" "${FLAGS[@]}" --out merged.csv)"
+ids="$("$RIDEPOP" slurm evaluate --shards 4 --submit --workdir "$T/work/job 1" "${FLAGS[@]}" --log-every 0 --out merged.csv)"
 array_id="$(echo "$ids" | awk '/array job/ {print $3}')"
 merge_id="$(echo "$ids" | awk '/merge job/ {print $3}')"
 report_id="$(echo "$ids" | awk '/report job/ {print $3}')"
@@ -115,6 +115,7 @@ wait_for "$report_id"
 [ ! -e "job 1/logs/report.log" ] || { echo "slurm test: the report job ran although every task succeeded" >&2; exit 1; }
 cmp single.csv merged.csv || { echo "slurm test: merged CSV differs from the single-process run" >&2; cat "job 1"/logs/*.log >&2; exit 1; }
 [ -e "job 1/logs/part-1.log" ] || { echo "slurm test: no task log in the folder with a space: $(ls -R "$T/work" 2>&1)" >&2; exit 1; }
+grep -q "runs (100 %)" "job 1/logs/part-1.log" || { echo "slurm test: the task log has no progress line: $(cat "job 1/logs/part-1.log")" >&2; exit 1; }
 echo "slurm test: merged CSV equals the single-process run"
 
 # Lose shard 3: merge names it; resubmitting that task alone completes the set.

@@ -2159,3 +2159,38 @@ fn a_log_gets_plain_progress_lines_at_the_interval_asked_for() {
     let text = String::from_utf8(refused.stderr).unwrap();
     assert!(text.contains("expected seconds, 0 or more"), "{text}");
 }
+
+/// `evaluate` and `sweep` in a log: with `--log-every 0` a line after each part of the batch,
+/// the last with every run counted; none with `--quiet`.
+#[test]
+fn a_batch_in_a_log_reports_the_runs_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = write(&dir, "d.csv", "k_s\n20000\n25000\n");
+    let run = |command: &str, extra: &[&str]| {
+        let out = ridepop()
+            .arg(command)
+            .arg("--designs")
+            .arg(&designs)
+            .args(["--backend", "cpu", "--duration", "1", "--road-seed", "0..2"])
+            .arg("--out")
+            .arg(dir.path().join(format!("{command}.csv")))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{command} {extra:?}");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let text = run("evaluate", &["--log-every", "0"]);
+    assert!(
+        text.contains("evaluating on cpu") && text.contains(": 6 of 6 runs (100 %), "),
+        "{text}"
+    );
+    let text = run("sweep", &["--log-every", "0", "--speed", "60,80"]);
+    assert!(
+        text.contains("sweeping 2 designs × 2 speeds × 3 seeds on cpu")
+            && text.contains(": 12 of 12 runs (100 %), "),
+        "{text}"
+    );
+    let quiet = run("evaluate", &["--log-every", "0", "--quiet"]);
+    assert!(!quiet.contains(" runs (100 %)"), "{quiet}");
+}

@@ -465,7 +465,7 @@ impl ScenarioArgs {
 }
 
 /// Parses `--log-every`: seconds, 0 or more.
-fn parse_log_every(text: &str) -> Result<f64, String> {
+pub fn parse_log_every(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(s) if s >= 0.0 && s.is_finite() => Ok(s),
         _ => Err(format!(

@@ -1,7 +1,7 @@
 //! `ridepop evaluate`: every design of a CSV on every speed × road seed, one metrics row each.
 
 use super::args::{partial_path, resolve_config, write_part_manifest, BackendArg, ScenarioArgs};
-use super::progress::spinner;
+use super::progress::RunProgress;
 use crate::atomic::AtomicFile;
 use crate::error::Error;
 use crate::eval::{Evaluator, Stoppable};
@@ -27,6 +27,10 @@ pub struct EvaluateArgs {
     /// No progress display.
     #[arg(long)]
     pub quiet: bool,
+    /// Where stderr is not a terminal (a batch job's log), a progress line at most every S
+    /// seconds (0: after every part of the batch, about 1 s each) in place of the bar.
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = super::args::parse_log_every)]
+    pub log_every: f64,
     /// Evaluate only part K of N of the rows (1-based), for a job array: writes that part to
     /// --out with a manifest beside it; `ridepop merge` joins the parts.
     #[arg(long, value_name = "K/N")]
@@ -78,20 +82,20 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
             other => anyhow::anyhow!(other),
         })?;
     let evaluator = open(args.backend.into())?;
-    let bar = spinner(
+    let progress = RunProgress::new(
         args.quiet,
-        format!(
-            "evaluating {} on {}",
-            crate::error::count(batch.len(), "run"),
-            evaluator.describe()
-        ),
+        args.log_every,
+        batch.len(),
+        format!("evaluating on {}", evaluator.describe()),
     );
+    let update = |done: usize| progress.update(done);
     // A signal stops the batch between parts, and the finished rows are kept as below.
     super::interrupt::install_for_batches();
     let mut rows = Vec::new();
-    let evaluated =
-        Stoppable::new(&*evaluator, &super::interrupt::requested).evaluate_into(&batch, &mut rows);
-    bar.finish_and_clear();
+    let evaluated = Stoppable::new(&*evaluator, &super::interrupt::requested)
+        .with_progress(&update)
+        .evaluate_into(&batch, &mut rows);
+    progress.finish();
     let output = Output {
         table: &table,
         scen: &scen,

@@ -71,8 +71,9 @@ const SLURM_FLAGS: [(&str, bool); 7] = [
     ("--cpus-per-task", true),
 ];
 
-/// The subcommand's own flags as the user gave them, less the Slurm flags, `--out`,
-/// `--shard` and `--quiet` (the tasks get their own).
+/// The subcommand's own flags as the user gave them, less the Slurm flags, `--out` and
+/// `--shard` (the tasks get their own). `--quiet` and `--log-every` go through: a task's
+/// log gets a progress line every 10 s unless the user asks otherwise.
 fn task_flags(raw: &[String]) -> Vec<String> {
     let mut out = Vec::new();
     let mut i = 0;
@@ -88,7 +89,6 @@ fn task_flags(raw: &[String]) -> Vec<String> {
             .map(|(_, v)| *v)
             .or(match name {
                 "--out" | "--shard" => Some(true),
-                "--quiet" => Some(false),
                 _ => None,
             });
         match takes_value {
@@ -194,7 +194,7 @@ pub fn run(args: SlurmArgs) -> Result<()> {
         "# One shard of `ridepop {command}` per array task: task K writes part-K.csv and its\n\
          # manifest. Resubmit failed tasks alone with: sbatch --array=K,L {}\n\
          set -euo pipefail\n\
-         exec {} {command} {} --quiet \\\n    --shard \"${{SLURM_ARRAY_TASK_ID}}/{n}\" \\\n    --out {}/\"part-${{SLURM_ARRAY_TASK_ID}}.csv\"\n",
+         exec {} {command} {} \\\n    --shard \"${{SLURM_ARRAY_TASK_ID}}/{n}\" \\\n    --out {}/\"part-${{SLURM_ARRAY_TASK_ID}}.csv\"\n",
         quote(&work.join("array.sh").to_string_lossy()),
         quote(&exe.to_string_lossy()),
         flags.iter().map(|f| quote(f)).collect::<Vec<_>>().join(" "),
@@ -313,7 +313,14 @@ mod tests {
         .to_vec();
         assert_eq!(
             task_flags(&raw),
-            ["--designs", "d.csv", "--speed=50,80", "--backend", "cpu"]
+            [
+                "--designs",
+                "d.csv",
+                "--speed=50,80",
+                "--quiet",
+                "--backend",
+                "cpu"
+            ]
         );
         assert_eq!(quote("a b'c"), r"'a b'\''c'");
         assert_eq!(quote("50:120:10"), "50:120:10");

@@ -5,7 +5,7 @@ use super::args::{
     ScenarioArgs,
 };
 use super::emit;
-use super::progress::spinner;
+use super::progress::RunProgress;
 use crate::atomic::{AtomicFile, CsvOut};
 use crate::eval::Stoppable;
 use crate::metrics::{m, METRIC_NAMES, METRIC_UNITS};
@@ -45,6 +45,10 @@ pub struct SweepArgs {
     /// No progress display.
     #[arg(long)]
     pub quiet: bool,
+    /// Where stderr is not a terminal (a batch job's log), a progress line at most every S
+    /// seconds (0: after every part of the batch, about 1 s each) in place of the bar.
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = super::args::parse_log_every)]
+    pub log_every: f64,
     /// Sweep only part K of N of the design × speed rows (1-based), for a job array: writes
     /// that part to --out with a manifest beside it; `ridepop merge` joins the parts.
     #[arg(long, value_name = "K/N")]
@@ -129,13 +133,15 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     .prepare()
     .map_err(refusal)?;
     let evaluator = open(args.backend.into())?;
-    let runs = table.designs.len() * speeds.len() * seeds.len();
-    let bar = spinner(
+    // The runs of this batch: the designs of this shard's rows (all of them without one).
+    let runs = designs.len() * speeds.len() * seeds.len();
+    let progress = RunProgress::new(
         args.quiet,
+        args.log_every,
+        runs,
         format!(
-            "sweeping {} ({} × {} × {}) on {}",
-            crate::error::count(runs, "run"),
-            crate::error::count(table.designs.len(), "design"),
+            "sweeping {} × {} × {} on {}",
+            crate::error::count(designs.len(), "design"),
             crate::error::count(speeds.len(), "speed"),
             crate::error::count(seeds.len(), "seed"),
             evaluator.describe()
@@ -145,8 +151,9 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let mut rows = Vec::new();
     // A signal stops the batch between parts; the whole rows are kept as after a failure.
     super::interrupt::install_for_batches();
+    let update = |done: usize| progress.update(done);
     let swept = prepared.run_into(
-        &Stoppable::new(evaluator.as_ref(), &super::interrupt::requested),
+        &Stoppable::new(evaluator.as_ref(), &super::interrupt::requested).with_progress(&update),
         &mut rows,
     );
     let stopped = matches!(swept, Err(crate::error::Error::Stopped));
@@ -163,7 +170,7 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
             r
         })
         .collect();
-    bar.finish_and_clear();
+    progress.finish();
     // A failure partway (a GPU lost in a later chunk) keeps the design × speed rows whose
     // every seed finished: they go beside --out, and the figure is not drawn.
     let failure = match swept {

@@ -35,6 +35,8 @@ pub struct Stoppable<'a> {
     /// Whether later parts are sized to take [`PART_SECONDS`]; if not, every part has
     /// `part_steps`.
     timed: bool,
+    /// Told the runs finished so far after each part (a progress display).
+    progress: Option<&'a (dyn Fn(usize) + Sync)>,
 }
 
 impl<'a> Stoppable<'a> {
@@ -46,6 +48,7 @@ impl<'a> Stoppable<'a> {
             stop,
             part_steps: AtomicUsize::new(FIRST_PART_STEPS),
             timed: true,
+            progress: None,
         }
     }
 
@@ -60,6 +63,16 @@ impl<'a> Stoppable<'a> {
             stop,
             part_steps: AtomicUsize::new(part_steps),
             timed: false,
+            progress: None,
+        }
+    }
+
+    /// The same, telling `progress` the runs finished so far (a prefix of the batch) after
+    /// each part.
+    pub fn with_progress(self, progress: &'a (dyn Fn(usize) + Sync)) -> Self {
+        Self {
+            progress: Some(progress),
+            ..self
         }
     }
 }
@@ -100,6 +113,9 @@ impl Evaluator for Stoppable<'_> {
                 .evaluate_into(part.as_ref().unwrap_or(batch), &mut rows);
             done.append(&mut rows);
             evaluated?;
+            if let Some(progress) = self.progress {
+                progress(done.len());
+            }
             if self.timed {
                 // The measured rate, times the aim; at most 8× more or less than this part.
                 let rate =
@@ -168,12 +184,20 @@ mod tests {
         let go = || false;
         let per_design = 2 * batch.steps();
         for designs in [1, 2, 3, 100] {
-            let parts = Stoppable::with_part_steps(&cpu, &go, designs * per_design);
+            let told = std::sync::Mutex::new(Vec::new());
+            let tell = |done: usize| told.lock().unwrap().push(done);
+            let parts =
+                Stoppable::with_part_steps(&cpu, &go, designs * per_design).with_progress(&tell);
             assert_eq!(
                 bits(&parts.evaluate(&batch).unwrap()),
                 bits(&whole),
                 "{designs}"
             );
+            // After each part, the runs finished so far: whole designs of two scenarios each.
+            let expected: Vec<usize> = (1..=7_usize.div_ceil(designs))
+                .map(|k| (2 * k * designs).min(14))
+                .collect();
+            assert_eq!(*told.lock().unwrap(), expected, "{designs}");
         }
         // A backend that sets the stop flag during its second call.
         struct StopOnSecond<'a>(&'a AtomicBool, std::sync::atomic::AtomicUsize);
