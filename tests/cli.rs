@@ -1054,7 +1054,10 @@ fn huge_sizes_are_refused_before_allocating() {
     );
     refuses(
         &["problem", "zdt1", "--pop", "1000000000000"],
-        &["--pop", "expected an even number from 4 to 2000000 for NSGA-II"],
+        &[
+            "--pop",
+            "expected an even number from 4 to 2000000 for NSGA-II",
+        ],
     );
     refuses(
         &["bench", "--designs", "10000000000"],

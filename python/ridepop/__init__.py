@@ -11,7 +11,10 @@ ValueError (OSError for files) with the CLI's messages; Ctrl-C stops a long call
 (KeyboardInterrupt). A backend that fails partway (a lost GPU) raises
 `ridepop.EvaluationError`; it and an `evaluate` stopped by Ctrl-C carry the rows that
 finished as `partial`, in the form the call would have returned; `optimize` and `problem`
-do the same with the last finished generation's result. `ridepop.pymoo` has a
+do the same with the last finished generation's result. Their `callback=` is called after
+each generation with its statistics (a dict: generation, evaluations, feasible,
+non_dominated, min_violation, mean_violation, best, hypervolume); returning False ends the
+run there, with that generation's result. `ridepop.pymoo` has a
 pymoo Problem driving the evaluator, one batch call per population.
 """
 
@@ -135,6 +138,15 @@ def _flag(name: str, value: Any) -> bool:
     return bool(value)
 
 
+def _function(name: str, value: Any) -> Any:
+    if not callable(value):
+        raise ValueError(
+            f"{name} = {value!r} is not valid: expected a function of one argument, called "
+            "with each generation's statistics (a dict); returning False stops the run"
+        )
+    return value
+
+
 def _counts(name: str, value: Any) -> "list[int]":
     return _values(name, value, _count)
 
@@ -146,7 +158,7 @@ def _reals(name: str, value: Any) -> "list[float]":
 # What each keyword of the wrapped extension functions must be.
 _SCENARIO = {"road": _text, "road_class": _text, "duration": _real, "dt": _real, "linear": _flag}
 _RUN = {"algorithm": _text, "pop": _count, "generations": _count, "seed": _count, "archive": _count,
-        "inertia": _real, "partitions": _counts, "initial": _designs_matrix}
+        "inertia": _real, "partitions": _counts, "initial": _designs_matrix, "callback": _function}
 _EVALUATE = {**_SCENARIO, "speeds_kmh": _reals, "road_seeds": _counts, "backend": _text, "precision": _text}
 
 

@@ -1,5 +1,5 @@
 import os
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -70,6 +70,7 @@ def optimize(
     inertia: float = ...,
     precision: Optional[str] = ...,
     initial: Optional[Any] = ...,
+    callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = ...,
 ) -> dict[str, Any]: ...
 def problem(
     name: str,
@@ -83,4 +84,5 @@ def problem(
     archive: int = ...,
     inertia: float = ...,
     initial: Optional[Any] = ...,
+    callback: Optional[Callable[[dict[str, Any]], Optional[bool]]] = ...,
 ) -> dict[str, Any]: ...

@@ -8,7 +8,7 @@
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 use ridepop::config::Config;
 use ridepop::error::Error;
 use ridepop::eval::cpu::Precision;
@@ -28,6 +28,7 @@ use ridepop::problems::suspension::SuspensionProblem;
 use ridepop::problems::TestProblem;
 use ridepop::road::{RoadKind, RoadProfile};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
 
 pyo3::create_exception!(
@@ -493,12 +494,15 @@ fn plan(
 
 /// Runs `plan` on `problem`, stoppable by Ctrl-C; returns the front and every generation's
 /// statistics (a run that an evaluation failure or Ctrl-C cut short has its `failure` set, for
-/// [`finished`]).
+/// [`finished`]). `callback`, if given, is called with each generation's statistics
+/// ([`generation_info`]) as the run goes: `False` back ends the run after that generation as
+/// if it were the last asked for, and an exception ends it and is raised.
 fn run_optimiser(
     py: Python<'_>,
     problem: &mut (dyn Problem + Send),
     plan: &optim::Plan,
     initial: Option<PyReadonlyArray2<'_, f64>>,
+    callback: Option<Py<PyAny>>,
 ) -> PyResult<(Front, Vec<GenerationStats>)> {
     // `initial=`: designs × variables, which the run checks against its bounds.
     let control = Control {
@@ -511,45 +515,107 @@ fn run_optimiser(
         }),
         ..Default::default()
     };
+    // The callback's word to stop, its exception if it raised one, and whether Ctrl-C (not
+    // the callback) ended the run.
+    let stop_asked = AtomicBool::new(false);
+    let ctrl_c_seen = AtomicBool::new(false);
+    let mut raised: Option<PyErr> = None;
     // Without the GIL, as `evaluate`: other Python threads go on while the run does.
-    py.detach(|| {
+    let ran = py.detach(|| {
         let mut history = Vec::new();
-        plan.run(
-            &mut Interruptible(problem),
-            &control,
-            |s: &GenerationStats| history.push(s.clone()),
-        )
+        let mut problem = Interruptible {
+            inner: problem,
+            stop_asked: &stop_asked,
+            ctrl_c_seen: &ctrl_c_seen,
+        };
+        plan.run(&mut problem, &control, |s: &GenerationStats| {
+            history.push(s.clone());
+            let (Some(callback), false) = (&callback, stop_asked.load(Relaxed)) else {
+                return;
+            };
+            let answer = Python::attach(|py| -> PyResult<bool> {
+                let back = callback.call1(py, (generation_info(py, s)?,))?;
+                Ok(back.bind(py).is(PyBool::new(py, false)))
+            });
+            match answer {
+                Ok(stop) => stop_asked.store(stop, Relaxed),
+                Err(e) => {
+                    raised = Some(e);
+                    stop_asked.store(true, Relaxed);
+                }
+            }
+        })
         .map(|f| (f, history))
         .map_err(optimiser_error)
-    })
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    let (mut front, history) = ran?;
+    // Stopped because the callback said so: the run ends as at its last generation.
+    let by_callback = front
+        .failure
+        .as_ref()
+        .is_some_and(|f| matches!(*f.error, Error::Stopped))
+        && stop_asked.load(Relaxed)
+        && !ctrl_c_seen.load(Relaxed);
+    if by_callback {
+        front.failure = None;
+    }
+    Ok((front, history))
 }
 
-/// A problem that stops at Ctrl-C: each population first lets Python handle its signals.
-struct Interruptible<'a>(&'a mut (dyn Problem + Send));
+/// One generation's statistics for `callback=`: the scalars of the result's `history` and
+/// `mean_violation`, `best` (the best value of each objective among feasible solutions so
+/// far) and `hypervolume` (None where not tracked).
+fn generation_info<'py>(py: Python<'py>, s: &GenerationStats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("generation", s.generation)?;
+    d.set_item("evaluations", s.evaluations)?;
+    d.set_item("feasible", s.feasible)?;
+    d.set_item("non_dominated", s.non_dominated)?;
+    d.set_item("min_violation", s.min_violation)?;
+    d.set_item("mean_violation", s.mean_violation)?;
+    d.set_item("best", PyArray1::from_vec(py, s.best.clone()))?;
+    d.set_item("hypervolume", s.hypervolume)?;
+    Ok(d)
+}
+
+/// A problem that stops at Ctrl-C, or once a callback asked for it: each population first
+/// lets Python handle its signals.
+struct Interruptible<'a> {
+    inner: &'a mut (dyn Problem + Send),
+    stop_asked: &'a AtomicBool,
+    ctrl_c_seen: &'a AtomicBool,
+}
 
 const INTERRUPTED: &str = "interrupted (Ctrl-C)";
 
 impl Problem for Interruptible<'_> {
     fn name(&self) -> String {
-        self.0.name()
+        self.inner.name()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        self.0.bounds()
+        self.inner.bounds()
     }
     fn objective_count(&self) -> usize {
-        self.0.objective_count()
+        self.inner.objective_count()
     }
     fn bits(&self) -> Vec<usize> {
-        self.0.bits()
+        self.inner.bits()
     }
     fn reference_point(&self) -> Option<Vec<f64>> {
-        self.0.reference_point()
+        self.inner.reference_point()
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>, Error> {
         if ctrl_c() {
+            self.ctrl_c_seen.store(true, Relaxed);
             return Err(Error::Stopped);
         }
-        self.0.evaluate(xs)
+        if self.stop_asked.load(Relaxed) {
+            return Err(Error::Stopped);
+        }
+        self.inner.evaluate(xs)
     }
 }
 
@@ -662,9 +728,10 @@ fn parse_partitions(p: Option<Vec<usize>>) -> PyResult<Option<Partitions>> {
 /// IGD against the reference front, evaluations spent, `seconds` (the optimiser's
 /// `selection` and `variation`) and the per-generation history.
 /// `initial` (designs × variables, e.g. an earlier result's `x`) takes the first places of
-/// the starting population, as `--initial` does.
+/// the starting population, as `--initial` does. `callback` sees each generation's
+/// statistics as the run goes ([`run_optimiser`]).
 #[pyfunction]
-#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100, inertia=0.4, initial=None))]
+#[pyo3(signature = (name, *, algorithm="nsga2", pop=100, generations=100, seed=1, objectives=None, partitions=None, archive=100, inertia=0.4, initial=None, callback=None))]
 #[allow(clippy::too_many_arguments)]
 fn problem<'py>(
     py: Python<'py>,
@@ -678,6 +745,7 @@ fn problem<'py>(
     archive: usize,
     inertia: f64,
     initial: Option<PyReadonlyArray2<'py, f64>>,
+    callback: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
     let partitions = parse_partitions(partitions)?;
@@ -694,6 +762,7 @@ fn problem<'py>(
             partitions,
         )?,
         initial,
+        callback,
     )?;
     let objs = front.objectives();
     let d = PyDict::new(py);
@@ -714,9 +783,10 @@ fn problem<'py>(
 /// violation, feasible, evaluations, `seconds` (`evaluation`, `selection` and `variation`)
 /// and history. `initial` (designs × variables in the
 /// order of `variables`, e.g. an earlier result's `x`) takes the first places of the starting
-/// population, as `--initial` does.
+/// population, as `--initial` does. `callback` sees each generation's statistics as the run
+/// goes ([`run_optimiser`]).
 #[pyfunction]
-#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, inertia=0.4, precision=None, initial=None))]
+#[pyo3(signature = (*, algorithm="nsga2", pop=100, generations=100, seed=1, speeds_kmh=None, road_seeds=None, road=None, road_class=None, duration=None, dt=None, linear=false, backend="auto", config=None, partitions=None, archive=100, inertia=0.4, precision=None, initial=None, callback=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize<'py>(
     py: Python<'py>,
@@ -738,6 +808,7 @@ fn optimize<'py>(
     inertia: f64,
     precision: Option<&str>,
     initial: Option<PyReadonlyArray2<'py, f64>>,
+    callback: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg = self::config(
         config, road, road_class, None, duration, dt, linear, speeds_kmh, road_seeds,
@@ -763,7 +834,7 @@ fn optimize<'py>(
     let asked = ctrl_c;
     let stoppable = Stoppable::new(evaluator.as_ref(), &asked);
     problem.stop_generations_with(&stoppable);
-    let (front, history) = run_optimiser(py, &mut problem, &plan, initial)?;
+    let (front, history) = run_optimiser(py, &mut problem, &plan, initial, callback)?;
     // The run's own evaluations, before the front's metrics add a backend call.
     let seconds = seconds_dict(py, &front, Some(problem.eval_seconds))?;
     let designs: Vec<_> = front.x.iter().map(|x| problem.design(x)).collect();

@@ -326,6 +326,35 @@ def test_problem_optimize_and_simulate_mirror_the_cli():
         ridepop.problem("bnh", algorithm="nsga4")
 
 
+def test_a_callback_sees_every_generation_and_can_end_the_run():
+    seen = []
+    full = ridepop.problem("bnh", pop=40, generations=20, callback=seen.append)
+    assert [s["generation"] for s in seen] == list(range(21))
+    assert [s["evaluations"] for s in seen] == list(full["history"]["evaluations"])
+    assert seen[-1]["best"].shape == (2,) and seen[-1]["non_dominated"] > 0
+    # False after generation 5 ends the run there: its result is the 5-generation run's.
+    stop = ridepop.problem("bnh", pop=40, generations=20, callback=lambda s: s["generation"] < 5)
+    five = ridepop.problem("bnh", pop=40, generations=5)
+    assert len(stop["history"]["generation"]) == 6 and stop["evaluations"] == five["evaluations"]
+    assert np.array_equal(stop["f"], five["f"]), "the same front as a run of 5 generations"
+    steps = []
+    o = ridepop.optimize(pop=8, generations=3, duration=0.5, backend="cpu",
+                         callback=lambda s: steps.append(s["generation"]) or s["generation"] < 1)
+    assert steps == [0, 1] and o["evaluations"] == 16
+
+    class Enough(Exception):
+        pass
+
+    def fail(s):
+        if s["generation"] == 2:
+            raise Enough("from the callback")
+
+    with pytest.raises(Enough, match="from the callback"):
+        ridepop.problem("bnh", pop=40, generations=20, callback=fail)
+    with pytest.raises(ValueError, match=r"^callback = 5 is not valid: expected a function"):
+        ridepop.problem("bnh", callback=5)
+
+
 def test_the_split_of_a_runs_time_fits_inside_its_wall_time():
     started = time.perf_counter()
     o = ridepop.optimize(pop=40, generations=3, duration=0.5, backend="cpu")
