@@ -46,21 +46,29 @@ struct Monitor {
     log_every: Option<std::time::Duration>,
     /// When the last plain line was written (the start before the first).
     last_log: Instant,
+    /// Evaluations when the last generation finished, from which the bar counts the designs
+    /// of the generation in progress ([`Self::within_generation`]).
+    evaluated: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    /// Whether the bar redraws by itself (from the first generation this process ran).
+    ticking: bool,
 }
 
 impl Monitor {
+    /// A bar of the run's evaluations: `pop` for the initial population and for each of the
+    /// `generations`.
     fn new(
         opt: &OptimiserArgs,
         generations: usize,
+        pop: usize,
         best_index: Option<(usize, &'static str)>,
     ) -> Result<Self> {
         let bar = if opt.quiet {
             ProgressBar::hidden()
         } else {
-            ProgressBar::new(generations as u64 + 1)
+            ProgressBar::new((generations as u64 + 1) * pop as u64)
         };
         bar.set_style(
-            ProgressStyle::with_template("{bar:30} {msg} [{elapsed_precise}]")
+            ProgressStyle::with_template("{bar:30} {msg} [{elapsed_precise}, about {eta} left]")
                 .expect("valid template"),
         );
         let history = match &opt.history {
@@ -83,7 +91,21 @@ impl Monitor {
             log_every: (!opt.quiet && !std::io::stderr().is_terminal())
                 .then(|| std::time::Duration::from_secs_f64(opt.log_every)),
             last_log: Instant::now(),
+            evaluated: Default::default(),
+            ticking: false,
         })
+    }
+
+    /// What the backend's parts report during a generation (runs finished, `scenarios` a
+    /// design): the bar moves with them, so a long generation shows its progress.
+    fn within_generation(&self, scenarios: usize) -> impl Fn(usize) + Sync + use<> {
+        let (bar, evaluated) = (self.bar.clone(), self.evaluated.clone());
+        move |runs| {
+            let designs = runs / scenarios.max(1);
+            bar.set_position(
+                (evaluated.load(std::sync::atomic::Ordering::Relaxed) + designs) as u64,
+            );
+        }
     }
 
     fn update(&mut self, s: &GenerationStats) {
@@ -114,7 +136,19 @@ impl Monitor {
             }
         }
         self.bar.set_message(message);
-        self.bar.set_position(s.generation as u64 + 1);
+        self.evaluated
+            .store(s.evaluations, std::sync::atomic::Ordering::Relaxed);
+        self.bar.set_position(s.evaluations as u64);
+        if s.replayed {
+            // The generations replayed from a checkpoint took no time now: the estimate of
+            // the time left starts from the last of them.
+            self.bar.reset_eta();
+        } else if !self.ticking {
+            // Ticking from here, so that the elapsed time moves during a long generation.
+            self.bar
+                .enable_steady_tick(std::time::Duration::from_millis(500));
+            self.ticking = true;
+        }
         if let Some(h) = self.history.as_mut() {
             let best = s
                 .best
@@ -186,6 +220,11 @@ fn run_plan(
         interrupt: Some(super::interrupt::install()),
         initial,
     };
+    // The bar's first text, while the first population (or the resumed one) is evaluated.
+    monitor.bar.set_message(match &control.resume {
+        Some(_) => "resuming",
+        None => "evaluating the initial population",
+    });
     plan.run(problem, &control, |s| monitor.update(s))
 }
 
@@ -297,7 +336,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     for note in opt.notes(algorithm, m, pop) {
         eprintln!("{note}");
     }
-    let mut monitor = Monitor::new(opt, generations, None)?;
+    let mut monitor = Monitor::new(opt, generations, pop, None)?;
     let start = Instant::now();
     // The reference front (a dense grid for the constrained problems) is built on the other
     // core while the optimiser runs.
@@ -492,7 +531,10 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     // A signal ends a long generation between parts of its batch (the run then keeps the
     // generation before it), not only after it: at pop 10^6 a generation can outlast the
     // grace Slurm gives between SIGTERM and SIGKILL (`run_plan` installs the handler).
-    let stoppable = Stoppable::new(evaluator.as_ref(), &super::interrupt::requested);
+    let mut monitor = Monitor::new(opt, generations, pop, None)?;
+    let within_generation = monitor.within_generation(scen.len());
+    let stoppable = Stoppable::new(evaluator.as_ref(), &super::interrupt::requested)
+        .with_progress(&within_generation);
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
     problem.stop_generations_with(&stoppable);
     for note in opt.notes(algorithm, problem.objective_count(), pop) {
@@ -513,7 +555,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         crate::error::count(scen.len(), "scenario"),
         cfg.simulation.duration
     );
-    let mut monitor = Monitor::new(opt, generations, best_index)?;
+    monitor.best_index = best_index;
     let start = Instant::now();
     let front = match run_plan(&mut problem, &plan, opt, initial, &mut monitor) {
         Err(crate::error::Error::Stopped) => {
@@ -753,5 +795,48 @@ mod tests {
                 && failed.contains("device lost"),
             "{failed}"
         );
+    }
+
+    /// The bar counts evaluations: each finished generation sets it, and within a generation
+    /// the backend's parts move it by whole designs (runs over scenarios).
+    #[test]
+    fn the_bar_counts_the_designs_evaluated_within_a_generation_too() {
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            opt: OptimiserArgs,
+        }
+        let args = <Cli as clap::Parser>::parse_from(["ridepop"]);
+        let mut monitor = Monitor::new(&args.opt, 3, 8, None).unwrap();
+        assert_eq!(monitor.bar.length(), Some(32));
+        let stats = |generation, evaluations| GenerationStats {
+            generation,
+            evaluations,
+            feasible: 8,
+            non_dominated: 2,
+            min_violation: 0.0,
+            mean_violation: 0.0,
+            best: vec![1.0],
+            hypervolume: None,
+            replayed: false,
+        };
+        let parts = monitor.within_generation(2);
+        parts(6);
+        assert_eq!(
+            monitor.bar.position(),
+            3,
+            "3 designs of the initial population"
+        );
+        monitor.update(&stats(0, 8));
+        assert_eq!(monitor.bar.position(), 8);
+        parts(11);
+        assert_eq!(
+            monitor.bar.position(),
+            13,
+            "5 whole designs of generation 1"
+        );
+        monitor.update(&stats(1, 16));
+        assert_eq!(monitor.bar.position(), 16);
+        monitor.abandon();
     }
 }
