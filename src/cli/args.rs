@@ -229,7 +229,7 @@ pub struct OptimiserArgs {
     /// Output CSV of the final front.
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
-    /// No progress bar.
+    /// No progress display (neither the bar nor the lines of --log-every).
     #[arg(long)]
     pub quiet: bool,
     /// Where stderr is not a terminal (a batch job's log), a progress line at most every S
