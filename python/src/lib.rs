@@ -515,10 +515,8 @@ fn run_optimiser(
         }),
         ..Default::default()
     };
-    // The callback's word to stop, its exception if it raised one, and whether Ctrl-C (not
-    // the callback) ended the run.
+    // The callback's word to stop, and its exception if it raised one.
     let stop_asked = AtomicBool::new(false);
-    let ctrl_c_seen = AtomicBool::new(false);
     let mut raised: Option<PyErr> = None;
     // Without the GIL, as `evaluate`: other Python threads go on while the run does.
     let ran = py.detach(|| {
@@ -526,7 +524,6 @@ fn run_optimiser(
         let mut problem = Interruptible {
             inner: problem,
             stop_asked: &stop_asked,
-            ctrl_c_seen: &ctrl_c_seen,
         };
         plan.run(&mut problem, &control, |s: &GenerationStats| {
             history.push(s.clone());
@@ -552,13 +549,13 @@ fn run_optimiser(
         return Err(e);
     }
     let (mut front, history) = ran?;
-    // Stopped because the callback said so: the run ends as at its last generation.
-    let by_callback = front
-        .failure
-        .as_ref()
-        .is_some_and(|f| matches!(*f.error, Error::Stopped))
-        && stop_asked.load(Relaxed)
-        && !ctrl_c_seen.load(Relaxed);
+    // Stopped because the callback said so (once it has, no population reaches the Ctrl-C
+    // check): the run ends as at its last generation.
+    let by_callback = stop_asked.load(Relaxed)
+        && front
+            .failure
+            .as_ref()
+            .is_some_and(|f| matches!(*f.error, Error::Stopped));
     if by_callback {
         front.failure = None;
     }
@@ -586,7 +583,6 @@ fn generation_info<'py>(py: Python<'py>, s: &GenerationStats) -> PyResult<Bound<
 struct Interruptible<'a> {
     inner: &'a mut (dyn Problem + Send),
     stop_asked: &'a AtomicBool,
-    ctrl_c_seen: &'a AtomicBool,
 }
 
 const INTERRUPTED: &str = "interrupted (Ctrl-C)";
@@ -608,11 +604,7 @@ impl Problem for Interruptible<'_> {
         self.inner.reference_point()
     }
     fn evaluate(&mut self, xs: &[Vec<f64>]) -> Result<Vec<Evaluation>, Error> {
-        if ctrl_c() {
-            self.ctrl_c_seen.store(true, Relaxed);
-            return Err(Error::Stopped);
-        }
-        if self.stop_asked.load(Relaxed) {
+        if self.stop_asked.load(Relaxed) || ctrl_c() {
             return Err(Error::Stopped);
         }
         self.inner.evaluate(xs)

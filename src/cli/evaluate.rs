@@ -88,12 +88,11 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         batch.len(),
         format!("evaluating on {}", evaluator.describe()),
     );
-    let update = |done: usize| progress.update(done);
     // A signal stops the batch between parts, and the finished rows are kept as below.
     super::interrupt::install_for_batches();
     let mut rows = Vec::new();
     let evaluated = Stoppable::new(&*evaluator, &super::interrupt::requested)
-        .with_progress(&update)
+        .with_progress(&|done| progress.update(done))
         .evaluate_into(&batch, &mut rows);
     progress.finish();
     let output = Output {

@@ -4,6 +4,7 @@
 
 use super::args::{resolve_config, BackendArg, OptimiserArgs, ScenarioArgs};
 use super::emit;
+use super::progress::LogLines;
 use crate::atomic::CsvOut;
 use crate::eval::Stoppable;
 use crate::metrics::{m, metric_index, METRIC_NAMES, METRIC_UNITS};
@@ -21,7 +22,7 @@ use crate::problems::TestProblem;
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -41,11 +42,8 @@ struct Monitor {
     best_index: Option<(usize, &'static str)>,
     /// The run's generations, not counting the initial population.
     generations: usize,
-    /// Plain progress lines, at most one per this interval, where stderr is no terminal
-    /// (`--log-every`; none with `--quiet`).
-    log_every: Option<std::time::Duration>,
-    /// When the last plain line was written (the start before the first).
-    last_log: Instant,
+    /// Plain progress lines, where stderr is no terminal (`--log-every`).
+    log: LogLines,
     /// Evaluations when the last generation finished, from which the bar counts the designs
     /// of the generation in progress ([`Self::within_generation`]).
     evaluated: std::sync::Arc<std::sync::atomic::AtomicUsize>,
@@ -88,9 +86,7 @@ impl Monitor {
             evaluations_before: 0,
             best_index,
             generations,
-            log_every: (!opt.quiet && !std::io::stderr().is_terminal())
-                .then(|| std::time::Duration::from_secs_f64(opt.log_every)),
-            last_log: Instant::now(),
+            log: LogLines::new(opt.quiet, opt.log_every),
             evaluated: Default::default(),
             ticking: false,
         })
@@ -118,8 +114,8 @@ impl Monitor {
             (Some((k, name)), false) => format!("best {name} {:.4}, ", s.best[k]),
             _ => String::new(),
         };
-        // The bar counts the initial population as one step of `generations + 1`; the text
-        // names generations as the banner and `--history` do (0: the initial population).
+        // Generations named as the banner and `--history` count them (0: the initial
+        // population).
         let done = match s.generation {
             0 => "initial population".to_string(),
             g => format!("generation {g} of {}", self.generations),
@@ -128,12 +124,8 @@ impl Monitor {
             "{done}: {best}{} feasible, {:.0} designs/s",
             s.feasible, rate
         );
-        if let Some(every) = self.log_every {
-            if !s.replayed && self.last_log.elapsed() >= every {
-                let elapsed = self.start.elapsed().as_secs_f64();
-                eprintln!("{message} ({elapsed:.1} s)");
-                self.last_log = Instant::now();
-            }
+        if !s.replayed && self.log.due() {
+            eprintln!("{message} ({:.1} s)", self.start.elapsed().as_secs_f64());
         }
         self.bar.set_message(message);
         self.evaluated

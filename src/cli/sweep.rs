@@ -151,9 +151,9 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let mut rows = Vec::new();
     // A signal stops the batch between parts; the whole rows are kept as after a failure.
     super::interrupt::install_for_batches();
-    let update = |done: usize| progress.update(done);
     let swept = prepared.run_into(
-        &Stoppable::new(evaluator.as_ref(), &super::interrupt::requested).with_progress(&update),
+        &Stoppable::new(evaluator.as_ref(), &super::interrupt::requested)
+            .with_progress(&|done| progress.update(done)),
         &mut rows,
     );
     let stopped = matches!(swept, Err(crate::error::Error::Stopped));

@@ -465,13 +465,14 @@ impl Algorithm {
     /// pairs its parents and needs an even number of at least 4, NSGA-III at least 4.
     pub fn check_pop(self, pop: usize) -> Result<()> {
         // Each algorithm's own range, so that `--pop 0` gets the same answer as `--pop 1`.
-        let too_large = pop > MAX_POPULATION;
-        let valid = match self {
-            Self::Nsga2 if too_large || pop < 4 || !pop.is_multiple_of(2) => "an even number",
-            Self::Nsga3 if too_large || pop < 4 => "a number",
+        let (fits, valid) = match self {
+            Self::Nsga2 => (pop >= 4 && pop.is_multiple_of(2), "an even number"),
+            Self::Nsga3 => (pop >= 4, "a number"),
             Self::MopsoCd => return check_size("optimize.pop", pop),
-            _ => return Ok(()),
         };
+        if fits && pop <= MAX_POPULATION {
+            return Ok(());
+        }
         Err(size_error(
             "optimize.pop",
             pop,
