@@ -45,7 +45,9 @@ impl BenchRow {
 
     /// Share of the FMA units' issue slots (peak / 2 per second: one multiply-add of 2 flops
     /// each) that the kernel's arithmetic fills. A rewrite that does the same work in fewer
-    /// operations lowers the flops, and so the share of peak, but not this.
+    /// operations lowers the flops, and so the share of peak, but not this. On a CPU with
+    /// adder pipes beside its FMA pipes (AMD Zen 4 and 5) single adds need no FMA slot, so
+    /// this can exceed 100 %.
     fn slot_share_pct(&self) -> Option<f64> {
         self.peak_flop_s.map(|p| 100.0 * self.op_s / (p / 2.0))
     }
