@@ -303,9 +303,9 @@ fn bad_designs_are_refused_before_a_backend_opens() {
     }
 }
 
-/// A population, archive or inertia the algorithm cannot run is refused before a backend
-/// opens (and so before the run's notes and banner), named as the flag or config key that
-/// set it.
+/// A population, archive, inertia or set of reference directions the algorithm cannot run
+/// is refused before a backend opens (and so before the run's notes and banner), named as
+/// the flag or config key that set it.
 #[test]
 fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
     let dir = tempfile::tempdir().unwrap();
@@ -322,7 +322,12 @@ fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
     let inertia_nan = format!("--inertia NaN is not valid: {inertia}");
     let inertia_key =
         format!("swarm.toml: config key `optimize.inertia` = -0.25 is not valid: {inertia}");
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 11] = [
+        (
+            &["--algorithm", "nsga3", "--partitions", "30"],
+            "--partitions 30 in 7 objectives gives 1947792 reference directions, more than \
+             the limit of 1000000: use fewer partitions",
+        ),
         (
             &["--pop", "3"],
             "--pop 3 is not valid: expected an even number from 4 to 2000000 for NSGA-II",
@@ -371,6 +376,23 @@ fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
         .assert()
         .failure()
         .stderr(predicate::str::contains("--pop 2 is not valid"))
+        .stderr(predicate::str::contains("note:").not());
+    // Before, the note on a population smaller than the directions came first.
+    ridepop()
+        .args([
+            "problem",
+            "dtlz2",
+            "--objectives",
+            "7",
+            "--algorithm",
+            "nsga3",
+        ])
+        .args(["--pop", "50", "--partitions", "30"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "--partitions 30 in 7 objectives gives 1947792 reference directions",
+        ))
         .stderr(predicate::str::contains("note:").not());
 }
 

@@ -450,9 +450,12 @@ fn _ridepop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// The optimiser run a call asks for: `algorithm` by the name the CLI uses, MOPSO-CD's
-/// archive capacity and inertia weight, everything the call does not set at its default.
+/// The optimiser run a call asks for on a problem of `objectives` objectives: `algorithm`
+/// by the name the CLI uses, MOPSO-CD's archive capacity and inertia weight, everything the
+/// call does not set at its default.
+#[allow(clippy::too_many_arguments)]
 fn plan(
+    objectives: usize,
     algorithm: &str,
     pop: usize,
     generations: usize,
@@ -477,16 +480,31 @@ fn plan(
         constraints: MopsoSettings::default().constraints,
         partitions,
     };
-    plan.check().map_err(|e| {
+    plan.check(objectives).map_err(|e| {
         // All are keywords of every call that runs a plan.
         let given = [
             ("optimize.pop", "pop = ", true),
             ("optimize.archive", "archive = ", true),
             ("optimize.inertia", "inertia = ", true),
         ];
-        match e.as_given(&given) {
-            Some(message) => PyValueError::new_err(message),
-            None => py_err(e),
+        if let Some(message) = e.as_given(&given) {
+            return PyValueError::new_err(message);
+        }
+        // The reference directions' errors name the CLI's flag; here it is a keyword.
+        let message = e.to_string();
+        match partitions {
+            Some(p) if message.starts_with(&format!("--partitions {p}")) => {
+                let list = match p {
+                    Partitions::One(a) => format!("[{a}]"),
+                    Partitions::Two(a, b) => format!("[{a}, {b}]"),
+                };
+                PyValueError::new_err(message.replacen(
+                    &format!("--partitions {p}"),
+                    &format!("partitions = {list}"),
+                    1,
+                ))
+            }
+            _ => py_err(e),
         }
     })?;
     Ok(plan)
@@ -741,21 +759,17 @@ fn problem<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = TestProblem::from_name(name, objectives).map_err(py_err)?;
     let partitions = parse_partitions(partitions)?;
-    let (front, history) = run_optimiser(
-        py,
-        &mut p,
-        &plan(
-            algorithm,
-            pop,
-            generations,
-            seed,
-            archive,
-            inertia,
-            partitions,
-        )?,
-        initial,
-        callback,
+    let plan = plan(
+        p.objectives(),
+        algorithm,
+        pop,
+        generations,
+        seed,
+        archive,
+        inertia,
+        partitions,
     )?;
+    let (front, history) = run_optimiser(py, &mut p, &plan, initial, callback)?;
     let objs = front.objectives();
     let d = PyDict::new(py);
     let n = p.bounds().0.len();
@@ -811,6 +825,7 @@ fn optimize<'py>(
     let spec = cfg.suspension_spec().map_err(py_err)?;
     // Refused before a backend (a GPU) is opened: a population or box the run cannot take.
     let plan = plan(
+        spec.objectives.len(),
         algorithm,
         pop,
         generations,

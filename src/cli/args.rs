@@ -107,11 +107,13 @@ value_enum! {
 }
 
 impl OptimiserArgs {
-    /// [`crate::optim::Plan::check`], with a refused `--pop` or `--archive` named as the flag
-    /// where one set it, else as its key in the `config` file.
+    /// [`crate::optim::Plan::check`] for a problem of `objectives` objectives, with a refused
+    /// `--pop` or `--archive` named as the flag where one set it, else as its key in the
+    /// `config` file.
     pub fn check_plan(
         &self,
         plan: &crate::optim::Plan,
+        objectives: usize,
         config: Option<&PathBuf>,
     ) -> anyhow::Result<()> {
         let given = [
@@ -119,7 +121,7 @@ impl OptimiserArgs {
             ("optimize.archive", "--archive ", self.archive.is_some()),
             ("optimize.inertia", "--inertia ", self.inertia.is_some()),
         ];
-        plan.check()
+        plan.check(objectives)
             .map_err(|e| match (e.as_given(&given), config) {
                 (Some(message), _) => anyhow::anyhow!(message),
                 (None, Some(path)) => anyhow::anyhow!("{}: {e}", path.display()),

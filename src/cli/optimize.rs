@@ -319,7 +319,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
             .map_or(ConstraintHandling::Feasibility, Into::into),
         partitions: opt.partitions,
     };
-    opt.check_plan(&plan, None)?;
+    opt.check_plan(&plan, m, None)?;
     let (lo, hi) = p.bounds();
     // The variables' columns, in the front --out writes and in the --initial it reads back.
     let variables: Vec<String> = (1..=lo.len()).map(|i| format!("x{i}")).collect();
@@ -510,7 +510,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     };
     // A population the algorithm cannot run, or a box the model cannot simulate, is refused
     // before a backend (a GPU) is opened.
-    opt.check_plan(&plan, args.scenario.inputs()[0])?;
+    opt.check_plan(&plan, spec.objectives.len(), args.scenario.inputs()[0])?;
     spec.check_bounds(template.settings())?;
     let initial = initial_designs(
         opt,

@@ -70,8 +70,9 @@ pub fn default_partitions(m: usize, pop: usize) -> Partitions {
 /// candidate per generation).
 pub const MAX_DIRECTIONS: usize = 1_000_000;
 
-/// The reference directions of `partitions` in `m` objectives, each on the unit simplex.
-pub fn reference_directions(m: usize, partitions: Partitions) -> Result<Vec<Vec<f64>>> {
+/// The number of directions `partitions` gives in `m` objectives, or why a run cannot use
+/// them: fewer than 2 objectives, a layer of 0 partitions, or more than [`MAX_DIRECTIONS`].
+pub fn checked_count(m: usize, partitions: Partitions) -> Result<usize> {
     if m < 2 {
         return Err(Error::Invalid(format!(
             "reference directions need at least 2 objectives, not {m}"
@@ -88,6 +89,12 @@ pub fn reference_directions(m: usize, partitions: Partitions) -> Result<Vec<Vec<
             "--partitions {partitions} in {m} objectives gives {n} reference directions, more than the limit of {MAX_DIRECTIONS}: use fewer partitions"
         )));
     }
+    Ok(n)
+}
+
+/// The reference directions of `partitions` in `m` objectives, each on the unit simplex.
+pub fn reference_directions(m: usize, partitions: Partitions) -> Result<Vec<Vec<f64>>> {
+    let n = checked_count(m, partitions)?;
     let centre = 1.0 / m as f64;
     let mut dirs = Vec::with_capacity(n);
     for (parts, scale) in layers(partitions) {

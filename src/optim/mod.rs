@@ -514,13 +514,21 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Refuses a population or archive the plan's algorithm cannot run, as each run would:
-    /// callers check before they open a backend (a GPU) or print a run's banner.
-    pub fn check(&self) -> Result<()> {
+    /// Refuses a population, archive or set of reference directions the plan's algorithm
+    /// cannot run on a problem of `objectives` objectives, as each run would: callers check
+    /// before they open a backend (a GPU) or print a run's banner.
+    pub fn check(&self, objectives: usize) -> Result<()> {
         self.algorithm.check_pop(self.pop)?;
-        if self.algorithm == Algorithm::MopsoCd {
-            check_size("optimize.archive", self.archive)?;
-            check_inertia(self.inertia)?;
+        match self.algorithm {
+            Algorithm::MopsoCd => {
+                check_size("optimize.archive", self.archive)?;
+                check_inertia(self.inertia)?;
+            }
+            Algorithm::Nsga3 => {
+                let parts = nsga3::partitions_for(objectives, self.pop, self.partitions);
+                directions::checked_count(objectives, parts)?;
+            }
+            Algorithm::Nsga2 => {}
         }
         Ok(())
     }
