@@ -438,6 +438,21 @@ impl Config {
         }
     }
 
+    /// Why several of this config's scenarios would be the same run, if they would: road
+    /// seeds on a road without randomness (a step, a bump or a file), which every seed
+    /// drives alike.
+    pub fn identical_seeds(&self) -> Option<String> {
+        let seeds = self.scenarios.road_seeds.len();
+        (seeds > 1 && !self.road.kind.is_random()).then(|| {
+            format!(
+                "the {} road is the same for every road seed, so its {seeds} seeds give {seeds} \
+                 identical runs per design and speed: one seed does the same work once \
+                 (seeds vary the iso8608 and paper roads only)",
+                self.road.kind
+            )
+        })
+    }
+
     /// Every speed × road seed of `[scenarios]`, speed-major.
     pub fn scenario_list(&self) -> Vec<Scenario> {
         let s = &self.scenarios;

@@ -56,6 +56,12 @@ impl RoadKind {
         Self::File,
     ];
 
+    /// Whether a road seed changes the profile: only the random roads (iso8608, paper) have
+    /// one; a step, a bump or a file is the same road for every seed.
+    pub fn is_random(self) -> bool {
+        matches!(self, Self::Iso8608 | Self::Paper)
+    }
+
     /// The name users write.
     pub fn name(self) -> &'static str {
         match self {

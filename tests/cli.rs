@@ -1586,6 +1586,72 @@ fn messages_name_what_is_wrong() {
         .success();
 }
 
+/// A step, a bump or a road file is the same road for every seed: `sweep` no longer runs its
+/// ten default seeds there (ten identical runs, and a std of 0 that looked measured), and
+/// several seeds given for such a road get a note, while a random road keeps them quietly.
+#[test]
+fn seeds_on_a_road_without_randomness_are_not_run_ten_times_over() {
+    let dir = tempfile::tempdir().unwrap();
+    let seeds_per_row = |road: &str, extra: &[&str]| {
+        let out = dir.path().join(format!("{road}.csv"));
+        let run = ridepop()
+            .args([
+                "sweep",
+                "--road",
+                road,
+                "--duration",
+                "0.5",
+                "--speed",
+                "60,80",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(run.status.success());
+        let text = fs::read_to_string(&out).unwrap();
+        let mut rows = csv::Reader::from_reader(text.as_bytes());
+        let column = rows.headers().unwrap().iter().position(|h| h == "n_seeds");
+        let seeds: Vec<String> = rows
+            .records()
+            .map(|r| r.unwrap()[column.expect("an n_seeds column")].to_string())
+            .collect();
+        (seeds, String::from_utf8(run.stderr).unwrap())
+    };
+    let (seeds, stderr) = seeds_per_row("bump", &[]);
+    assert_eq!(seeds, ["1", "1"]);
+    assert!(!stderr.contains("note:"), "{stderr}");
+    let (seeds, stderr) = seeds_per_row("iso8608", &[]);
+    assert_eq!(seeds, ["10", "10"]);
+    assert!(!stderr.contains("note:"), "{stderr}");
+    let (seeds, stderr) = seeds_per_row("step", &["--road-seed", "0..2"]);
+    assert_eq!(seeds, ["3", "3"]);
+    assert!(
+        stderr.contains(
+            "note: the step road is the same for every road seed, so its 3 seeds give 3 \
+             identical runs per design and speed"
+        ),
+        "{stderr}"
+    );
+    let designs = write(&dir, "d.csv", "k_s\n20000\n");
+    for (road, noted) in [("step", true), ("paper", false)] {
+        let run = ridepop()
+            .args(["evaluate", "--designs"])
+            .arg(&designs)
+            .args(["--road", road, "--road-seed", "0,1", "--duration", "0.5"])
+            .output()
+            .unwrap();
+        assert!(run.status.success());
+        let stderr = String::from_utf8(run.stderr).unwrap();
+        assert_eq!(
+            stderr.contains("its 2 seeds give 2 identical runs"),
+            noted,
+            "{stderr}"
+        );
+    }
+}
+
 /// Four shards of an evaluate, merged in any order, are the single-process file byte for
 /// byte; a missing, repeated, foreign or truncated part is refused by name, and rerunning
 /// only the missing shard completes the set.

@@ -339,7 +339,11 @@ fn evaluate_columns<'py>(
     });
     let out = rows_dict(py, &metrics, &scenarios)?;
     match failure {
-        None => Ok(out),
+        None => {
+            // Seeds that all drive the same road: the wrapper warns, as the CLI notes.
+            out.set_item("note", cfg.identical_seeds())?;
+            Ok(out)
+        }
         Some(e) => {
             e.value(py).setattr("partial", out)?;
             Err(e)
@@ -874,6 +878,7 @@ fn optimize<'py>(
         .divergence_summary()
         .map(|s| format!("{s} (ridepop.simulate on one of them says why)"));
     d.set_item("diverged", diverged)?;
+    d.set_item("note", cfg.identical_seeds())?;
     finished(py, d, &front)
 }
 

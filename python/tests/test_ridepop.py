@@ -448,3 +448,17 @@ def test_a_run_that_diverges_warns_why():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert ridepop.simulate({"k_s": 20000.0}, duration=0.5)["metrics"]["a_wh"] > 0
+
+
+def test_several_seeds_on_a_road_without_randomness_are_warned_of():
+    # A step is the same road for every seed: the rows are copies, as the CLI's note says.
+    design = {"k_s": [2e4]}
+    with pytest.warns(UserWarning, match=r"^the step road is the same for every road seed, so its 2 seeds give 2 identical runs"):
+        rows = ridepop.evaluate(design, road="step", road_seeds=[0, 1], duration=0.5, backend="cpu")
+    np.testing.assert_array_equal(rows["a_wh"][0], rows["a_wh"][1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ridepop.evaluate(design, road="iso8608", road_seeds=[0, 1], duration=0.5, backend="cpu")
+        ridepop.evaluate(design, road="bump", road_seeds=[3], duration=0.5, backend="cpu")
+    with pytest.warns(UserWarning, match=r"^the bump road is the same for every road seed"):
+        ridepop.optimize(road="bump", road_seeds=[0, 1], pop=8, generations=1, duration=0.2, backend="cpu")

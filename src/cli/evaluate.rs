@@ -48,6 +48,9 @@ pub fn run(args: EvaluateArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         &[Some(&args.designs), config, road_file],
     )?;
     let cfg = resolve_config(&args.scenario)?;
+    if let Some(note) = cfg.identical_seeds() {
+        eprintln!("note: {note}");
+    }
     let scen = cfg.scenario_list();
     // The designs and the roads (a road file can be long) are read on two threads; the
     // designs are then checked against the template's settings.

@@ -532,6 +532,9 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
     for note in opt.notes(algorithm, problem.objective_count(), pop) {
         eprintln!("{note}");
     }
+    if let Some(note) = cfg.identical_seeds() {
+        eprintln!("note: {note}");
+    }
     let best_index = problem
         .objective_names()
         .iter()

@@ -70,9 +70,8 @@ fn hours(h: f64) -> String {
 pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
     let mut scenario = args.scenario.clone();
     // A sweep is about speed and road spread: its defaults are the paper's Table 6 speeds
-    // and ten road seeds, not the config's single scenario.
+    // and, on a random road, ten road seeds, not the config's single scenario.
     scenario.speed.get_or_insert_with(|| "50:120:10".into());
-    scenario.road_seed.get_or_insert_with(|| "0..9".into());
     let [config, road_file] = args.scenario.inputs();
     super::args::check_outputs(
         &[("--out", args.out.as_ref()), ("--plot", args.plot.as_ref())],
@@ -82,7 +81,14 @@ pub fn run(args: SweepArgs, open: &super::OpenEvaluator<'_>) -> Result<()> {
         args.shard.is_some(),
         &[args.designs.as_ref(), config, road_file],
     )?;
-    let cfg = resolve_config(&scenario)?;
+    let mut cfg = resolve_config(&scenario)?;
+    // A step, a bump or a file is the same road for every seed: ten would be ten copies.
+    if scenario.road_seed.is_none() && cfg.road.kind.is_random() {
+        cfg.scenarios.road_seeds = (0..10).collect();
+    }
+    if let Some(note) = cfg.identical_seeds() {
+        eprintln!("note: {note}");
+    }
     let mut base = cfg.base_design();
     let touched = apply_sets(&mut base, &args.set, cfg.simulation.linear)?;
     let table = match &args.designs {
