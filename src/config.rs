@@ -9,7 +9,7 @@ use crate::error::{did_you_mean, edit_distance, number, Error, Result};
 use crate::eval::{speed_is_valid, Batch, RunSettings, Scenario, MAX_SPEED_KMH};
 use crate::metrics::{metric_index, Limits, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
-use crate::optim::{nsga2::Encoding, Algorithm, ConstraintHandling};
+use crate::optim::{directions::PartitionsSetting, nsga2::Encoding, Algorithm, ConstraintHandling};
 use crate::problems::suspension::{Aggregate, SuspensionSpec};
 use crate::road::{iso8608_class_gd, RoadKind, RoadSpec, ISO_N0, ISO_N00};
 use crate::studies::health::HealthBoundaries;
@@ -126,7 +126,7 @@ impl Default for ScenarioConfig {
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OptimizeConfig {
-    /// `nsga2` or `mopso-cd`.
+    /// `nsga2`, `nsga3` or `mopso-cd`.
     pub algorithm: Algorithm,
     /// Population / swarm size. Paper: 100.
     pub pop: usize,
@@ -148,6 +148,10 @@ pub struct OptimizeConfig {
     pub inertia: f64,
     /// MOPSO-CD constraint handling: `feasibility` (feasible first) or `penalty` (the paper's).
     pub constraint_handling: ConstraintHandling,
+    /// NSGA-III's reference directions: `P` or `[P1, P2]` (Deb & Jain's two layers); unset,
+    /// the most directions that fit `pop`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub partitions: Option<PartitionsSetting>,
 }
 
 impl Default for OptimizeConfig {
@@ -174,6 +178,7 @@ impl Default for OptimizeConfig {
             archive: 100,
             inertia: crate::optim::mopso::MopsoSettings::default().inertia,
             constraint_handling: ConstraintHandling::Feasibility,
+            partitions: None,
         }
     }
 }

@@ -325,8 +325,8 @@ fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
     let cases: [(&[&str], &str); 11] = [
         (
             &["--algorithm", "nsga3", "--partitions", "30"],
-            "--partitions 30 in 7 objectives gives 1947792 reference directions, more than \
-             the limit of 1000000: use fewer partitions",
+            "--partitions 30 is not valid: expected at most 1000000 reference directions, and \
+             in 7 objectives it gives 1947792: use fewer partitions",
         ),
         (
             &["--pop", "3"],
@@ -391,7 +391,7 @@ fn populations_an_algorithm_cannot_run_are_refused_first_and_named_as_set() {
         .assert()
         .failure()
         .stderr(predicate::str::contains(
-            "--partitions 30 in 7 objectives gives 1947792 reference directions",
+            "--partitions 30 is not valid: expected at most 1000000 reference directions",
         ))
         .stderr(predicate::str::contains("note:").not());
 }
@@ -1000,9 +1000,9 @@ fn objectives_and_partitions_are_checked() {
         ])
         .assert()
         .failure()
-        .stderr(
-            predicate::str::contains("reference directions").and(predicate::str::contains("limit")),
-        );
+        .stderr(predicate::str::contains(
+            "--partitions 30 is not valid: expected at most 1000000 reference directions",
+        ));
 }
 
 #[test]
@@ -1329,6 +1329,74 @@ fn flags_the_algorithm_ignores_are_noted() {
         .stderr(predicate::str::contains(
             "note: --pop 8 is smaller than the 91 reference directions",
         ));
+}
+
+/// The config's `optimize.partitions` sets NSGA-III's directions as `--partitions` does (the
+/// flag wins over it), and a bad value is named by its key and line, or as the flag.
+#[test]
+fn nsga3_directions_come_from_the_flag_or_the_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let front = |args: &[&str]| {
+        let out = dir.path().join("front.csv");
+        ridepop()
+            .args(["optimize", "--backend", "cpu", "--algorithm", "nsga3"])
+            .args([
+                "--pop",
+                "20",
+                "--generations",
+                "2",
+                "--duration",
+                "0.1",
+                "--quiet",
+            ])
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .success();
+        fs::read_to_string(&out).unwrap()
+    };
+    let two = write(&dir, "two.toml", "[optimize]\npartitions = [2, 1]\n");
+    let two = two.to_str().unwrap();
+    let from_flag = front(&["--partitions", "2,1"]);
+    assert_eq!(front(&["--config", two]), from_flag);
+    assert_ne!(front(&[]), from_flag, "the default directions differ");
+    let one = write(&dir, "one.toml", "[optimize]\npartitions = 1\n");
+    assert_eq!(
+        front(&["--config", one.to_str().unwrap(), "--partitions", "2,1"]),
+        from_flag
+    );
+    let refused = |toml: &str, needle: &str| {
+        let cfg = write(
+            &dir,
+            "bad.toml",
+            &format!("[optimize]\nalgorithm = \"nsga3\"\n{toml}\n"),
+        );
+        ridepop()
+            .args(["optimize", "--quiet", "--config"])
+            .arg(&cfg)
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains(needle));
+    };
+    refused(
+        "partitions = 0",
+        "line 3: `optimize.partitions` = 0: invalid value: integer `0`, expected P or [P1, P2], \
+         integers >= 1",
+    );
+    refused(
+        "partitions = [1, 2, 3]",
+        "invalid length 3, expected P or [P1, P2]",
+    );
+    refused(
+        "partitions = \"4\"",
+        "invalid type: string \"4\", expected P or [P1, P2]",
+    );
+    refused(
+        "partitions = 30",
+        "bad.toml: config key `optimize.partitions` = 30 is not valid: expected at most 1000000 \
+         reference directions, and in 7 objectives it gives 1947792",
+    );
 }
 
 /// `--inertia` and the config's `optimize.inertia` reach the swarm: the published 0.4 is the

@@ -494,18 +494,15 @@ fn plan(
         if let Some(message) = e.as_given(&given) {
             return PyValueError::new_err(message);
         }
-        // The reference directions' errors name the CLI's flag; here it is a keyword.
-        let message = e.to_string();
-        match partitions {
-            Some(p) if message.starts_with(&format!("--partitions {p}")) => {
+        // The reference directions, named as the keyword's list.
+        match (&e, partitions) {
+            (Error::Config { key, valid, .. }, Some(p)) if key == "optimize.partitions" => {
                 let list = match p {
                     Partitions::One(a) => format!("[{a}]"),
                     Partitions::Two(a, b) => format!("[{a}, {b}]"),
                 };
-                PyValueError::new_err(message.replacen(
-                    &format!("--partitions {p}"),
-                    &format!("partitions = {list}"),
-                    1,
+                PyValueError::new_err(format!(
+                    "partitions = {list} is not valid: expected {valid}"
                 ))
             }
             _ => py_err(e),

@@ -146,9 +146,9 @@ def test_a_population_or_archive_the_algorithm_cannot_run_is_named_as_the_keywor
     with pytest.raises(ValueError, match=r"^inertia = '0.3' is not valid: expected a number"):
         ridepop.problem("tnk", algorithm="mopso-cd", pop=10, inertia="0.3", generations=1)
     # Too many reference directions: refused before the run, in the keyword's terms.
-    with pytest.raises(ValueError, match=r"^partitions = \[30\] in 7 objectives gives 1947792 reference directions, more than the limit"):
+    with pytest.raises(ValueError, match=r"^partitions = \[30\] is not valid: expected at most 1000000 reference directions, and in 7 objectives it gives 1947792"):
         ridepop.problem("dtlz2", objectives=7, algorithm="nsga3", pop=50, partitions=30, generations=1)
-    with pytest.raises(ValueError, match=r"^partitions = \[30, 2\] in 7 objectives gives"):
+    with pytest.raises(ValueError, match=r"^partitions = \[30, 2\] is not valid: expected at most"):
         ridepop.optimize(algorithm="nsga3", pop=50, partitions=[30, 2], generations=1, duration=0.1)
 
 

@@ -120,6 +120,11 @@ impl OptimiserArgs {
             ("optimize.pop", "--pop ", self.pop.is_some()),
             ("optimize.archive", "--archive ", self.archive.is_some()),
             ("optimize.inertia", "--inertia ", self.inertia.is_some()),
+            (
+                "optimize.partitions",
+                "--partitions ",
+                self.partitions.is_some(),
+            ),
         ];
         plan.check(objectives)
             .map_err(|e| match (e.as_given(&given), config) {
@@ -129,20 +134,32 @@ impl OptimiserArgs {
             })
     }
 
-    /// Notes for stderr on a run of `algorithm` with population `pop` on `objectives`
-    /// objectives: each flag given that the algorithm has no use for (a note, not an
-    /// error, so a script passing one set of flags to every algorithm still runs), and an
-    /// NSGA-III population smaller than its reference directions.
-    pub fn notes(&self, algorithm: Algorithm, objectives: usize, pop: usize) -> Vec<String> {
-        let mut notes = self.unused_by(algorithm);
-        if algorithm == Algorithm::Nsga3 {
-            let parts = crate::optim::nsga3::partitions_for(objectives, pop, self.partitions);
+    /// Notes for stderr on a run of `plan` on `objectives` objectives: each flag given that
+    /// the algorithm has no use for (a note, not an error, so a script passing one set of
+    /// flags to every algorithm still runs), and an NSGA-III population smaller than its
+    /// reference directions (named as the flags or config keys that set them).
+    pub fn notes(&self, plan: &crate::optim::Plan, objectives: usize) -> Vec<String> {
+        let mut notes = self.unused_by(plan.algorithm);
+        if plan.algorithm == Algorithm::Nsga3 {
+            let pop = plan.pop;
+            let parts = crate::optim::nsga3::partitions_for(objectives, pop, plan.partitions);
             let directions = crate::optim::directions::count(objectives, parts);
             if pop < directions {
+                let pop_named = match self.pop {
+                    Some(_) => format!("--pop {pop}"),
+                    None => format!("the population of {pop}"),
+                };
+                let parts_named = match self.partitions {
+                    Some(_) => format!("--partitions {parts}"),
+                    None => match parts {
+                        Partitions::One(p) => format!("`optimize.partitions` = {p}"),
+                        Partitions::Two(a, b) => format!("`optimize.partitions` = [{a}, {b}]"),
+                    },
+                };
                 notes.push(format!(
-                    "note: --pop {pop} is smaller than the {directions} reference directions of \
-                     --partitions {parts}: at most {pop} of them can hold a solution (Deb & Jain \
-                     use about one solution per direction)"
+                    "note: {pop_named} is smaller than the {directions} reference directions of \
+                     {parts_named}: at most {pop} of them can hold a solution (Deb & Jain use \
+                     about one solution per direction)"
                 ));
             }
         }

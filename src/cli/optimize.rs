@@ -325,7 +325,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let variables: Vec<String> = (1..=lo.len()).map(|i| format!("x{i}")).collect();
     let names: Vec<&str> = variables.iter().map(String::as_str).collect();
     let initial = initial_designs(opt, &names, (&lo, &hi), pop, false)?;
-    for note in opt.notes(algorithm, m, pop) {
+    for note in opt.notes(&plan, m) {
         eprintln!("{note}");
     }
     let mut monitor = Monitor::new(opt, generations, pop, None)?;
@@ -506,7 +506,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         inertia: opt.inertia.unwrap_or(o.inertia),
         encoding,
         constraints,
-        partitions: opt.partitions,
+        partitions: opt.partitions.or(o.partitions.map(|p| p.0)),
     };
     // A population the algorithm cannot run, or a box the model cannot simulate, is refused
     // before a backend (a GPU) is opened.
@@ -529,7 +529,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         .with_progress(&within_generation);
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
     problem.stop_generations_with(&stoppable);
-    for note in opt.notes(algorithm, problem.objective_count(), pop) {
+    for note in opt.notes(&plan, problem.objective_count()) {
         eprintln!("{note}");
     }
     if let Some(note) = cfg.identical_seeds() {
