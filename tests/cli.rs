@@ -1480,13 +1480,21 @@ fn a_checkpoint_resumes_only_on_the_problem_it_was_saved_on() {
         &["--road-seed", "1"],
         &["--config", bounds.to_str().unwrap()],
     ] {
+        // Refused before the run's banner, not after it.
         optimize(&[&["--resume", "ck.json"], extra].concat())
             .failure()
             .stderr(
                 predicate::str::contains("another definition of the problem")
-                    .and(predicate::str::contains("ck.json")),
+                    .and(predicate::str::contains("ck.json"))
+                    .and(predicate::str::contains("optimising").not()),
             );
     }
+    optimize(&["--resume", "ck.json", "--seed", "2"])
+        .failure()
+        .stderr(
+            predicate::str::contains("ck.json: the checkpoint is for nsga2 on suspension (pop 8, seed 1), not nsga2 on suspension (pop 8, seed 2)")
+                .and(predicate::str::contains("optimising").not()),
+        );
     // The same settings resume, to the uninterrupted run's front. Its designs/s are of the
     // evaluations since the resume (they were of all 40, over this process's time).
     optimize(&["--resume", "ck.json"])

@@ -292,6 +292,18 @@ fn print_report(summary: &str, tables: &[Table], format: Format) -> Result<()> {
     emit(&render_all(tables, format))
 }
 
+/// Refuses a `--resume` checkpoint that `plan` on `problem` cannot continue (another
+/// algorithm, population, seed or problem definition) before the run's notes and banner, as
+/// the optimiser itself would after them.
+fn check_resumable(opt: &OptimiserArgs, plan: &Plan, problem: &dyn Problem) -> Result<()> {
+    let Some(path) = &opt.resume else {
+        return Ok(());
+    };
+    let run = crate::optim::checkpoint::Run::of(problem, plan.pop, plan.seed);
+    crate::optim::checkpoint::check_resumable(path, plan.algorithm.key(), &run)?;
+    Ok(())
+}
+
 /// `ridepop problem NAME`.
 pub fn problem(args: ProblemArgs) -> Result<()> {
     check_optimiser_outputs(&args.opt, None, &[])?;
@@ -325,6 +337,7 @@ pub fn problem(args: ProblemArgs) -> Result<()> {
     let variables: Vec<String> = (1..=lo.len()).map(|i| format!("x{i}")).collect();
     let names: Vec<&str> = variables.iter().map(String::as_str).collect();
     let initial = initial_designs(opt, &names, (&lo, &hi), pop, false)?;
+    check_resumable(opt, &plan, &p)?;
     for note in opt.notes(&plan, m) {
         eprintln!("{note}");
     }
@@ -529,6 +542,7 @@ pub fn optimize(args: OptimizeArgs, open: &super::OpenEvaluator<'_>) -> Result<(
         .with_progress(&within_generation);
     let mut problem = SuspensionProblem::new(spec, template, evaluator.as_ref())?;
     problem.stop_generations_with(&stoppable);
+    check_resumable(opt, &plan, &problem)?;
     for note in opt.notes(&plan, problem.objective_count()) {
         eprintln!("{note}");
     }

@@ -351,10 +351,13 @@ impl Run {
 /// checked.
 fn expect_same_run(path: &Path, algorithm: &str, want: &Run, saved: Run) -> Result<()> {
     if (&want.problem, want.pop, want.seed) != (&saved.problem, saved.pop, saved.seed) {
-        return Err(Error::Invalid(format!(
-            "the checkpoint is for {algorithm} on {} (pop {}, seed {}), not {algorithm} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
-            saved.problem, saved.pop, saved.seed, want.problem, want.pop, want.seed
-        )));
+        return Err(Error::File {
+            path: path.into(),
+            message: format!(
+                "the checkpoint is for {algorithm} on {} (pop {}, seed {}), not {algorithm} on {} (pop {}, seed {}): resume with the same problem, algorithm, --pop and --seed",
+                saved.problem, saved.pop, saved.seed, want.problem, want.pop, want.seed
+            ),
+        });
     }
     if saved.definition.is_empty() || saved.definition == want.definition {
         return Ok(());
@@ -394,24 +397,42 @@ impl Header {
 /// say why), and so is a checkpoint of another run: another problem, population, seed or
 /// definition of the problem.
 pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::File {
+    let text = read(path)?;
+    check_header(path, &text, algorithm, run)?;
+    serde_json::from_str(&text).map_err(|e| Error::File {
+        path: path.into(),
+        message: format!("not a ridepop {algorithm} checkpoint: {e}"),
+    })
+}
+
+/// Refuses, as [`load`] would, a checkpoint that `run` (a run of `algorithm`) cannot resume:
+/// for callers that check before they open a backend or print a run's banner.
+pub fn check_resumable(path: &Path, algorithm: &str, run: &Run) -> Result<()> {
+    check_header(path, &read(path)?, algorithm, run)
+}
+
+fn read(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::File {
         path: path.into(),
         message: format!("cannot read checkpoint: {e}"),
-    })?;
-    let refuse = |message: String| Error::File {
-        path: path.into(),
-        message,
+    })
+}
+
+/// The checks of [`load`] on the header of checkpoint `text`; a text without one is left to
+/// the full parse, which names what is wrong.
+fn check_header(path: &Path, text: &str, algorithm: &str, run: &Run) -> Result<()> {
+    let Ok(h) = serde_json::from_str::<Header>(text) else {
+        return Ok(());
     };
-    if let Ok(h) = serde_json::from_str::<Header>(&text) {
-        if h.algorithm != algorithm {
-            return Err(refuse(format!(
+    if h.algorithm != algorithm {
+        return Err(Error::File {
+            path: path.into(),
+            message: format!(
                 "the checkpoint is for {} on {} (pop {}, seed {}), not {algorithm}: resume with \
                  --algorithm {}",
                 h.algorithm, h.run.problem, h.run.pop, h.run.seed, h.algorithm
-            )));
-        }
-        expect_same_run(path, algorithm, run, h.run)?;
+            ),
+        });
     }
-    serde_json::from_str(&text)
-        .map_err(|e| refuse(format!("not a ridepop {algorithm} checkpoint: {e}")))
+    expect_same_run(path, algorithm, run, h.run)
 }
