@@ -9,10 +9,11 @@ use crate::error::{did_you_mean, edit_distance, number, Error, Result};
 use crate::eval::{speed_is_valid, Batch, RunSettings, Scenario, MAX_SPEED_KMH};
 use crate::metrics::{metric_index, Limits, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
-use crate::optim::{directions::PartitionsSetting, nsga2::Encoding, Algorithm, ConstraintHandling};
+use crate::optim::{directions::Partitions, nsga2::Encoding, Algorithm, ConstraintHandling};
 use crate::problems::suspension::{Aggregate, SuspensionSpec};
 use crate::road::{iso8608_class_gd, RoadKind, RoadSpec, ISO_N0, ISO_N00};
 use crate::studies::health::HealthBoundaries;
+use serde::de::Unexpected;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -523,6 +524,59 @@ impl Config {
             return Err(bad(&format!("optimize.{field}"), value, &valid));
         }
         Ok(spec)
+    }
+}
+
+/// `optimize.partitions` in a config: `P` or `[P1, P2]`, as `--partitions P` or `P1,P2`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PartitionsSetting(pub Partitions);
+
+impl<'de> serde::Deserialize<'de> for PartitionsSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visit;
+        const EXPECTED: &str = "P or [P1, P2], integers >= 1";
+        impl<'de> serde::de::Visitor<'de> for Visit {
+            type Value = PartitionsSetting;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(EXPECTED)
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Self::Value, E> {
+                match usize::try_from(v) {
+                    Ok(p) if p >= 1 => Ok(PartitionsSetting(Partitions::One(p))),
+                    _ => Err(E::invalid_value(Unexpected::Unsigned(v), &EXPECTED)),
+                }
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Self::Value, E> {
+                match u64::try_from(v) {
+                    Ok(v) => self.visit_u64(v),
+                    Err(_) => Err(E::invalid_value(Unexpected::Signed(v), &EXPECTED)),
+                }
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<Self::Value, A::Error> {
+                let mut layers = Vec::new();
+                while let Some(p) = seq.next_element::<usize>()? {
+                    layers.push(p);
+                }
+                match layers[..] {
+                    [p] if p >= 1 => Ok(PartitionsSetting(Partitions::One(p))),
+                    [a, b] if a >= 1 && b >= 1 => Ok(PartitionsSetting(Partitions::Two(a, b))),
+                    _ => Err(serde::de::Error::invalid_length(layers.len(), &EXPECTED)),
+                }
+            }
+        }
+        d.deserialize_any(Visit)
+    }
+}
+
+impl serde::Serialize for PartitionsSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self.0 {
+            Partitions::One(p) => s.collect_seq([p]),
+            Partitions::Two(a, b) => s.collect_seq([a, b]),
+        }
     }
 }
 

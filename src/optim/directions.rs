@@ -5,59 +5,6 @@
 
 use crate::error::{Error, Result};
 
-/// `optimize.partitions` in a config: `P` or `[P1, P2]`, as `--partitions P` or `P1,P2`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct PartitionsSetting(pub Partitions);
-
-impl<'de> serde::Deserialize<'de> for PartitionsSetting {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        struct Visit;
-        const EXPECTED: &str = "P or [P1, P2], integers >= 1";
-        impl<'de> serde::de::Visitor<'de> for Visit {
-            type Value = PartitionsSetting;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str(EXPECTED)
-            }
-            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Self::Value, E> {
-                match usize::try_from(v) {
-                    Ok(p) if p >= 1 => Ok(PartitionsSetting(Partitions::One(p))),
-                    _ => Err(E::invalid_value(
-                        serde::de::Unexpected::Signed(v),
-                        &EXPECTED,
-                    )),
-                }
-            }
-            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Self::Value, E> {
-                self.visit_i64(i64::try_from(v).unwrap_or(-1))
-            }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(
-                self,
-                mut seq: A,
-            ) -> std::result::Result<Self::Value, A::Error> {
-                let mut layers = Vec::new();
-                while let Some(p) = seq.next_element::<usize>()? {
-                    layers.push(p);
-                }
-                match layers[..] {
-                    [p] if p >= 1 => Ok(PartitionsSetting(Partitions::One(p))),
-                    [a, b] if a >= 1 && b >= 1 => Ok(PartitionsSetting(Partitions::Two(a, b))),
-                    _ => Err(serde::de::Error::invalid_length(layers.len(), &EXPECTED)),
-                }
-            }
-        }
-        d.deserialize_any(Visit)
-    }
-}
-
-impl serde::Serialize for PartitionsSetting {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        match self.0 {
-            Partitions::One(p) => s.collect_seq([p]),
-            Partitions::Two(a, b) => s.collect_seq([a, b]),
-        }
-    }
-}
-
 /// How the directions are laid out: `--partitions P` or `--partitions P1,P2`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 pub enum Partitions {
