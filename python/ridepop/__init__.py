@@ -205,7 +205,7 @@ def _warning_of_divergence(f: Any) -> Any:
             warnings.warn(diverged, RuntimeWarning, stacklevel=2)
         note = out.pop("note", None)
         if note:
-            warnings.warn(_python_terms(note, list(_SCENARIO)), UserWarning, stacklevel=2)
+            warnings.warn(note, UserWarning, stacklevel=2)
         return out
 
     return call
@@ -343,7 +343,7 @@ def evaluate(
     # Several seeds on a road that is the same for each: say so, as the CLI does.
     note = out.pop("note", None)
     if note:
-        warnings.warn(_python_terms(note, list(_EVALUATE)), UserWarning, stacklevel=2)
+        warnings.warn(note, UserWarning, stacklevel=2)
     # Runs whose state blew up have NaN metrics and are infeasible; say so, as the CLI does.
     blown = np.zeros(len(out["feasible"]), dtype=bool)
     for name in METRICS:

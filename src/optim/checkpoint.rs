@@ -406,7 +406,9 @@ pub fn load<T: DeserializeOwned>(path: &Path, algorithm: &str, run: &Run) -> Res
 }
 
 /// Refuses, as [`load`] would, a checkpoint that `run` (a run of `algorithm`) cannot resume:
-/// for callers that check before they open a backend or print a run's banner.
+/// for callers that check before they open a backend or print a run's banner. It reads the
+/// file once more than the run will (a 100 000-design checkpoint, 27 MB, in a few hundredths
+/// of a second), only when a run resumes.
 pub fn check_resumable(path: &Path, algorithm: &str, run: &Run) -> Result<()> {
     check_header(path, &read(path)?, algorithm, run)
 }
