@@ -9,7 +9,7 @@ use crate::error::{did_you_mean, edit_distance, number, Error, Result};
 use crate::eval::{speed_is_valid, Batch, RunSettings, Scenario, MAX_SPEED_KMH};
 use crate::metrics::{metric_index, Limits, METRIC_NAMES};
 use crate::model::{param_index, Params, PARAM_NAMES};
-use crate::optim::directions::{layers, Partitions};
+use crate::optim::directions::Partitions;
 use crate::optim::{nsga2::Encoding, Algorithm, ConstraintHandling};
 use crate::problems::suspension::{Aggregate, SuspensionSpec};
 use crate::road::{iso8608_class_gd, RoadKind, RoadSpec, ISO_N0, ISO_N00};
@@ -574,7 +574,7 @@ impl<'de> serde::Deserialize<'de> for PartitionsSetting {
 
 impl serde::Serialize for PartitionsSetting {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        s.collect_seq(layers(self.0).iter().map(|&(parts, _)| parts))
+        s.collect_seq(self.0.per_layer())
     }
 }
 

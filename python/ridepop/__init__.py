@@ -193,6 +193,15 @@ def _checked(f: Any, kinds: "dict[str, Any]") -> Any:
     return call
 
 
+def _warn_note(out: "dict[str, Any]") -> None:
+    """Pops the extension's `note` from `out` (what the CLI notes on stderr, e.g. several
+    seeds on a road that is the same for each) and warns it as a UserWarning, attributed to
+    the caller of the public function that called this."""
+    note = out.pop("note", None)
+    if note:
+        warnings.warn(note, UserWarning, stacklevel=3)
+
+
 def _warning_of_divergence(f: Any) -> Any:
     """`f` with the extension's `diverged` message, if any, raised as a RuntimeWarning (the
     CLI's note) instead of returned."""
@@ -203,9 +212,7 @@ def _warning_of_divergence(f: Any) -> Any:
         diverged = out.pop("diverged", None)
         if diverged:
             warnings.warn(diverged, RuntimeWarning, stacklevel=2)
-        note = out.pop("note", None)
-        if note:
-            warnings.warn(note, UserWarning, stacklevel=2)
+        _warn_note(out)
         return out
 
     return call
@@ -340,10 +347,7 @@ def evaluate(
     finally:
         if tmp is not None:
             os.unlink(tmp.name)
-    # Several seeds on a road that is the same for each: say so, as the CLI does.
-    note = out.pop("note", None)
-    if note:
-        warnings.warn(note, UserWarning, stacklevel=2)
+    _warn_note(out)
     # Runs whose state blew up have NaN metrics and are infeasible; say so, as the CLI does.
     blown = np.zeros(len(out["feasible"]), dtype=bool)
     for name in METRICS:

@@ -17,7 +17,7 @@ use ridepop::eval::{
 };
 use ridepop::metrics::{Metrics, METRIC_NAMES};
 use ridepop::model::{lost_on_the_linear_model, Params, NONLINEAR_PARAMS, PARAM_NAMES};
-use ridepop::optim::directions::{layers, Partitions};
+use ridepop::optim::directions::Partitions;
 use ridepop::optim::mopso::MopsoSettings;
 use ridepop::optim::pareto::{hypervolume, igd};
 use ridepop::optim::{
@@ -497,9 +497,9 @@ fn plan(
         // The reference directions, named as the keyword's list.
         match (&e, partitions) {
             (Error::Config { key, valid, .. }, Some(p)) if key == "optimize.partitions" => {
-                let list: Vec<usize> = layers(p).iter().map(|&(parts, _)| parts).collect();
                 PyValueError::new_err(format!(
-                    "partitions = {list:?} is not valid: expected {valid}"
+                    "partitions = {:?} is not valid: expected {valid}",
+                    p.per_layer()
                 ))
             }
             _ => py_err(e),

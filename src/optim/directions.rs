@@ -14,6 +14,14 @@ pub enum Partitions {
     Two(usize, usize),
 }
 
+impl Partitions {
+    /// The partitions of each layer, boundary layer first: `[P]` or `[P1, P2]`, the list form
+    /// a config or a Python call writes.
+    pub fn per_layer(self) -> Vec<usize> {
+        layers(self).iter().map(|&(parts, _)| parts).collect()
+    }
+}
+
 impl std::fmt::Display for Partitions {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
