@@ -1329,6 +1329,17 @@ fn flags_the_algorithm_ignores_are_noted() {
         .stderr(predicate::str::contains(
             "note: --pop 8 is smaller than the 91 reference directions",
         ));
+    // Neither the flag nor a config set the directions: the note names the default, not a
+    // key the user never wrote.
+    ridepop()
+        .args(["problem", "dtlz2", "--objectives", "10", "--algorithm"])
+        .args(["nsga3", "--pop", "4", "--generations", "1"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "note: --pop 4 is smaller than the 10 reference directions of the default \
+             partitions (1)",
+        ));
 }
 
 /// The config's `optimize.partitions` sets NSGA-III's directions as `--partitions` does (the

@@ -137,7 +137,8 @@ impl OptimiserArgs {
     /// Notes for stderr on a run of `plan` on `objectives` objectives: each flag given that
     /// the algorithm has no use for (a note, not an error, so a script passing one set of
     /// flags to every algorithm still runs), and an NSGA-III population smaller than its
-    /// reference directions (named as the flags or config keys that set them).
+    /// reference directions (named as the flags or config keys that set them, or as the
+    /// default where neither did).
     pub fn notes(&self, plan: &crate::optim::Plan, objectives: usize) -> Vec<String> {
         let mut notes = self.unused_by(plan.algorithm);
         if plan.algorithm == Algorithm::Nsga3 {
@@ -149,12 +150,14 @@ impl OptimiserArgs {
                     Some(_) => format!("--pop {pop}"),
                     None => format!("the population of {pop}"),
                 };
-                let parts_named = match self.partitions {
-                    Some(_) => format!("--partitions {parts}"),
-                    None => match parts {
-                        Partitions::One(p) => format!("`optimize.partitions` = {p}"),
-                        Partitions::Two(a, b) => format!("`optimize.partitions` = [{a}, {b}]"),
-                    },
+                // The flag, else the config key, else neither set them: the default.
+                let parts_named = match (self.partitions, plan.partitions) {
+                    (Some(_), _) => format!("--partitions {parts}"),
+                    (None, Some(Partitions::One(p))) => format!("`optimize.partitions` = {p}"),
+                    (None, Some(Partitions::Two(a, b))) => {
+                        format!("`optimize.partitions` = [{a}, {b}]")
+                    }
+                    (None, None) => format!("the default partitions ({parts})"),
                 };
                 notes.push(format!(
                     "note: {pop_named} is smaller than the {directions} reference directions of \
