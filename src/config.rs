@@ -559,11 +559,17 @@ impl<'de> serde::Deserialize<'de> for PartitionsSetting {
             ) -> std::result::Result<Self::Value, A::Error> {
                 let mut layers = Vec::new();
                 while let Some(p) = seq.next_element::<usize>()? {
+                    if p == 0 {
+                        return Err(serde::de::Error::invalid_value(
+                            Unexpected::Unsigned(0),
+                            &EXPECTED,
+                        ));
+                    }
                     layers.push(p);
                 }
                 match layers[..] {
-                    [p] if p >= 1 => Ok(PartitionsSetting(Partitions::One(p))),
-                    [a, b] if a >= 1 && b >= 1 => Ok(PartitionsSetting(Partitions::Two(a, b))),
+                    [p] => Ok(PartitionsSetting(Partitions::One(p))),
+                    [a, b] => Ok(PartitionsSetting(Partitions::Two(a, b))),
                     _ => Err(serde::de::Error::invalid_length(layers.len(), &EXPECTED)),
                 }
             }

@@ -1396,6 +1396,10 @@ fn nsga3_directions_come_from_the_flag_or_the_config() {
          integers >= 1",
     );
     refused(
+        "partitions = [0, 2]",
+        "`optimize.partitions` = [0, 2]: invalid value: integer `0`, expected P or [P1, P2]",
+    );
+    refused(
         "partitions = [1, 2, 3]",
         "invalid length 3, expected P or [P1, P2]",
     );
