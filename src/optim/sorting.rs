@@ -14,7 +14,10 @@
 //!   each front ORs its members' masks into one (in parallel over pieces of the fronts); a
 //!   member then joins the first front whose mask lacks it. O(M·N²/64) word operations
 //!   whatever the front structure, over tables of a few MB that are read again for every
-//!   solution. ENS's member-by-member test degrades to O(M·N²) comparisons when a few fronts
+//!   solution. A front's members are kept in Z-order, so that each run of 8 (and of 64) lies
+//!   close together, and a run is skipped when its least ranks, a point no worse than any of
+//!   its members, dominate nothing that the front's mask lacks: the fronts stay exact, and on
+//!   an optimiser's populations most runs are skipped. ENS's member-by-member test degrades to O(M·N²) comparisons when a few fronts
 //!   hold everything, which is what random many-objective populations look like (40 000
 //!   points in 7 objectives make 9 fronts).
 //! - Identical objective vectors never dominate each other and so share a front.
@@ -344,22 +347,162 @@ impl<const W: usize> BatchTables<W> {
     }
 }
 
-/// The members that any of the solutions with ranks `ranks` (`objectives` each, one front's)
-/// dominates, less those outside `keep`.
+/// Solutions of a front under one bound of the credit pass, and bounds under one bound of
+/// the level above.
+const CLUSTER: usize = 8;
+
+/// Whether the members that a solution with ranks `low` is no worse than include any not in
+/// `acc`.
+#[inline(always)]
+fn adds_to<const W: usize>(tables: &BatchTables<W>, low: &[u32], acc: &Mask<W>) -> bool {
+    let bound = tables.covered(low);
+    let mut new = 0u64;
+    for (b, a) in bound.iter().zip(acc) {
+        new |= b & !a;
+    }
+    new != 0
+}
+
+/// Adds to `acc` the members that the solutions with ranks `ranks` (`objectives` each) are no
+/// worse than in every objective k ≥ 1.
+#[inline(always)]
+fn credit_all<const W: usize>(tables: &BatchTables<W>, ranks: &[u32], acc: &mut Mask<W>) {
+    for r in ranks.chunks_exact(tables.objectives) {
+        let m = tables.covered(r);
+        for (x, y) in acc.iter_mut().zip(&m) {
+            *x |= y;
+        }
+    }
+}
+
+/// The members that any of the solutions with ranks `ranks` (`objectives` each, consecutive
+/// solutions of one front's [`Creditors`]) dominates.
+///
+/// With `bounds` (the least ranks of each [`CLUSTER`] and each `CLUSTER`² of those solutions,
+/// from the first on), a group is tested first through its least ranks, a point no worse
+/// than each of its solutions: the members that point is no worse than include every member
+/// the group dominates, so when they are all in the credit already, the group adds nothing
+/// and its solutions are not looked up. In [`z_key`] order a group's solutions lie close in
+/// every objective, so the bound is tight, and once a front's first groups have formed most
+/// of its credit the rest are mostly skipped: on `optimize`'s real generations about three
+/// quarters of the clusters are.
 #[inline(always)]
 fn front_credit_generic<const W: usize>(
     tables: &BatchTables<W>,
     ranks: &[u32],
-    keep: &Mask<W>,
+    bounds: [&[u32]; 2],
 ) -> Mask<W> {
+    let j = tables.objectives;
     let mut acc = Mask::EMPTY;
-    for r in ranks.chunks_exact(tables.objectives) {
-        let m = tables.covered(r);
-        for ((x, y), k) in acc.iter_mut().zip(&m).zip(keep) {
-            *x |= y & k;
+    if bounds[0].is_empty() {
+        credit_all(tables, ranks, &mut acc);
+        return acc;
+    }
+    let clusters = bounds[0].chunks_exact(j);
+    let groups = bounds[1].chunks_exact(j);
+    let mut cluster_bounds = clusters.into_iter();
+    for (group, low) in ranks.chunks(j * CLUSTER * CLUSTER).zip(groups) {
+        let n_clusters = (group.len() / j).div_ceil(CLUSTER);
+        if !adds_to(tables, low, &acc) {
+            cluster_bounds.nth(n_clusters - 1);
+            continue;
+        }
+        for cluster in group.chunks(j * CLUSTER) {
+            let low = cluster_bounds.next().expect("a bound per cluster");
+            if adds_to(tables, low, &acc) {
+                credit_all(tables, cluster, &mut acc);
+            }
         }
     }
     acc
+}
+
+/// The position of a solution with ranks `r` (`j` of them, each below `n`) along a Z-order
+/// (Morton) curve: the ranks scaled to `64 / j` bits each, their bits interleaved from the
+/// highest. Solutions close on the curve are close in every objective, so a run of them
+/// sorted by key has tight least ranks; and keys, unlike a k-d tree, let newly placed
+/// solutions be merged into an ordered front in one linear pass.
+fn z_key(r: &[u32], n: usize) -> u64 {
+    let bits = 64 / r.len() as u32;
+    let mut key = 0u64;
+    let mut scaled = [0u64; 16];
+    for (q, &x) in scaled.iter_mut().zip(r) {
+        *q = (x as u64 * (1u64 << bits)) / n as u64;
+    }
+    for b in (0..bits).rev() {
+        for &q in &scaled[..r.len()] {
+            key = (key << 1) | ((q >> b) & 1);
+        }
+    }
+    key
+}
+
+/// The least ranks of each `size` consecutive solutions of `ranks` (`j` each), from the first.
+fn least_ranks(ranks: &[u32], j: usize, size: usize) -> Vec<u32> {
+    let mut out = Vec::with_capacity((ranks.len() / j).div_ceil(size) * j);
+    for group in ranks.chunks(j * size) {
+        let start = out.len();
+        out.extend_from_slice(&group[..j]);
+        for r in group[j..].chunks_exact(j) {
+            for (l, &x) in out[start..].iter_mut().zip(r) {
+                *l = (*l).min(x);
+            }
+        }
+    }
+    out
+}
+
+/// One front's solutions as the credit pass reads them.
+#[derive(Default)]
+struct Creditors {
+    /// [`Sorted::ranks`] of each solution placed while the front was not after the last wanted
+    /// one (a front after it never credits again): the first `ordered` by [`z_key`], the rest
+    /// in placement order.
+    ranks: Vec<u32>,
+    ordered: usize,
+    /// The [`z_key`] of each ordered solution.
+    keys: Vec<u64>,
+    /// The least ranks of each [`CLUSTER`] and each `CLUSTER`² of the ordered solutions.
+    bounds: [Vec<u32>; 2],
+}
+
+impl Creditors {
+    /// Merges the solutions placed since the last ordering into the ordered ones, by
+    /// [`z_key`] (ranks below `n`), once they are a quarter as many (and at least a
+    /// cluster): at most a fifth of the front is credited in placement order, and the merges
+    /// move each solution about five times in a sort. (At an eighth the credit pass was no
+    /// faster and the merges dearer.) More than 16 objectives after the first leave too few
+    /// bits a key, and the front is credited in placement order, unbounded.
+    fn order_if_grown(&mut self, j: usize, n: usize) {
+        let len = self.ranks.len() / j;
+        if j > 16 || len - self.ordered < (self.ordered / 4).max(CLUSTER) {
+            return;
+        }
+        let mut fresh: Vec<(u64, u32)> = (self.ordered..len)
+            .map(|t| (z_key(&self.ranks[t * j..(t + 1) * j], n), t as u32))
+            .collect();
+        fresh.sort_unstable();
+        let mut ranks = Vec::with_capacity(self.ranks.len());
+        let mut keys = Vec::with_capacity(len);
+        let (mut a, mut f) = (0, 0);
+        while a < self.ordered || f < fresh.len() {
+            let t = if f == fresh.len() || (a < self.ordered && self.keys[a] <= fresh[f].0) {
+                keys.push(self.keys[a]);
+                a += 1;
+                a - 1
+            } else {
+                keys.push(fresh[f].0);
+                f += 1;
+                fresh[f - 1].1 as usize
+            };
+            ranks.extend_from_slice(&self.ranks[t * j..(t + 1) * j]);
+        }
+        self.ranks = ranks;
+        self.keys = keys;
+        self.ordered = len;
+        self.bounds[0] = least_ranks(&self.ranks, j, CLUSTER);
+        self.bounds[1] = least_ranks(&self.ranks, j, CLUSTER * CLUSTER);
+    }
 }
 
 /// The sort's inputs by lexicographic position.
@@ -375,8 +518,7 @@ struct Sorted<'a> {
     objectives: usize,
 }
 
-/// The fronts so far, and what the credit pass reads of each: its members' positions and
-/// ranks, in placement order.
+/// The fronts so far, and what the credit pass reads of each: its members' ranks.
 ///
 /// Once the first k+1 fronts hold `keep` solutions, nothing after front k is wanted, and
 /// fronts only grow, so the sort treats every later front as one: solutions of later fronts
@@ -387,11 +529,10 @@ struct Sorted<'a> {
 struct Placed {
     fronts: Vec<Vec<usize>>,
     keep: usize,
-    /// Each front's positions, in placement (lexicographic) order: those placed while the
-    /// front was not after the last wanted one (a front after it never credits again).
-    positions: Vec<Vec<u32>>,
-    /// Each front's members' ranks ([`Sorted::ranks`], `objectives` each), in the same order.
-    front_ranks: Vec<Vec<u32>>,
+    /// The front of every position placed so far.
+    front_of: Vec<u32>,
+    /// Each front's solutions, as the credit pass reads them.
+    creditors: Vec<Creditors>,
 }
 
 impl Placed {
@@ -452,28 +593,37 @@ fn place_generic<const W: usize>(
         for member in i..group_end {
             let dominated = |k: usize| credit[k][member / WORD] >> (member % WORD) & 1 == 1;
             let (mut lo, mut hi) = (0, placed.fronts.len().min(searched));
-            while lo < hi {
-                let mid = (lo + hi) / 2;
-                if dominated(mid) {
-                    lo = mid + 1;
-                } else {
-                    hi = mid;
+            if group < s {
+                // Identical to solutions before the batch, whose front it shares. (The credit
+                // of those twins holds it, as no worse in every objective, but they do not
+                // dominate it.) A twin placed after the last wanted front joins the fronts
+                // searched as one.
+                lo = (placed.front_of[group] as usize).min(hi);
+            } else {
+                while lo < hi {
+                    let mid = (lo + hi) / 2;
+                    if dominated(mid) {
+                        lo = mid + 1;
+                    } else {
+                        hi = mid;
+                    }
                 }
             }
             if lo == placed.fronts.len() {
                 placed.fronts.push(Vec::new());
-                placed.positions.push(Vec::new());
-                placed.front_ranks.push(Vec::new());
+                placed.creditors.push(Creditors::default());
                 credit.push(Mask::EMPTY);
             }
             let pos = s + member;
             placed.fronts[lo].push(sorted.ids[pos]);
+            placed.front_of[pos] = lo as u32;
             // A front after the last wanted one never credits again (that front only moves
             // earlier), so its members' ranks are not kept.
             if lo < searched {
                 let j = sorted.objectives;
-                placed.positions[lo].push(pos as u32);
-                placed.front_ranks[lo].extend_from_slice(&sorted.ranks[pos * j..(pos + 1) * j]);
+                placed.creditors[lo]
+                    .ranks
+                    .extend_from_slice(&sorted.ranks[pos * j..(pos + 1) * j]);
             }
             // The later members (after the group) that this one dominates.
             let first_word = group_end / WORD;
@@ -494,7 +644,7 @@ widest_build! {
     static FRONT_CREDIT: fn(
         tables: &BatchTables<WIDE>,
         ranks: &[u32],
-        keep: &Mask<WIDE>
+        bounds: [&[u32]; 2]
     ) -> Mask<WIDE> = front_credit_generic::<WIDE>;
 }
 
@@ -528,12 +678,13 @@ widest_build! {
 /// Solutions are placed a batch at a time. For a batch, each earlier solution q yields the
 /// members it dominates as one mask: the AND of one precomputed set per objective, picked by
 /// rank_k(q) (see [`BatchTables`]). The masks of a front's members are ORed into the
-/// front's mask in registers, in parallel over pieces of the fronts ([`front_credit_generic`]).
+/// front's mask in registers, in parallel over pieces of the fronts, skipping the groups of
+/// members close together whose least ranks show that they add nothing
+/// ([`front_credit_generic`], [`Creditors`]).
 /// Then, in order, each member joins the first front whose mask lacks it and adds the later
 /// members it dominates to that front's mask ([`place_generic`]). O(M·N²/64) word
 /// operations, O(N·M) memory; identical vectors share a front.
 fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<usize>> {
-    use rayon::prelude::*;
     let n = ids.len();
     let j = m - 1;
     let row = |pos: usize| &obj[pos * m..(pos + 1) * m];
@@ -543,8 +694,34 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<u
         let same = row(pos) == row(pos - 1);
         same_start[pos] = if same { same_start[pos - 1] } else { pos };
     }
-    // rank_k and end_k of every position, objective by objective, then interleaved so that
-    // a solution's j ranks are adjacent.
+    let (ranks, ends) = objective_ranks(obj, m);
+    let sorted = Sorted {
+        ranks: &ranks,
+        ends: &ends,
+        same_start: &same_start,
+        ids,
+        objectives: j,
+    };
+    if n <= NARROW * WORD {
+        batched_fronts::<NARROW>(
+            &sorted,
+            keep,
+            front_credit_generic,
+            covering_generic,
+            place_generic,
+        )
+    } else {
+        batched_fronts::<WIDE>(&sorted, keep, *FRONT_CREDIT, *COVERING, *PLACE)
+    }
+}
+
+/// rank_k and end_k ([`bitset_fronts`]) of every position of `obj` (rows of `m` objectives)
+/// for objectives k = 1…m−1, interleaved so that a position's m−1 ranks are adjacent: the
+/// ranks, then the end ranks.
+fn objective_ranks(obj: &[f64], m: usize) -> (Vec<u32>, Vec<u32>) {
+    use rayon::prelude::*;
+    let n = obj.len() / m;
+    let j = m - 1;
     let per_objective: Vec<(Vec<u32>, Vec<u32>)> = (1..m)
         .into_par_iter()
         .map(|k| {
@@ -577,28 +754,11 @@ fn bitset_fronts(obj: &[f64], m: usize, ids: &[usize], keep: usize) -> Vec<Vec<u
         }
     }
     drop(per_objective);
-    let sorted = Sorted {
-        ranks: &ranks,
-        ends: &ends,
-        same_start: &same_start,
-        ids,
-        objectives: j,
-    };
-    if n <= NARROW * WORD {
-        batched_fronts::<NARROW>(
-            &sorted,
-            keep,
-            front_credit_generic,
-            covering_generic,
-            place_generic,
-        )
-    } else {
-        batched_fronts::<WIDE>(&sorted, keep, *FRONT_CREDIT, *COVERING, *PLACE)
-    }
+    (ranks, ends)
 }
 
 /// [`front_credit_generic`]'s signature.
-type FrontCreditFn<const W: usize> = fn(&BatchTables<W>, &[u32], &Mask<W>) -> Mask<W>;
+type FrontCreditFn<const W: usize> = fn(&BatchTables<W>, &[u32], [&[u32]; 2]) -> Mask<W>;
 
 /// [`covering_generic`]'s signature.
 type CoveringFn<const W: usize> =
@@ -611,11 +771,9 @@ type PlaceFn<const W: usize> =
 /// Consecutive members of one front, whose credit one task of the credit pass forms.
 struct Piece {
     front: usize,
-    /// Indices into the front's [`Placed::positions`].
+    /// Indices of solutions in the front's [`Creditors`]: within its ordered ones, from a
+    /// multiple of `CLUSTER`², or within the rest.
     members: std::ops::Range<usize>,
-    /// Whether they lie from the batch's `straddle` on, so that some may be identical to the
-    /// batch's first members (whose bits they must not credit).
-    may_be_identical: bool,
 }
 
 /// The batches of [`bitset_fronts`], 64·W solutions each, with these builds of its three
@@ -629,7 +787,6 @@ fn batched_fronts<const W: usize>(
 ) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
     let (n, j, batch) = (sorted.ids.len(), sorted.objectives, W * WORD);
-    let same_start = sorted.same_start;
     let threads = rayon::current_num_threads().max(1);
     let batches: Vec<(usize, usize)> = (0..n)
         .step_by(batch)
@@ -645,8 +802,8 @@ fn batched_fronts<const W: usize>(
     let mut placed = Placed {
         fronts: Vec::new(),
         keep,
-        positions: Vec::new(),
-        front_ranks: Vec::new(),
+        front_of: vec![0; n],
+        creditors: Vec::new(),
     };
     for (b, &(s, e)) in batches.iter().enumerate() {
         let [even, odd] = &mut tables;
@@ -655,41 +812,38 @@ fn batched_fronts<const W: usize>(
         } else {
             (&*odd, even)
         };
-        // The members identical to solutions before the batch (a group that began before
-        // it), to be cleared from those solutions' masks.
-        let straddle = same_start[s];
-        let mut not_identical = Mask::FULL;
-        for i in (0..e - s).take_while(|&i| same_start[s + i] == straddle && straddle < s) {
-            not_identical[i / WORD] &= !(1 << (i % WORD));
-        }
         // Every placed solution's credit, front by front, in parallel over pieces of the
-        // fronts. Solutions after the last wanted front credit nothing (see `Placed`).
-        let piece = s.div_ceil(4 * threads).max(4096);
+        // fronts (whole clusters each). Solutions after the last wanted front credit nothing
+        // (see `Placed`).
+        let piece = s
+            .div_ceil(4 * threads)
+            .max(4096)
+            .next_multiple_of(CLUSTER * CLUSTER);
         let fronts = placed.fronts.len();
         let wanted = fronts.min(placed.last_wanted().saturating_add(1) as usize);
         let mut pieces: Vec<Piece> = Vec::new();
-        for (front, pos) in placed.positions[..wanted].iter().enumerate() {
-            let split = pos.partition_point(|&p| (p as usize) < straddle);
-            for (members, may_be_identical) in [(0..split, false), (split..pos.len(), true)] {
-                for from in members.clone().step_by(piece) {
+        for (front, c) in placed.creditors[..wanted].iter().enumerate() {
+            let len = c.ranks.len() / j;
+            for part in [0..c.ordered, c.ordered..len] {
+                for from in part.clone().step_by(piece) {
                     pieces.push(Piece {
                         front,
-                        members: from..(from + piece).min(members.end),
-                        may_be_identical,
+                        members: from..(from + piece).min(part.end),
                     });
                 }
             }
         }
-        let all = Mask::FULL;
         let placed_now = &placed;
         let credit_of = |p: &Piece| {
-            let keep = if p.may_be_identical {
-                &not_identical
+            let c = &placed_now.creditors[p.front];
+            let ranks = &c.ranks[p.members.start * j..p.members.end * j];
+            let bounds = if p.members.end <= c.ordered {
+                let (a, b) = (p.members.start / CLUSTER, p.members.start / CLUSTER.pow(2));
+                [&c.bounds[0][a * j..], &c.bounds[1][b * j..]]
             } else {
-                &all
+                [&[][..], &[][..]]
             };
-            let ranks = &placed_now.front_ranks[p.front][p.members.start * j..p.members.end * j];
-            (p.front, front_credit(current, ranks, keep))
+            (p.front, front_credit(current, ranks, bounds))
         };
         // And, alongside, the members each member dominates, for the serial placement.
         let mut own = vec![Mask::EMPTY; e - s];
@@ -712,7 +866,15 @@ fn batched_fronts<const W: usize>(
             },
         );
         rayon::join(
-            || place(&own, sorted, s..e, &mut credit, &mut placed),
+            || {
+                place(&own, sorted, s..e, &mut credit, &mut placed);
+                if b + 1 < batches.len() {
+                    placed
+                        .creditors
+                        .par_iter_mut()
+                        .for_each(|c| c.order_if_grown(j, n));
+                }
+            },
             || {
                 if let Some(&(s, e)) = batches.get(b + 1) {
                     next.fill(s, e, sorted.ends);
@@ -833,6 +995,125 @@ mod tests {
         let oracle = non_dominated_sort(&pop);
         assert_eq!((oracle.len(), oracle[0].len()), (2, 5000));
         same_ranks(&pop).unwrap();
+    }
+
+    /// The credit pass with its bounds (a front in Z-order and its unordered rest) credits
+    /// exactly the members that some solution of the front is no worse than, by a direct
+    /// test of ranks against end ranks. Half of the batch are shadows of front members (the
+    /// member a little worse in every objective), each dominated by its own member and few
+    /// others, so that a group skipped wrongly would lose a shadow; the rest are good enough
+    /// in objectives 2… to be dominated rarely.
+    #[test]
+    fn bounded_credit_is_the_direct_credit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for m in [3, 5, 7] {
+            let front: Vec<Vec<f64>> = (0..1000)
+                .map(|_| {
+                    (0..m)
+                        .map(|k| rng.random::<f64>() * if k == 0 { 0.5 } else { 1.0 })
+                        .collect()
+                })
+                .collect();
+            let shadows = front[..256].iter().map(|p| {
+                let mut q: Vec<f64> = p.iter().map(|x| x + 1e-6).collect();
+                q[0] += 1.0;
+                q
+            });
+            let others = (0..256).map(|_| {
+                (0..m)
+                    .map(|k| {
+                        rng.random::<f64>() * if k == 0 { 0.5 } else { 0.05 }
+                            + if k == 0 { 1.0 } else { 0.0 }
+                    })
+                    .collect()
+            });
+            let mut rows: Vec<Vec<f64>> =
+                front.iter().cloned().chain(shadows).chain(others).collect();
+            rows.sort_by(|a, b| lexicographic(a, b));
+            let (n, j) = (rows.len(), m - 1);
+            let obj: Vec<f64> = rows.concat();
+            let (ranks, ends) = objective_ranks(&obj, m);
+            let (s, e) = (front.len(), n);
+            assert_eq!(e - s, NARROW * WORD);
+            let mut tables = BatchTables::<NARROW>::new(j, n, e - s);
+            tables.fill(s, e, &ends);
+            // The front placed in rounds, each followed by an ordering.
+            let mut creditors = Creditors::default();
+            let mut t = 0;
+            for round in [400, 30, 500, 70] {
+                for q in t..t + round {
+                    creditors
+                        .ranks
+                        .extend_from_slice(&ranks[q * j..(q + 1) * j]);
+                }
+                t += round;
+                creditors.order_if_grown(j, n);
+            }
+            let ordered = creditors.ordered;
+            assert!(ordered > 0 && ordered < s, "ordered {ordered}");
+            let bounds = [&creditors.bounds[0][..], &creditors.bounds[1][..]];
+            let mut credit = front_credit_generic(&tables, &creditors.ranks[..ordered * j], bounds);
+            let rest = front_credit_generic(&tables, &creditors.ranks[ordered * j..], [&[][..]; 2]);
+            for (x, y) in credit.iter_mut().zip(&rest) {
+                *x |= y;
+            }
+            let mut direct = Mask::<NARROW>::EMPTY;
+            for p in s..e {
+                let no_worse = |q: usize| (0..j).all(|k| ranks[q * j + k] <= ends[p * j + k]);
+                if (0..s).any(no_worse) {
+                    direct[(p - s) / WORD] |= 1 << ((p - s) % WORD);
+                }
+            }
+            let held = direct.iter().map(|w| w.count_ones()).sum::<u32>();
+            assert!(
+                (256..400).contains(&held),
+                "{held} members dominated (m {m})"
+            );
+            assert!(credit.iter().zip(&direct).all(|(a, b)| a == b), "m {m}");
+        }
+    }
+
+    /// Ordering keeps every solution, sorts the ordered ones by key and bounds each group by
+    /// its least ranks.
+    #[test]
+    fn ordering_keeps_the_solutions_and_bounds_them() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (j, n) = (6, 10_000);
+        let mut front = Creditors::default();
+        let mut all: Vec<Vec<u32>> = Vec::new();
+        for round in [100, 7, 30, 200, 1] {
+            for _ in 0..round {
+                let r: Vec<u32> = (0..j).map(|_| rng.random_range(0..n as u32)).collect();
+                front.ranks.extend_from_slice(&r);
+                all.push(r);
+            }
+            front.order_if_grown(j, n);
+            let rows: Vec<&[u32]> = front.ranks.chunks_exact(j).collect();
+            let mut kept: Vec<Vec<u32>> = rows.iter().map(|r| r.to_vec()).collect();
+            let mut expected = all.clone();
+            kept.sort();
+            expected.sort();
+            assert_eq!(kept, expected);
+            let keys: Vec<u64> = rows[..front.ordered].iter().map(|r| z_key(r, n)).collect();
+            assert_eq!(keys, front.keys);
+            assert!(keys.windows(2).all(|w| w[0] <= w[1]));
+            for (size, bounds) in [
+                (CLUSTER, &front.bounds[0]),
+                (CLUSTER * CLUSTER, &front.bounds[1]),
+            ] {
+                let groups: Vec<_> = rows[..front.ordered].chunks(size).collect();
+                assert_eq!(bounds.len(), groups.len() * j);
+                for (group, low) in groups.iter().zip(bounds.chunks_exact(j)) {
+                    for k in 0..j {
+                        assert_eq!(low[k], group.iter().map(|r| r[k]).min().unwrap());
+                    }
+                }
+            }
+        }
+        // Rounds too small to reorder leave the newest solutions unordered.
+        assert!(front.ordered < front.ranks.len() / j);
     }
 
     #[test]
