@@ -384,8 +384,8 @@ fn credit_all<const W: usize>(tables: &BatchTables<W>, ranks: &[u32], acc: &mut 
 /// the group dominates, so when they are all in the credit already, the group adds nothing
 /// and its solutions are not looked up. In [`z_key`] order a group's solutions lie close in
 /// every objective, so the bound is tight, and once a front's first groups have formed most
-/// of its credit the rest are mostly skipped: on `optimize`'s real generations about three
-/// quarters of the clusters are.
+/// of its credit the rest are mostly skipped: on `optimize`'s real generations (pop 100 000)
+/// 78 % of the ordered solutions are.
 #[inline(always)]
 fn front_credit_generic<const W: usize>(
     tables: &BatchTables<W>,
@@ -419,7 +419,7 @@ fn front_credit_generic<const W: usize>(
 
 /// The position of a solution with ranks `r` (`j` of them, each below `n`) along a Z-order
 /// (Morton) curve: the ranks scaled to `64 / j` bits each, their bits interleaved from the
-/// highest. Solutions close on the curve are close in every objective, so a run of them
+/// highest. Solutions close on the curve are mostly close in every objective, so a run of them
 /// sorted by key has tight least ranks; and keys, unlike a k-d tree, let newly placed
 /// solutions be merged into an ordered front in one linear pass.
 fn z_key(r: &[u32], n: usize) -> u64 {
