@@ -398,17 +398,15 @@ fn front_credit_generic<const W: usize>(
         credit_all(tables, ranks, &mut acc);
         return acc;
     }
-    let clusters = bounds[0].chunks_exact(j);
-    let groups = bounds[1].chunks_exact(j);
-    let mut cluster_bounds = clusters.into_iter();
-    for (group, low) in ranks.chunks(j * CLUSTER * CLUSTER).zip(groups) {
-        let n_clusters = (group.len() / j).div_ceil(CLUSTER);
+    let groups = ranks
+        .chunks(j * CLUSTER * CLUSTER)
+        .zip(bounds[1].chunks_exact(j));
+    for (g, (group, low)) in groups.enumerate() {
         if !adds_to(tables, low, &acc) {
-            cluster_bounds.nth(n_clusters - 1);
             continue;
         }
-        for cluster in group.chunks(j * CLUSTER) {
-            let low = cluster_bounds.next().expect("a bound per cluster");
+        let cluster_bounds = bounds[0][g * CLUSTER * j..].chunks_exact(j);
+        for (cluster, low) in group.chunks(j * CLUSTER).zip(cluster_bounds) {
             if adds_to(tables, low, &acc) {
                 credit_all(tables, cluster, &mut acc);
             }
@@ -417,7 +415,7 @@ fn front_credit_generic<const W: usize>(
     acc
 }
 
-/// The position of a solution with ranks `r` (`j` of them, each below `n`) along a Z-order
+/// The position of a solution with ranks `r` (`j` ≤ 16 of them, each below `n`) along a Z-order
 /// (Morton) curve: the ranks scaled to `64 / j` bits each, their bits interleaved from the
 /// highest. Solutions close on the curve are mostly close in every objective, so a run of them
 /// sorted by key has tight least ranks; and keys, unlike a k-d tree, let newly placed
@@ -486,22 +484,22 @@ impl Creditors {
         let mut keys = Vec::with_capacity(len);
         let (mut a, mut f) = (0, 0);
         while a < self.ordered || f < fresh.len() {
-            let t = if f == fresh.len() || (a < self.ordered && self.keys[a] <= fresh[f].0) {
-                keys.push(self.keys[a]);
+            let (key, t) = if f == fresh.len() || (a < self.ordered && self.keys[a] <= fresh[f].0) {
                 a += 1;
-                a - 1
+                (self.keys[a - 1], a - 1)
             } else {
-                keys.push(fresh[f].0);
                 f += 1;
-                fresh[f - 1].1 as usize
+                (fresh[f - 1].0, fresh[f - 1].1 as usize)
             };
+            keys.push(key);
             ranks.extend_from_slice(&self.ranks[t * j..(t + 1) * j]);
         }
         self.ranks = ranks;
         self.keys = keys;
         self.ordered = len;
         self.bounds[0] = least_ranks(&self.ranks, j, CLUSTER);
-        self.bounds[1] = least_ranks(&self.ranks, j, CLUSTER * CLUSTER);
+        // A group's least ranks are the least of its clusters'.
+        self.bounds[1] = least_ranks(&self.bounds[0], j, CLUSTER);
     }
 }
 
