@@ -1114,6 +1114,31 @@ mod tests {
         assert!(front.ordered < front.ranks.len() / j);
     }
 
+    /// Past 16 objectives after the first a Z-order key has too few bits, and fronts are
+    /// credited unordered and unbounded: at 17 objectives (16 after the first, the last count
+    /// that is ordered, 4 bits a rank), 18 and 24 the fronts are still the pairwise sort's,
+    /// over more than one batch, with ties from values on a grid.
+    #[test]
+    fn agrees_in_many_objectives() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        for m in [17, 18, 24] {
+            let pop: Vec<Evaluation> = (0..2600)
+                .map(|_| {
+                    let t: f64 = rng.random();
+                    let o = (0..m)
+                        .map(|_| ((t + 0.3 * rng.random::<f64>()) * 20.0).round())
+                        .collect();
+                    ev(o, 0.0)
+                })
+                .collect();
+            assert!(pop.len() > WIDE * WORD);
+            let fronts = non_dominated_sort(&pop).len();
+            assert!(fronts > 3, "{fronts} fronts in {m} objectives");
+            same_ranks(&pop).unwrap();
+        }
+    }
+
     #[test]
     fn infinite_violations_share_the_last_front() {
         let pop = vec![
