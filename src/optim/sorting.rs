@@ -454,10 +454,9 @@ fn least_ranks(ranks: &[u32], j: usize, size: usize) -> Vec<u32> {
 #[derive(Default)]
 struct Creditors {
     /// [`Sorted::ranks`] of each solution placed while the front was not after the last wanted
-    /// one (a front after it never credits again): the first `ordered` by [`z_key`], the rest
-    /// in placement order.
+    /// one (a front after it never credits again): the first [`Self::ordered`] by [`z_key`],
+    /// the rest in placement order.
     ranks: Vec<u32>,
-    ordered: usize,
     /// The [`z_key`] of each ordered solution.
     keys: Vec<u64>,
     /// The least ranks of each [`CLUSTER`] and each `CLUSTER`² of the ordered solutions.
@@ -465,6 +464,11 @@ struct Creditors {
 }
 
 impl Creditors {
+    /// How many of the solutions, from the first, are in [`z_key`] order.
+    fn ordered(&self) -> usize {
+        self.keys.len()
+    }
+
     /// Merges the solutions placed since the last ordering into the ordered ones, by
     /// [`z_key`] (ranks below `n`), once they are a quarter as many (and at least a
     /// cluster): at most a fifth of the front is credited in placement order, and the merges
@@ -472,19 +476,19 @@ impl Creditors {
     /// faster and the merges dearer.) More than 16 objectives after the first leave too few
     /// bits a key, and the front is credited in placement order, unbounded.
     fn order_if_grown(&mut self, j: usize, n: usize) {
-        let len = self.ranks.len() / j;
-        if j > 16 || len - self.ordered < (self.ordered / 4).max(CLUSTER) {
+        let (len, ordered) = (self.ranks.len() / j, self.ordered());
+        if j > 16 || len - ordered < (ordered / 4).max(CLUSTER) {
             return;
         }
-        let mut fresh: Vec<(u64, u32)> = (self.ordered..len)
+        let mut fresh: Vec<(u64, u32)> = (ordered..len)
             .map(|t| (z_key(&self.ranks[t * j..(t + 1) * j], n), t as u32))
             .collect();
         fresh.sort_unstable();
         let mut ranks = Vec::with_capacity(self.ranks.len());
         let mut keys = Vec::with_capacity(len);
         let (mut a, mut f) = (0, 0);
-        while a < self.ordered || f < fresh.len() {
-            let (key, t) = if f == fresh.len() || (a < self.ordered && self.keys[a] <= fresh[f].0) {
+        while a < ordered || f < fresh.len() {
+            let (key, t) = if f == fresh.len() || (a < ordered && self.keys[a] <= fresh[f].0) {
                 a += 1;
                 (self.keys[a - 1], a - 1)
             } else {
@@ -496,7 +500,6 @@ impl Creditors {
         }
         self.ranks = ranks;
         self.keys = keys;
-        self.ordered = len;
         self.bounds[0] = least_ranks(&self.ranks, j, CLUSTER);
         // A group's least ranks are the least of its clusters'.
         self.bounds[1] = least_ranks(&self.bounds[0], j, CLUSTER);
@@ -822,7 +825,7 @@ fn batched_fronts<const W: usize>(
         let mut pieces: Vec<Piece> = Vec::new();
         for (front, c) in placed.creditors[..wanted].iter().enumerate() {
             let len = c.ranks.len() / j;
-            for part in [0..c.ordered, c.ordered..len] {
+            for part in [0..c.ordered(), c.ordered()..len] {
                 for from in part.clone().step_by(piece) {
                     pieces.push(Piece {
                         front,
@@ -835,7 +838,7 @@ fn batched_fronts<const W: usize>(
         let credit_of = |p: &Piece| {
             let c = &placed_now.creditors[p.front];
             let ranks = &c.ranks[p.members.start * j..p.members.end * j];
-            let bounds = if p.members.end <= c.ordered {
+            let bounds = if p.members.end <= c.ordered() {
                 let (a, b) = (p.members.start / CLUSTER, p.members.start / CLUSTER.pow(2));
                 [&c.bounds[0][a * j..], &c.bounds[1][b * j..]]
             } else {
@@ -1048,7 +1051,7 @@ mod tests {
                 t += round;
                 creditors.order_if_grown(j, n);
             }
-            let ordered = creditors.ordered;
+            let ordered = creditors.ordered();
             assert!(ordered > 0 && ordered < s, "ordered {ordered}");
             let bounds = [&creditors.bounds[0][..], &creditors.bounds[1][..]];
             let mut credit = front_credit_generic(&tables, &creditors.ranks[..ordered * j], bounds);
@@ -1094,14 +1097,17 @@ mod tests {
             kept.sort();
             expected.sort();
             assert_eq!(kept, expected);
-            let keys: Vec<u64> = rows[..front.ordered].iter().map(|r| z_key(r, n)).collect();
+            let keys: Vec<u64> = rows[..front.ordered()]
+                .iter()
+                .map(|r| z_key(r, n))
+                .collect();
             assert_eq!(keys, front.keys);
             assert!(keys.windows(2).all(|w| w[0] <= w[1]));
             for (size, bounds) in [
                 (CLUSTER, &front.bounds[0]),
                 (CLUSTER * CLUSTER, &front.bounds[1]),
             ] {
-                let groups: Vec<_> = rows[..front.ordered].chunks(size).collect();
+                let groups: Vec<_> = rows[..front.ordered()].chunks(size).collect();
                 assert_eq!(bounds.len(), groups.len() * j);
                 for (group, low) in groups.iter().zip(bounds.chunks_exact(j)) {
                     for k in 0..j {
@@ -1111,7 +1117,7 @@ mod tests {
             }
         }
         // Rounds too small to reorder leave the newest solutions unordered.
-        assert!(front.ordered < front.ranks.len() / j);
+        assert!(front.ordered() < front.ranks.len() / j);
     }
 
     /// Past 16 objectives after the first a Z-order key has too few bits, and fronts are
